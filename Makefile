@@ -1,0 +1,44 @@
+# The two commands a new machine needs: `make demo` and `make test`.
+# Both create .venv, install the project with its extras and the system libraries the
+# headless renderer needs (only when missing), then run.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+# Real CMU motion capture, read in place (never copied into the repository).
+export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
+
+.PHONY: demo test lint bench sysdeps venv clean
+
+demo: sysdeps venv
+	$(BIN)/python -m replay.demo renders
+
+test: sysdeps venv
+	$(BIN)/ruff check replay tests benchmarks
+	$(BIN)/python -m pytest
+
+bench: venv
+	$(BIN)/python benchmarks/run_all.py
+
+lint: venv
+	$(BIN)/ruff check replay tests benchmarks
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test,bench]'
+	$(BIN)/pip check
+	touch $@
+
+# OSMesa for headless pyrender. apt-get runs only when the library is missing.
+sysdeps:
+	@if ldconfig -p 2>/dev/null | grep -q 'libOSMesa\.so'; then :; else \
+		echo "installing libosmesa6 (headless OpenGL)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends libosmesa6; fi
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis .ruff_cache

@@ -1,0 +1,88 @@
+"""``replay export`` and ``replay metrics``: animate a scene (or a bare log) and write one
+agent's motion as BVH, or report the motion quality.
+
+    replay export SCENE --agent ID -o agent.bvh [--catalog NAME|PATH]
+    replay export SCENE --all -o DIR/ [--catalog NAME|PATH]
+    replay metrics SCENE [--json] [--catalog NAME|PATH]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from pathlib import Path
+
+from ..catalog import CatalogWarning
+from ..export import export_agent, export_all
+from ..metrics import measure
+from ..scene import CATALOGS, load_scene, scene_animation
+from ..simlog.validate import LogWarning
+
+_SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
+_CATALOG_HELP = f"motion catalog: {', '.join(CATALOGS)} or a catalog .toml path"
+
+
+def register(subparsers) -> None:
+    export = subparsers.add_parser(
+        "export", help="write agents' animation as world-space BVH",
+        description="Animate a scene and write one agent's (or every agent's) whole "
+        "animation as a BVH file: metres, Y up, the simulation's (x, y) at BVH "
+        "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate.")
+    export.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    who = export.add_mutually_exclusive_group(required=True)
+    who.add_argument("--agent", type=int, metavar="ID", help="the agent id in the log")
+    who.add_argument("--all", action="store_true", help="every agent, one file each in -o DIR")
+    export.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
+                        help="the .bvh file (with --agent) or a folder (with --all)")
+    export.add_argument("--catalog", metavar="CATALOG", help=_CATALOG_HELP)
+    export.set_defaults(func=_export)
+
+    metrics = subparsers.add_parser(
+        "metrics", help="report motion quality: path tracking, heading, foot skating",
+        description="Animate a scene and report, over all agents: root path-tracking "
+        "error, heading error while moving, foot skating against the source motions, "
+        "angular-velocity steps at action switches against inside the motions, root "
+        "jumps (docs/animation.md defines each).")
+    metrics.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
+    metrics.add_argument("--catalog", metavar="CATALOG", help=_CATALOG_HELP)
+    metrics.set_defaults(func=_metrics)
+
+
+def _animation(args):
+    """Animate, printing log and catalog warnings as one line each."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        warnings.simplefilter("always", CatalogWarning)
+        result = scene_animation(load_scene(args.scene, catalog=args.catalog))
+    for w in caught:
+        if issubclass(w.category, LogWarning | CatalogWarning):
+            print(f"replay: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return result
+
+
+def _export(args) -> int:
+    _, _, anim = _animation(args)
+    if args.all:
+        paths = export_all(anim, args.output)
+        print(f"wrote {len(paths)} BVH files to {args.output}")
+    else:
+        path = export_agent(anim, args.agent, args.output)
+        print(f"wrote {path} ({anim.n_frames} frames at {anim.options.fps:g} fps)")
+    return 0
+
+
+def _metrics(args) -> int:
+    _, _, anim = _animation(args)
+    report = measure(anim).as_dict()
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    width = max(len(k) for k in report)
+    for key, value in report.items():
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{key.ljust(width)}  {text}")
+    return 0

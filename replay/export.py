@@ -1,0 +1,56 @@
+"""One agent's animation as a world-space BVH file (importable in Blender).
+
+Metres, Y up; the simulation's plane point (x, y) is BVH (X, Z) = (x, -y); frame 0 is the
+log's first tick; the animation's frame rate; the catalog skeleton's joint names and
+channel layout (CMU convention for the shipped catalogs). Before an agent enters and
+after it leaves, its first and last poses are held.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .animate import Animation
+from .bvh import write_bvh
+from .errors import SceneError
+from .skeleton import Clip
+
+
+def agent_index(anim: Animation, agent_id: int) -> int:
+    hits = np.flatnonzero(anim.agent_ids == agent_id)
+    if len(hits) == 0:
+        ids = anim.agent_ids
+        shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
+        raise SceneError(f"no agent with id {agent_id}; the log has {len(ids)} agents: {shown}")
+    return int(hits[0])
+
+
+def agent_clip(anim: Animation, index: int) -> Clip:
+    """The whole animation of agent ``index`` (position in ``anim.agent_ids``) as a Clip."""
+    valid = np.flatnonzero(anim.valid[:, index])
+    if len(valid) == 0:
+        raise SceneError(f"agent {anim.agent_ids[index]} is never present in the log")
+    # Every frame maps to the nearest frame at which the agent exists.
+    frames = np.arange(anim.n_frames)
+    pos = np.clip(np.searchsorted(valid, frames), 0, len(valid) - 1)
+    before = valid[np.maximum(pos - 1, 0)]
+    after = valid[pos]
+    nearest = np.where(np.abs(frames - before) <= np.abs(after - frames), before, after)
+    poses = anim.poses(nearest, [index])
+    skeleton = anim.catalog.skeleton
+    return Clip(skeleton, poses.rotations[:, 0], poses.local_positions()[:, 0],
+                anim.options.fps)
+
+
+def export_agent(anim: Animation, agent_id: int, path) -> Path:
+    path = Path(path)
+    write_bvh(path, agent_clip(anim, agent_index(anim, agent_id)))
+    return path
+
+
+def export_all(anim: Animation, folder) -> list[Path]:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    return [export_agent(anim, int(a), folder / f"agent_{int(a)}.bvh") for a in anim.agent_ids]

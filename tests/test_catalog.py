@@ -1,0 +1,141 @@
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, require_mocap
+
+from replay import quat
+from replay.bvh import read_bvh
+from replay.catalog import CatalogWarning, build_catalog, load_catalog, retarget
+from replay.errors import SceneError
+
+CMU = ROOT / "assets" / "cmu_catalog.toml"
+DEFAULT = ROOT / "assets" / "catalog.toml"
+
+
+@pytest.fixture(scope="module")
+def cmu():
+    require_mocap()
+    return load_catalog(CMU)
+
+
+@pytest.fixture(scope="module")
+def default():
+    return load_catalog(DEFAULT)
+
+
+def test_cmu_catalog_facts_are_measured_and_plausible(cmu):
+    walk, run = cmu.motions["walk"].facts, cmu.motions["run"].facts
+    assert cmu.gait == ("walk", "run")
+    assert 1.0 < walk.speed < 1.6 and 2.0 < run.speed < 4.0
+    assert 0.9 < walk.cycle_time < 1.3 and 0.5 < run.cycle_time < 0.9
+    assert walk.stride_length == pytest.approx(walk.speed * walk.cycle_time)
+    assert cmu.motions["idle"].facts.speed == 0.0
+    # Subject 02 is 1.4 m head joint to toe joint in CMU units x 0.0564.
+    assert 1.3 < walk.height < 1.6
+    assert [cmu.skeleton.names[i] for i in cmu.feet] == ["LeftToeBase", "RightToeBase"]
+    # Every motion's feet reach one contact level after retargeting.
+    levels = {m.facts.foot_level for m in cmu.motions.values()}
+    assert len(levels) == 1
+
+
+@pytest.mark.parametrize("name", ["walk", "run", "idle"])
+def test_loops_close(cmu, name):
+    m = cmu.motions[name]
+    # Frame F would be frame 0: the wrap step is no larger than the clip's own steps.
+    rot = quat.unroll(m.rotations, axis=0)
+    steps = quat.angle_between(rot[1:], rot[:-1]).max(axis=-1)
+    wrap = quat.angle_between(rot[0], rot[-1]).max()
+    assert wrap <= 1.5 * steps.max()
+    assert np.allclose(m.root_sway.mean(axis=0), 0.0, atol=1e-9)
+    assert abs(m.root_height[0] - m.root_height[-1]) < 0.02
+
+
+def test_gait_loops_start_at_left_contact(cmu):
+    for name in cmu.gait:
+        contacts = cmu.motions[name].facts.contacts
+        assert contacts[0, 0] and not contacts[-1, 0]
+
+
+def test_tpose_frame_dropped_without_a_range(tmp_path):
+    clip = require_mocap("walk_cmu_02_01.bvh")
+    spec = {"clip_dir": str(clip.parent), "units": 0.056444,
+            "motions": {"walk": {"file": clip.name, "mode": "once", "travel": True}}}
+    cat = build_catalog(spec, source=tmp_path / "c.toml")
+    raw = read_bvh(clip)
+    # 344 frames with the T-pose, 343 without, then resampled from ~120 to 60 fps.
+    assert cat.motions["walk"].frames == int(np.floor((raw.frames - 2) / raw.fps * 60 + 1e-6)) + 1
+
+
+def test_retarget_scales_root_by_leg_length():
+    walk = read_bvh(require_mocap("walk_cmu_02_01.bvh"))[1:10]
+    other = read_bvh(require_mocap("walk_straight_cmu_12_01.bvh"))[1:10]
+    target = walk.skeleton.with_offsets(walk.skeleton.offsets * 0.05)
+    moved = retarget(other, target, units=0.05)
+    assert moved.skeleton is target
+    assert np.allclose(moved.rotations, other.rotations)
+    rest = lambda sk: sk.offsets  # noqa: E731
+    ratio = moved.positions[:, 0] / (other.positions[:, 0] * 0.05)
+    assert np.allclose(ratio[np.isfinite(ratio) & (np.abs(other.positions[:, 0]) > 1)],
+                       ratio[0, 1], rtol=1e-9)
+    assert not np.allclose(rest(target), rest(other.skeleton) * 0.05)
+
+
+def test_unknown_action_falls_back_with_one_warning(cmu):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cat = build_catalog({"clip_dir": str(require_mocap()), "units": 0.056444,
+                             "motions": {"idle": {"file": "stand_still_cmu_113_21.bvh",
+                                                  "frames": [1, 200]}}},
+                            source=Path("x.toml"))
+        assert cat.resolve("dance") == "idle"
+        assert cat.resolve("dance") == "idle"
+        assert cat.resolve("idle") == "idle"
+    msgs = [str(w.message) for w in caught if issubclass(w.category, CatalogWarning)]
+    assert msgs == ["x.toml: action 'dance' has no motion; using 'idle' (known: idle)"]
+
+
+def test_default_catalog_has_the_basic_motions(default):
+    for name in ("idle", "walk", "run", "crouch", "crawl", "jump"):
+        assert name in default.motions
+    assert default.motions["crouch"].enter is not None
+    assert default.motions["crouch"].exit is not None
+    assert default.motions["crawl"].travel and default.motions["crawl"].facts.speed > 0.1
+    assert 1.6 < default.motions["walk"].facts.height < 1.9
+
+
+def write(tmp_path, text):
+    path = tmp_path / "cat.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("version = 7\n[motions.a]\nfile='a.bvh'", "catalog version 7 unknown; this reader knows 1"),
+    ("version = 1", "expected a \\[motions.<name>\\] table per motion, found none"),
+    ("[motions.a]\nfile = 'missing.bvh'", "motions.a: clip file .*missing.bvh not found"),
+    ("motions = [", "not valid TOML"),
+    ("clip_dir = '${REPLAY_NO_SUCH_VAR}'\n[motions.a]\nfile='a.bvh'",
+     "clip_dir uses \\$REPLAY_NO_SUCH_VAR, which is not set"),
+])
+def test_bad_catalogs(tmp_path, text, message):
+    with pytest.raises(SceneError, match=message):
+        load_catalog(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(("head", "entry", "tail", "message"), [
+    ("", "mode = 'sometimes'", "", "mode must be one of loop, once, got 'sometimes'"),
+    ("", "frames = [1]", "", "frames must be \\[start, stop\\]"),
+    ("", "mode = 'once'\nframes = [5, 6]", "", "leave 1 frame\\(s\\) .* need at least 2"),
+    ("", "mode = 'once'\nunits = -1", "", "units: expected a positive number, got -1"),
+    ("", "", "[aliases]\nwalk = 'stroll'", "alias walk = 'stroll' names no motion; motions: a"),
+    ("gait = ['a']", "", "", "gait motion 'a' must be a travelling motion"),
+    ("fallback = 'dance'", "", "", "fallback = 'dance' is not a motion; motions: a"),
+])
+def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
+    clip = require_mocap("stand_still_cmu_113_21.bvh")
+    text = (f"clip_dir = '{clip.parent}'\nunits = 0.056444\n{head}\n"
+            f"[motions.a]\nfile = '{clip.name}'\n{entry}\n{tail}\n")
+    with pytest.raises(SceneError, match=message):
+        load_catalog(write(tmp_path, text))

@@ -1,0 +1,80 @@
+import json
+
+import pytest
+from conftest import ROOT
+
+from replay.animate import AnimationOptions
+from replay.cli import main
+from replay.errors import SceneError
+from replay.scene import ASSETS, load_scene, scene_animation
+
+EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
+
+
+def write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_bare_log_uses_the_defaults():
+    scene = load_scene(EXAMPLE)
+    assert scene.log == EXAMPLE
+    assert scene.catalog == ASSETS / "catalog.toml"
+    assert scene.animation == AnimationOptions()
+
+
+def test_scene_file_settings(tmp_path):
+    path = write(tmp_path, f"""
+log = "{EXAMPLE}"
+catalog = "default"
+[animation]
+fps = 24
+seed = 3
+[actions]
+hurry = "run"
+""")
+    scene = load_scene(path)
+    assert scene.animation.fps == 24 and scene.animation.seed == 3
+    tracks, catalog, anim = scene_animation(scene)
+    assert catalog.resolve("hurry") == "run"
+    assert anim.options.fps == 24
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("logg = 'x'", "unknown key\\(s\\) logg; known:"),
+    ("catalog = 'x.toml'", "expected log = \"path/to/log\", found no log key"),
+    ("log = 'a'\nversion = 2", "scene version 2 unknown; this reader knows 1"),
+    ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
+    ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a number"),
+    ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
+    ("log = [", "not valid TOML"),
+])
+def test_bad_scenes(tmp_path, text, message):
+    with pytest.raises(SceneError, match=message):
+        load_scene(write(tmp_path, text))
+
+
+def test_unknown_motion_in_actions(tmp_path):
+    path = write(tmp_path, f'log = "{EXAMPLE}"\n[actions]\nhurry = "sprint"\n')
+    with pytest.raises(SceneError, match="hurry = 'sprint' names no motion; motions: walk"):
+        scene_animation(load_scene(path))
+
+
+def test_cli_metrics_json_and_export(tmp_path, capsys):
+    assert main(["metrics", str(EXAMPLE), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["agents"] == 5 and report["root_rms_m"] < 0.1
+    assert main(["export", str(EXAMPLE), "--agent", "2", "-o", str(tmp_path / "a.bvh")]) == 0
+    assert (tmp_path / "a.bvh").is_file()
+    assert main(["export", str(EXAMPLE), "--all", "-o", str(tmp_path / "all")]) == 0
+    assert len(list((tmp_path / "all").glob("agent_*.bvh"))) == 5
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert main(["export", str(EXAMPLE), "--agent", "999", "-o", str(tmp_path / "a.bvh")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("replay: error: SceneError: no agent with id 999; the log has 5")
+    assert len(err.strip().splitlines()) == 1
+    assert main(["metrics", str(tmp_path / "missing.toml")]) == 1
+    assert "no such file" in capsys.readouterr().err

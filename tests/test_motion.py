@@ -1,0 +1,408 @@
+from functools import cache
+
+import numpy as np
+import pytest
+from conftest import require_mocap
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from replay import motion, quat
+from replay.bvh import has_tpose_frame, read_bvh
+from replay.errors import MotionError
+from replay.skeleton import Clip, Skeleton
+
+WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"
+RUN, WALK2 = "run_jog_cmu_02_03.bvh", "walk_cmu_02_02.bvh"
+
+
+@cache
+def cmu(name: str) -> Clip:
+    return read_bvh(require_mocap(name))
+
+
+# ------------------------------------------------------------------- synthetic clips
+def chain_skeleton(j=4, *, names=None, offsets=None):
+    parents = np.arange(-1, j - 1)
+    offsets = np.tile([0.0, 1.0, 0.0], (j, 1)) if offsets is None else offsets
+    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
+                 "Xrotation")] + [("Zrotation", "Yrotation", "Xrotation")] * (j - 1)
+    return Skeleton(names or [f"j{i}" for i in range(j)], parents, offsets, channels)
+
+
+def walker(frames=50, *, fps=30.0, speed=1.0, yaw=0.0, j=4, wobble=0.3, skeleton=None):
+    """A chain that walks straight along its heading ``yaw`` at ``speed`` units/s."""
+    skel = skeleton or chain_skeleton(j)
+    t = np.arange(frames) / fps
+    rot = quat.from_euler(np.stack([wobble * np.sin(2 * t + k) for k in range(3)], -1)
+                          [:, None, :] * np.ones((1, len(skel), 1)), "ZYX")
+    rot[:, 0] = motion.yaw_rotation(yaw)
+    pos = np.broadcast_to(skel.offsets, (frames, len(skel), 3)).copy()
+    pos[:, 0] = np.stack([np.sin(yaw) * speed * t, np.full_like(t, 10.0),
+                          np.cos(yaw) * speed * t], -1)
+    return Clip(skel, rot, pos, fps)
+
+
+def random_tree(rng, j):
+    return np.array([-1] + [int(rng.integers(0, i)) for i in range(1, j)])
+
+
+# ------------------------------------------------------------------ forward kinematics
+def reference_fk(parents, rot, pos):
+    """Plain per-frame, per-joint loop with scipy rotations."""
+    f, j = rot.shape[:2]
+    grot, gpos = np.zeros((f, j, 4)), np.zeros((f, j, 3))
+    for i in range(f):
+        mats = [None] * j
+        for k in range(j):
+            local = Rotation.from_quat(rot[i, k], scalar_first=True)
+            if parents[k] < 0:
+                mats[k], gpos[i, k] = local, pos[i, k]
+            else:
+                mats[k] = mats[parents[k]] * local
+                gpos[i, k] = gpos[i, parents[k]] + mats[parents[k]].apply(pos[i, k])
+            grot[i, k] = mats[k].as_quat(scalar_first=True)
+    return grot, gpos
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), j=st.integers(1, 12), f=st.integers(1, 4))
+def test_fk_matches_per_joint_scipy_loop(seed, j, f):
+    rng = np.random.default_rng(seed)
+    parents = random_tree(rng, j)
+    rot = quat.normalize(rng.normal(size=(f, j, 4)))
+    pos = rng.normal(size=(f, j, 3))
+    grot, gpos = motion.forward_kinematics(parents, rot, pos)
+    ref_rot, ref_pos = reference_fk(parents, rot, pos)
+    assert np.allclose(gpos, ref_pos, atol=1e-10)
+    assert np.all(quat.angle_between(grot, ref_rot) < 1e-7)
+
+
+def test_fk_batched_equals_per_item_and_broadcasts():
+    rng = np.random.default_rng(1)
+    parents = random_tree(rng, 9)
+    rot = quat.normalize(rng.normal(size=(3, 5, 9, 4)))
+    pos = rng.normal(size=(9, 3))  # shared offsets broadcast over (agents, frames)
+    grot, gpos = motion.forward_kinematics(parents, rot, pos)
+    assert grot.shape == (3, 5, 9, 4) and gpos.shape == (3, 5, 9, 3)
+    for a in range(3):
+        r, p = motion.forward_kinematics(parents, rot[a], np.broadcast_to(pos, (5, 9, 3)))
+        assert np.array_equal(r, grot[a]) and np.array_equal(p, gpos[a])
+
+
+def test_fk_real_clip_matches_reference_loop():
+    clip = cmu(WALK)[1:6]
+    grot, gpos = motion.forward_kinematics(clip.skeleton.parents, clip.rotations,
+                                           clip.positions)
+    ref_rot, ref_pos = reference_fk(clip.skeleton.parents, clip.rotations, clip.positions)
+    assert np.allclose(gpos, ref_pos, atol=1e-9)
+    assert np.all(quat.angle_between(grot, ref_rot) < 1e-7)
+
+
+def test_fk_rejects_mismatched_shapes():
+    with pytest.raises(MotionError, match=r"expected rotations \(\.\.\., 3, 4\) and "
+                       r"positions \(\.\.\., 3, 3\), got \(2, 4, 4\)"):
+        motion.forward_kinematics([-1, 0, 1], np.zeros((2, 4, 4)), np.zeros((2, 3, 3)))
+
+
+# ---------------------------------------------------------------- resample, trim, loop
+def test_resample_up_then_down_is_identity():
+    clip = walker(40, fps=30.0)
+    up = motion.resample(clip, 120.0)
+    assert up.frames == 157 and up.fps == 120.0
+    back = motion.resample(up, 30.0)
+    assert back.frames == clip.frames
+    assert np.all(quat.angle_between(back.rotations, clip.rotations) < 1e-9)
+    assert np.allclose(back.positions, clip.positions)
+
+
+def test_resample_of_constant_spin_is_exact():
+    f, rate = 11, 0.7  # rad per second about Y
+    t = np.arange(f) / 10.0
+    skel = chain_skeleton(2)
+    rot = np.stack([motion.yaw_rotation(rate * t), quat.identity(f)], axis=1)
+    pos = np.broadcast_to(skel.offsets, (f, 2, 3)).copy()
+    pos[:, 0, 0] = 3.0 * t
+    out = motion.resample(Clip(skel, rot, pos, 10.0), 25.0)
+    t2 = np.arange(out.frames) / 25.0
+    assert out.frames == 26
+    assert np.all(quat.angle_between(out.rotations[:, 0], motion.yaw_rotation(rate * t2))
+                  < 1e-9)
+    assert np.allclose(out.root_positions[:, 0], 3.0 * t2)
+
+
+def test_resample_rejects_bad_fps():
+    with pytest.raises(MotionError, match="fps must be a positive number, got -5"):
+        motion.resample(walker(5), -5)
+
+
+def test_trim_keeps_frames_in_range():
+    clip = walker(31, fps=10.0)
+    out = motion.trim(clip, 0.5, 1.5)
+    assert out.frames == 11
+    assert np.array_equal(out.positions, clip.positions[5:16])
+    assert motion.trim(clip, 2.0).frames == 11
+    with pytest.raises(MotionError, match=r"trim: need 0 <= start <= end <= 3 s .* got "
+                       r"start 1 s, end 4 s"):
+        motion.trim(clip, 1.0, 4.0)
+
+
+def test_loop_keeps_travelling_and_trims_to_duration():
+    clip = walker(40, fps=20.0, speed=2.0, wobble=0.0)  # 1.95 s, 3.9 units each pass
+    out = motion.loop(clip, 3, transition=0.25)
+    assert out.frames == 3 * 40 - 2 * 5
+    step = np.linalg.norm(np.diff(out.root_positions, axis=0), axis=1)
+    assert np.allclose(step, 0.1)  # a steady walker stays steady through the seams
+    assert out.root_positions[-1, 2] == pytest.approx((out.frames - 1) * 0.1)
+    timed = motion.loop(clip, duration=5.0, transition=0.25)
+    assert timed.duration == pytest.approx(5.0)
+    with pytest.raises(MotionError, match="exactly one of n"):
+        motion.loop(clip)
+    with pytest.raises(MotionError, match=r"n must be a whole number >= 1, got 1.5"):
+        motion.loop(clip, 1.5)
+
+
+# ---------------------------------------------------------------- heading and height
+@pytest.mark.parametrize("yaw", [-2.5, -0.3, 0.0, 1.0, 3.0])
+def test_heading_is_root_yaw(yaw):
+    clip = walker(5, yaw=yaw)
+    assert np.allclose(motion.heading(clip), yaw)
+
+
+def test_rest_forward_from_left_right_names():
+    names = ["Hips", "LeftUpLeg", "RightUpLeg"]
+    offsets = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, -1]])  # left is +Z: faces -X
+    skel = Skeleton(names, [-1, 0, 0], offsets, [("Zrotation",)] * 3)
+    assert np.allclose(motion.rest_forward(skel), [-1.0, 0.0, 0.0])
+    assert np.allclose(motion.rest_forward(chain_skeleton(3)), [0.0, 0.0, 1.0])  # no pairs
+    assert np.allclose(motion.rest_forward(cmu(WALK).skeleton), [0, 0, 1], atol=0.01)
+
+
+def test_height_and_units_of_cmu_and_scaled_skeletons():
+    skel = cmu(WALK).skeleton
+    height = motion.rest_height(skel)
+    name, scale = motion.detect_units(height)
+    assert name == "cmu" and 1.3 < height * scale < 1.9
+    # the rest-pose height is the standing height of the first real frame, near enough
+    standing = motion.global_positions(cmu(JUMP)[1:2])[0]
+    assert np.ptp(standing[:, 1]) == pytest.approx(motion.rest_height(cmu(JUMP).skeleton),
+                                                   rel=0.15)
+    for unit, s in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)]:
+        assert motion.detect_units(1.75 / s) == (unit, s)
+    assert motion.detect_units(0.2) is None and motion.detect_units(0.0) is None
+
+
+# ------------------------------------------------------------------------------- join
+def test_hard_cut_carries_root_on_with_b_first_delta_and_heading():
+    a = walker(30, speed=1.5, yaw=0.4, wobble=0.0)
+    b = walker(20, speed=3.0, yaw=-1.2, wobble=0.0)
+    out, (seam,) = motion.join_seams(a, b, transition=0.0)
+    assert out.frames == 50 and seam == motion.Seam(30, 0)
+    steps = np.diff(out.root_positions, axis=0)
+    assert np.allclose(np.linalg.norm(steps[29:], axis=1), 0.1)  # b's own first delta
+    assert np.allclose(np.linalg.norm(steps[:29], axis=1), 0.05)
+    assert np.allclose(motion.heading(out), 0.4)  # b turned onto a's heading
+    assert np.allclose(np.arctan2(steps[:, 0], steps[:, 2]), 0.4)  # and travels that way
+    assert np.allclose(out.root_positions[:, 1], 10.0)
+
+
+def turned(clip, yaw, shift):
+    """The clip turned about +Y through the origin and moved on the ground plane."""
+    rot = clip.rotations.copy()
+    rot[:, 0] = quat.mul(motion.yaw_rotation(yaw), rot[:, 0])
+    pos = clip.positions.copy()
+    pos[:, 0] = quat.apply(motion.yaw_rotation(yaw), pos[:, 0]) + [shift[0], 0.0, shift[1]]
+    return Clip(clip.skeleton, rot, pos, clip.fps)
+
+
+@settings(max_examples=20, deadline=None)
+@given(yaw=st.floats(-np.pi, np.pi), x=st.floats(-50, 50), z=st.floats(-50, 50),
+       transition=st.sampled_from([0.0, 0.1, 0.4]))
+def test_join_ignores_where_b_starts_and_faces(yaw, x, z, transition):
+    a, b = walker(30, speed=1.5, yaw=0.4), walker(25, speed=2.0, yaw=-1.0, wobble=0.5)
+    ref = motion.join(a, b, transition=transition)
+    out = motion.join(a, turned(b, yaw, (x, z)), transition=transition)
+    assert np.all(quat.angle_between(out.rotations, ref.rotations) < 1e-9)
+    assert np.allclose(out.positions, ref.positions, atol=1e-9)
+
+
+def test_join_three_clips_left_fold_and_other_fps():
+    a, b = walker(40, fps=30.0), walker(30, fps=60.0, yaw=2.0)
+    c = walker(25, fps=30.0, speed=2.0)
+    out, seams = motion.join_seams(a, b, c, transition=0.2)
+    assert out.fps == 30.0
+    b_frames = motion.resample(b, 30.0).frames  # 15
+    assert [s.frame for s in seams] == [34, 34 + b_frames - 6]
+    assert out.frames == 40 + b_frames + 25 - 12
+    for seam in seams:
+        m = motion.measure_join(out, seam.frame, transition_frames=seam.transition_frames)
+        assert m.facing_step_seam_deg < 1e-6 and m.root_step_seam < 0.07
+
+
+def test_join_rejects_other_topology_naming_joints():
+    a = walker(10)
+    other = chain_skeleton(4, names=["j0", "j1", "arm", "hand"])
+    b = walker(10, skeleton=other)
+    with pytest.raises(MotionError, match=r"run.bvh has a different skeleton from "
+                       r"walk.bvh: joints differ: 'j2' vs 'arm', 'j3' vs 'hand'"):
+        motion.join(a, b, labels=["walk.bvh", "run.bvh"])
+    with pytest.raises(MotionError, match="4 vs 3 joints"):
+        motion.join(a, walker(10, j=3))
+
+
+def test_join_uses_first_clip_bone_lengths():
+    a = walker(10)
+    long_bones = chain_skeleton(4, offsets=np.tile([0.0, 2.0, 0.0], (4, 1)))
+    out = motion.join(a, walker(10, skeleton=long_bones), transition=0.0)
+    assert np.allclose(out.positions[:, 1:], [0.0, 1.0, 0.0])
+
+
+def test_join_shortens_fades_that_would_overlap():
+    a, b, c = walker(40), walker(10), walker(40)
+    out, seams = motion.join_seams(a, b, c, transition=1.0)  # 30 frames asked
+    assert seams == (motion.Seam(35, 5), motion.Seam(41, 4))
+    assert out.frames == 40 + 10 + 40 - 9
+    _, (seam,) = motion.join_seams(walker(5), walker(40), transition=1.0)
+    assert seam == motion.Seam(1, 4)
+
+
+def test_join_drops_cmu_tpose_frames():
+    walk, jump = cmu(WALK), cmu(JUMP)
+    assert has_tpose_frame(walk) and has_tpose_frame(jump)
+    out, (seam,) = motion.join_seams(walk, jump, transition=0.0)
+    assert out.frames == (walk.frames - 1) + (jump.frames - 1)
+    assert np.all(quat.angle_between(out.rotations[seam.frame], jump.rotations[1])[1:] < 1e-9)
+    assert np.allclose(out.rotations[0], walk.rotations[1])
+    assert not has_tpose_frame(out)
+
+
+# -------------------------------------------------------------- join on real capture
+@cache
+def walk_jump(transition=motion.DEFAULT_TRANSITION):
+    out, (seam,) = motion.join_seams(cmu(WALK), cmu(JUMP), transition=transition)
+    return out, seam, motion.measure_join(out, seam.frame, sources=(cmu(WALK), cmu(JUMP)),
+                                          transition_frames=seam.transition_frames)
+
+
+def test_walk_jump_root_continuous():
+    _, _, m = walk_jump()
+    assert m.root_step_seam <= m.root_step_inside_max
+
+
+def test_walk_jump_ground_speed_change_within_5_percent_of_walk_speed():
+    out, seam, m = walk_jump()
+    walk = cmu(WALK)[1:]
+    walk_speed = np.linalg.norm(np.diff(walk.root_positions[:, [0, 2]], axis=0),
+                                axis=1).mean() * walk.fps
+    assert m.mean_speed_before_seam == pytest.approx(walk_speed, rel=0.02)
+    assert m.speed_change_seam <= 0.05 * walk_speed
+    # windows straddling the fade's edges see the capture's own stride ripple: no
+    # larger there than anywhere inside the two clips
+    assert m.speed_change_seam <= m.speed_change_straddling <= m.speed_change_inside_max
+
+
+def test_walk_jump_facing_and_joint_velocity_continuous():
+    _, _, m = walk_jump()
+    assert m.facing_step_seam_deg < 2.0
+    assert m.angvel_step_seam <= m.angvel_step_inside_max
+
+
+def test_walk_jump_hard_cut_is_caught_by_the_metrics():
+    # The metrics can fail: a hard cut stops a 1.2 m/s walk dead.
+    _, _, m = walk_jump(0.0)
+    assert m.speed_change_ratio > 0.5
+    assert m.angvel_step_seam > m.angvel_step_inside_max
+
+
+@pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2),
+                                   (JUMP, WALK)])
+def test_other_real_joins_are_continuous(names):
+    out, seams = motion.join_seams(*[cmu(n) for n in names])
+    for seam, pair in zip(seams, zip(names, names[1:], strict=False), strict=True):
+        m = motion.measure_join(out, seam.frame, transition_frames=seam.transition_frames,
+                                sources=[cmu(n) for n in pair])
+        assert m.root_step_seam <= m.root_step_inside_max
+        assert m.speed_change_seam <= m.speed_change_inside_max
+        assert m.facing_step_seam_deg < 2.0
+        # 0.1 %: a fade's first frames carry a source's own spike with a weight ~1e-4 off
+        assert m.angvel_step_seam <= 1.001 * m.angvel_step_inside_max
+
+
+def test_join_of_clip_at_other_fps_real():
+    jump60 = motion.resample(cmu(JUMP)[1:], 60.0)
+    walk = cmu(WALK)
+    out, (seam,) = motion.join_seams(walk, jump60)
+    assert out.fps == walk.fps
+    up = motion.resample(jump60, walk.fps)
+    assert out.frames == walk.frames - 1 + up.frames - seam.transition_frames
+    m = motion.measure_join(out, seam.frame, transition_frames=seam.transition_frames,
+                            sources=[walk, up])
+    assert m.facing_step_seam_deg < 2.0 and m.root_step_seam <= m.root_step_inside_max
+
+
+def test_measure_join_needs_frames_either_side():
+    clip = walker(20)
+    with pytest.raises(MotionError, match=r"seam frame 19 with a 0-frame transition does not "
+                       r"leave 1 frames either side inside a 20-frame clip"):
+        motion.measure_join(clip, 19)
+
+
+# ------------------------------------------------------------------------------ blend
+def test_blend_weight_one_gives_that_clip():
+    a, b = walker(20, yaw=0.3), walker(20, yaw=-1.0, wobble=0.6)
+    out = motion.blend([a, b], [1.0, 0.0])
+    assert np.all(quat.angle_between(out.rotations, a.rotations) < 1e-9)
+    assert np.allclose(out.positions, a.positions)
+
+
+@settings(max_examples=20, deadline=None)
+@given(w=st.floats(0.05, 0.95))
+def test_blend_is_symmetric_in_its_inputs(w):
+    a, b = walker(15, yaw=0.3), walker(15, yaw=-1.0, wobble=0.6)
+    ab = motion.blend([a, b], [w, 1 - w])
+    ba = motion.blend([b, a], [1 - w, w])
+    assert np.all(quat.angle_between(ab.rotations, ba.rotations) < 1e-9)
+    assert np.allclose(ab.positions, ba.positions)
+
+
+def test_blend_of_identical_clips_is_identity():
+    a = cmu(WALK)[1:50]
+    out = motion.blend([a, a], [0.5, 0.5])
+    assert np.all(quat.angle_between(out.rotations, a.rotations) < 1e-9)
+    assert np.allclose(out.positions, a.positions)
+
+
+def test_blend_halfway_between_two_yaws_and_cut_to_shortest():
+    a, b = walker(20, yaw=0.0, wobble=0.0), walker(12, yaw=1.0, wobble=0.0)
+    out = motion.blend([a, b], [1.0, 1.0])
+    assert out.frames == 12
+    assert np.allclose(motion.heading(out), 0.5)
+
+
+def test_blend_per_frame_weights():
+    a, b = walker(10, yaw=0.0, wobble=0.0), walker(10, yaw=1.0, wobble=0.0)
+    w = np.stack([np.linspace(1, 0, 10), np.linspace(0, 1, 10)], axis=1)
+    assert np.allclose(motion.heading(motion.blend([a, b], w)), np.linspace(0, 1, 10))
+
+
+@pytest.mark.parametrize("weights, message", [
+    ([0.5], r"expected 2 weights \(one per clip\) or an array \(10, 2\), got shape \(1,\)"),
+    ([0.5, -0.1], "weights must be >= 0, got -0.1"),
+    ([0.0, 0.0], "weights must not all be zero"),
+    ([np.nan, 1.0], "weights must be finite"),
+    ("ab", "weights must be numbers"),
+])
+def test_blend_rejects_bad_weights(weights, message):
+    with pytest.raises(MotionError, match=message):
+        motion.blend([walker(10), walker(10)], weights)
+
+
+def test_blend_real_walk_and_run_stays_unit_and_between():
+    walk, run = cmu(WALK)[1:], cmu(RUN)[1:]
+    out = motion.blend([walk, run], [0.3, 0.7])
+    assert out.frames == run.frames
+    assert np.allclose(np.linalg.norm(out.rotations, axis=-1), 1.0)
+    to_walk = quat.angle_between(out.rotations, walk.rotations[:run.frames])
+    to_run = quat.angle_between(out.rotations, run.rotations)
+    total = quat.angle_between(walk.rotations[:run.frames], run.rotations)
+    assert np.all(to_walk + to_run <= total + 1e-6)  # on (or near) the geodesic

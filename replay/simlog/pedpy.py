@@ -1,0 +1,134 @@
+"""PedPy-style trajectory tables: ``id, frame, x, y`` with a frame rate.
+
+The layout PedPy's ``TrajectoryData`` holds and that many tools export (PeTrack,
+pandas ``to_csv`` of a PedPy frame, other simulators)::
+
+    # fps: 25
+    id,frame,x,y
+    1,0,0.52,1.10
+
+- A header line names the columns, in any order, separated by commas, semicolons or
+  whitespace (the separator is taken from the header line). Accepted names (any case):
+  ``id`` (also ``ped_id``, ``pid``, ``person``, ``agent``, ``agent_id``),
+  ``frame`` (``fr``), ``x``, ``y``; a unit may follow the name (``x/cm``, ``x[m]``,
+  ``x (mm)``). Other columns (``z``, ``speed``, ...) are ignored.
+- Lines starting with ``#`` are comments; one of them may give the frame rate
+  (``# fps: 25``, ``# framerate: 25``, ``# frame rate = 25``); the option ``fps=``
+  overrides it, and one of the two is required. Frame ``k`` is at ``k / fps`` seconds.
+- Positions are metres unless the header's unit or the option ``unit=`` says otherwise.
+- Rows may come in any order (PedPy sorts by id, then frame).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LogError, place
+from .rows import read_table, tracks_from_rows
+from .tracks import Tracks
+
+NAME = "pedpy"
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+_ALIASES = {"id": ("id", "ped_id", "pid", "person", "agent", "agent_id"),
+            "frame": ("frame", "fr"), "x": ("x",), "y": ("y",)}
+_NAME = re.compile(r"^\s*\"?([A-Za-z_]+)\s*(?:[/\[(]\s*(m|cm|mm)\s*[\])]?)?\"?\s*$", re.I)
+_FPS = re.compile(r"^#.*?\b(?:fps|frame\s*rate|framerate)\b\s*[:=]?\s*([-+0-9.eE]+)",
+                  re.I | re.M)
+_HEAD_BYTES = 65536
+
+
+def _header(head: str) -> tuple[int, str, str | None]:
+    """Line number (1-based), text and separator of the first non-comment line."""
+    for number, line in enumerate(head.splitlines(), 1):
+        text = line.strip()
+        if text and not text.startswith("#"):
+            sep = "," if "," in text else ";" if ";" in text else None
+            return number, text, sep
+    return 0, "", None
+
+
+def _fields(text: str, sep: str | None) -> list[tuple[str, str | None]]:
+    out = []
+    for field in (text.split(sep) if sep else text.split()):
+        m = _NAME.match(field)
+        out.append((m.group(1).lower(), m.group(2)) if m else (field.strip().lower(), None))
+    return out
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """True when the first non-comment line names an id and a frame column (a missing x
+    or y is then reported by ``read`` rather than as an unknown format)."""
+    _, text, sep = _header(head.decode("utf-8-sig", "replace"))
+    names = {n for n, _ in _fields(text, sep)}
+    return all(any(a in names for a in _ALIASES[key]) for key in ("id", "frame"))
+
+
+def _columns(fields, path: Path, line: int) -> tuple[int, ...]:
+    cols = []
+    for key, aliases in _ALIASES.items():
+        hits = [i for i, (n, _) in enumerate(fields) if n in aliases]
+        if not hits:
+            found = ", ".join(n for n, _ in fields) or "nothing"
+            raise LogError(f"{place(path, line or None)}: no column {key!r} in the header; "
+                           f"expected id, frame, x, y (found {found})")
+        cols.append(hits[0])
+    return tuple(cols)
+
+
+def _frame_rate(head: str, path: Path, fps) -> float:
+    if fps is None:
+        match = _FPS.search(head)
+        if not match:
+            raise LogError(f"{place(path)}: no frame rate; add a comment line "
+                           "'# fps: <frames per second>' or give the fps option (fps=25)")
+        fps = match.group(1)
+    try:
+        value = float(fps)
+    except ValueError:
+        value = float("nan")
+    if not np.isfinite(value) or value <= 0:
+        raise LogError(f"{place(path)}: frame rate {fps!r} is not a positive number")
+    return value
+
+
+def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tracks:
+    """Read an ``id, frame, x, y`` table.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+    fps : float, optional
+        Frames per second (else from a ``# fps:`` comment).
+    unit : {'m', 'cm', 'mm'}, optional
+        Unit of x and y, overriding the header's.
+
+    Returns
+    -------
+    Tracks
+        No actions; ``metadata`` has ``fps`` and ``unit``.
+    """
+    path = Path(path)
+    with open(path, "rb") as f:
+        # utf-8-sig: spreadsheet exports start with a byte-order mark.
+        head = f.read(_HEAD_BYTES).decode("utf-8-sig", "replace")
+    line, text, sep = _header(head)
+    if not text:
+        raise LogError(f"{place(path)}: no header line; expected one naming id, frame, x, y")
+    fields = _fields(text, sep)
+    cols = _columns(fields, path, line)
+    rate = _frame_rate(head, path, fps)
+    found_unit = fields[cols[2]][1] or fields[cols[3]][1]
+    unit = unit or (found_unit.lower() if found_unit else "m")
+    if unit not in UNITS:
+        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of "
+                       f"{', '.join(UNITS)}")
+    values, lines = read_table(path, usecols=cols, names=("id", "frame", "x", "y"),
+                               delimiter=sep, skip_lines=line, n_fields=len(fields))
+    tracks = tracks_from_rows(values[:, 1], values[:, 0], values[:, 2:4] * UNITS[unit],
+                              tick_seconds=1.0 / rate, source=str(path), format=NAME,
+                              rows=lines)
+    tracks.metadata.update(fps=rate, unit=unit)
+    return tracks

@@ -1,0 +1,177 @@
+"""Deriving idle / walk / run from speed: windowed speed, hysteresis, dwell, real JuPedSim."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from replay.errors import LogError
+from replay.simlog import DERIVED_VOCABULARY, SpeedThresholds, read_log
+from replay.simlog.actions import (
+    IDLE,
+    RUN,
+    WALK,
+    absorb_short,
+    derive_actions,
+    schmitt,
+    window_speed,
+)
+from replay.simlog.validate import LogWarning
+
+
+def _path(speeds, dt=0.1):
+    """Positions (T, 1, 2) of one agent moving along x at the given speeds (T,)."""
+    x = np.concatenate([[0.0], np.cumsum(np.asarray(speeds[1:]) * dt)])
+    return np.arange(len(speeds)) * dt, np.stack([x, np.zeros_like(x)], -1)[:, None, :]
+
+
+def test_window_speed_of_constant_motion_is_exact():
+    times, pos = _path(np.full(50, 1.3))
+    speed = window_speed(times, pos, np.ones((50, 1), bool), window=1.0)
+    np.testing.assert_allclose(speed, 1.3, rtol=1e-9)
+
+
+def test_window_speed_never_reaches_across_a_gap():
+    times, pos = _path(np.full(40, 1.0))
+    valid = np.ones((40, 1), bool)
+    valid[20:25] = False
+    pos = pos.copy()
+    pos[25:] += [100.0, 0.0]  # came back far away: not movement
+    speed = window_speed(times, pos, valid, window=1.0)
+    assert np.all(speed[valid] < 1.0 + 1e-9)
+    assert np.all(speed[~valid] == 0)
+
+
+def test_single_tick_presence_has_speed_zero():
+    valid = np.zeros((5, 2), bool)
+    valid[2, 0] = True
+    valid[:, 1] = True
+    pos = np.random.default_rng(0).normal(size=(5, 2, 2))
+    assert window_speed(np.arange(5.0), pos, valid)[2, 0] == 0.0
+
+
+def test_queue_wobble_reads_as_idle_not_walking():
+    rng = np.random.default_rng(5)
+    n = 200  # 20 s at 10 fps, jittering a few centimetres a frame around one spot
+    pos = np.array([3.0, 2.0]) + rng.uniform(-0.04, 0.04, (n, 1, 2))
+    times = np.arange(n) * 0.1
+    valid = np.ones((n, 1), bool)
+    frame_to_frame = np.linalg.norm(np.diff(pos[:, 0], axis=0), axis=-1) / 0.1
+    assert np.median(frame_to_frame) > 0.3  # what a naive per-frame speed would say
+    actions = derive_actions(times, pos, valid)
+    assert (actions == IDLE).all()
+
+
+def test_hysteresis_holds_between_thresholds():
+    signal = np.array([0.0, 0.35, 0.2, 0.28, 0.2, 0.1, 0.28])[:, None]
+    valid = np.ones_like(signal, bool)
+    start = np.zeros_like(signal, int)
+    on = schmitt(signal, 0.3, 0.15, valid, start)
+    np.testing.assert_array_equal(on[:, 0], [False, True, True, True, True, False, False])
+
+
+def test_short_runs_are_absorbed_but_stretch_starts_kept():
+    states = np.array([[1, 1, 1, 2, 1, 1, 0, 0, 0, 0]]).T
+    valid = np.ones_like(states, bool)
+    out = absorb_short(states, np.arange(10) * 0.1, valid, min_dwell=0.25)
+    np.testing.assert_array_equal(out[:, 0], [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
+    # After a gap the new stretch keeps its first (short) state.
+    valid[5] = False
+    out = absorb_short(np.array([[1, 1, 1, 1, 1, 0, 2, 1, 1, 1]]).T, np.arange(10) * 0.1,
+                       valid, min_dwell=0.25)
+    assert out[6, 0] == 2
+
+
+def test_walk_run_walk_idle_sequence():
+    speeds = np.concatenate([np.zeros(20), np.full(30, 1.3), np.full(30, 3.5),
+                             np.full(30, 1.3), np.zeros(30)])
+    times, pos = _path(speeds)
+    actions = derive_actions(times, pos, np.ones((len(speeds), 1), bool))[:, 0]
+    changes = np.flatnonzero(np.diff(actions)) + 1
+    assert [int(actions[0])] + [int(actions[c]) for c in changes] == [IDLE, WALK, RUN, WALK,
+                                                                       IDLE]
+    assert np.all(np.abs(changes - [20, 50, 80, 110]) <= 6)  # within the 1 s window
+
+
+def test_thresholds_are_settable():
+    speeds = np.full(40, 1.8)
+    times, pos = _path(speeds)
+    valid = np.ones((40, 1), bool)
+    assert (derive_actions(times, pos, valid) == WALK).all()
+    brisk = SpeedThresholds(run_enter=1.7, run_exit=1.5)
+    assert (derive_actions(times, pos, valid, thresholds=brisk) == RUN).all()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"walk_exit": 0.5}, r"each exit must not exceed its enter \(walk 0\.5 <= 0\.3"),
+    ({"run_exit": 0.2}, r"walk_enter \(0\.3\) must be below run_exit \(0\.2\)"),
+    ({"window": -1.0}, r"speed threshold window must be a number >= 0, got -1\.0"),
+    ({"min_dwell": float("nan")}, r"speed threshold min_dwell must be a number >= 0"),
+])
+def test_bad_thresholds(kwargs, message):
+    with pytest.raises(LogError, match=message):
+        SpeedThresholds(**kwargs)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_ticks=st.integers(1, 40), n_agents=st.integers(1, 5))
+def test_batched_equals_per_agent_and_invalid_is_minus_one(seed, n_ticks, n_agents):
+    rng = np.random.default_rng(seed)
+    valid = rng.random((n_ticks, n_agents)) < 0.8
+    steps = rng.normal(0, rng.uniform(0.01, 0.5, (n_agents, 1)), (n_ticks, n_agents, 2))
+    pos = np.cumsum(steps, axis=0)
+    times = np.cumsum(rng.uniform(0.05, 0.2, n_ticks))
+    batched = derive_actions(times, pos, valid)
+    assert batched.dtype == np.int16
+    assert ((batched == -1) == ~valid).all()
+    for a in range(n_agents):
+        alone = derive_actions(times, pos[:, a:a + 1], valid[:, a:a + 1])
+        np.testing.assert_array_equal(batched[:, a:a + 1], alone)
+
+
+def test_recorded_actions_are_kept():
+    from pathlib import Path
+
+    grid = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "grid.rlog"
+    tracks = read_log(grid)
+    assert not tracks.actions_derived and "idle" not in tracks.vocabulary
+
+
+def test_real_jupedsim_queue_is_mostly_idle_and_does_not_flicker(tmp_path):
+    from jupedsim_runs import run_scenario
+
+    run = run_scenario("bottleneck", tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        tracks = read_log(run.path)
+    assert tracks.actions_derived and tracks.vocabulary == DERIVED_VOCABULARY
+    acts = tracks.actions
+    switches = ((acts[1:] != acts[:-1]) & tracks.valid[1:] & tracks.valid[:-1]).sum(axis=0)
+    seconds = tracks.valid.sum(axis=0) / run.fps
+    # Hysteresis + 0.5 s dwell: at most about one change a second, far fewer in practice.
+    assert np.all(switches <= np.maximum(seconds, 1)), switches
+    counts = np.bincount(acts[tracks.valid], minlength=3)
+    assert counts[WALK] > 0 and counts[IDLE] > 0, counts  # some walk, the queue waits
+
+
+def test_window_shorter_than_a_tick_is_a_central_difference():
+    times, pos = _path(np.full(10, 2.0), dt=0.5)
+    speed = window_speed(times, pos, np.ones((10, 1), bool), window=0.1)
+    np.testing.assert_allclose(speed, 2.0)
+    with pytest.raises(LogError, match=r"window must be > 0 seconds, got 0"):
+        SpeedThresholds(window=0)
+
+
+def test_thresholds_from_a_scene_table():
+    from pathlib import Path
+
+    log = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "continuous.rlog"
+    slow = read_log(log, thresholds={"walk_enter": 5.0, "walk_exit": 4.0, "run_enter": 9.0,
+                                     "run_exit": 8.0})
+    assert (slow.actions[slow.valid] == IDLE).all()
+    with pytest.raises(LogError, match=r"unknown speed threshold\(s\) walk; known: min_dwell"):
+        read_log(log, thresholds={"walk": 1.0})

@@ -1,0 +1,201 @@
+"""JuPedSim SQLite reader, against trajectories written by jupedsim itself.
+
+jupedsim (1.4) writes schema version 2. Version 1 (one ``geometry(wkt)`` row, no
+``frame_data``) and version 3 (no ``ori_x``/``ori_y``) files are derived here from a real
+run following the documented schema.
+"""
+
+import hashlib
+import shutil
+import sqlite3
+
+import numpy as np
+import pytest
+import shapely
+from jupedsim_runs import run_scenario
+
+from replay.errors import LogError
+from replay.simlog import jupedsim as reader
+
+
+@pytest.fixture(scope="session")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("jupedsim")
+    return {name: run_scenario(name, folder) for name in ("room", "bottleneck")}
+
+
+def _rows(path, columns="frame, id, pos_x, pos_y"):
+    with sqlite3.connect(path) as con:
+        return np.array(con.execute(f"SELECT {columns} FROM trajectory_data").fetchall())
+
+
+def _copy(run, tmp_path, name="copy.sqlite"):
+    out = tmp_path / name
+    shutil.copy(run.path, out)
+    return out
+
+
+def _edit(path, *sql):
+    con = sqlite3.connect(path)
+    for statement in sql:
+        con.execute(statement)
+    con.commit()
+    con.close()
+
+
+@pytest.mark.parametrize("scenario", ["room", "bottleneck"])
+def test_reads_a_real_run(runs, scenario):
+    run = runs[scenario]
+    head = run.path.read_bytes()[:65536]
+    assert reader.sniff(run.path, head)
+    tracks = reader.read(run.path)
+    rows = _rows(run.path)
+    assert tracks.format == "jupedsim" and tracks.metadata["schema_version"] == 2
+    assert tracks.n_agents == run.agents
+    assert tracks.n_ticks == run.frames_written
+    np.testing.assert_allclose(tracks.times, np.unique(rows[:, 0]) / run.fps)
+    assert tracks.valid.sum() == len(rows)
+    t = np.searchsorted(tracks.metadata["ticks"], rows[:, 0].astype(int))
+    a = np.searchsorted(tracks.agent_ids, rows[:, 1].astype(int))
+    np.testing.assert_array_equal(tracks.positions[t, a], rows[:, 2:4])
+    assert tracks.vocabulary == () and (tracks.actions == -1).all()
+    assert tracks.geometry.walkable.equals(run.walkable)
+    inside = shapely.contains_xy(tracks.geometry.walkable.buffer(1e-6),
+                                 tracks.positions[tracks.valid])
+    assert inside.all()
+
+
+def test_writer_kept_every_frame(runs):
+    # 0.01 s steps, every 10th written: frames 0, 1, ... one per 0.1 s of simulated time.
+    run = runs["bottleneck"]
+    frames = np.unique(_rows(run.path)[:, 0])
+    np.testing.assert_array_equal(frames, np.arange(frames.size))
+    assert frames.size == 61  # 6 s simulated, frame 0 included
+
+
+def test_agents_leave_through_the_exit(runs):
+    tracks = reader.read(runs["room"].path)
+    gone = ~tracks.valid[-1]
+    assert tracks.valid[0].all() and gone.any()
+    # The last position of an agent that left is at the exit side of the room.
+    last = np.where(tracks.valid, np.arange(tracks.n_ticks)[:, None], -1).max(axis=0)
+    xy = tracks.positions[last[gone], np.flatnonzero(gone)]
+    assert (xy[:, 0] > 6.5).all()
+
+
+def test_bottleneck_agents_queue(runs):
+    # After 6 s only a few of the 40 agents are through the 0.8 m door; the rest stand in
+    # front of it, barely moving over the last second (desired speed is 1.2 m/s).
+    tracks = reader.read(runs["bottleneck"].path)
+    x = tracks.positions[-1, :, 0]
+    waiting = tracks.valid[-1] & (x < 6.0) & tracks.valid[-11]
+    through = (~tracks.valid[-1]) | (x > 6.4)
+    assert waiting.sum() >= 30 and 1 <= through.sum() <= 10
+    moved = np.linalg.norm(tracks.positions[-1] - tracks.positions[-11], axis=-1)
+    speed = moved / (tracks.times[-1] - tracks.times[-11])
+    assert np.median(speed[waiting]) < 0.5
+
+
+def test_version_1_file_read_without_modifying_it(runs, tmp_path):
+    path = _copy(runs["room"], tmp_path)
+    wkt = runs["room"].walkable.wkt
+    _edit(path, "DROP TABLE geometry", "DROP TABLE frame_data",
+          "CREATE TABLE geometry(wkt TEXT NOT NULL)",
+          f"INSERT INTO geometry VALUES('{wkt}')",
+          "UPDATE metadata SET value = '1' WHERE key = 'version'")
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    tracks = reader.read(path)
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == before
+    expected = reader.read(runs["room"].path)
+    assert tracks.metadata["schema_version"] == 1
+    np.testing.assert_array_equal(tracks.positions, expected.positions)
+    assert tracks.geometry.walkable.equals(runs["room"].walkable)
+
+
+def test_version_3_file_without_orientation(runs, tmp_path):
+    path = _copy(runs["bottleneck"], tmp_path)
+    _edit(path, "ALTER TABLE trajectory_data DROP COLUMN ori_x",
+          "ALTER TABLE trajectory_data DROP COLUMN ori_y",
+          "UPDATE metadata SET value = '3' WHERE key = 'version'")
+    tracks = reader.read(path)
+    expected = reader.read(runs["bottleneck"].path)
+    assert tracks.metadata["schema_version"] == 3
+    np.testing.assert_array_equal(tracks.positions, expected.positions)
+    np.testing.assert_array_equal(tracks.valid, expected.valid)
+
+
+def test_several_geometries_are_united(runs, tmp_path):
+    path = _copy(runs["room"], tmp_path)
+    _edit(path, "INSERT INTO geometry VALUES(1, 'POLYGON ((8 2, 10 2, 10 4, 8 4, 8 2))')")
+    walkable = reader.read(path).geometry.walkable
+    assert walkable.area == pytest.approx(48 + 4)
+
+
+@pytest.mark.parametrize(("sql", "message"), [
+    ("UPDATE metadata SET value = '9' WHERE key = 'version'",
+     r"^copy\.sqlite: schema version 9 is newer than this reader \(1-3\)$"),
+    ("UPDATE metadata SET value = '0' WHERE key = 'version'",
+     r"schema version 0 is unknown; this reader knows 1-3"),
+    ("UPDATE metadata SET value = 'two' WHERE key = 'version'",
+     r"metadata version 'two' is not an integer"),
+    ("DELETE FROM metadata WHERE key = 'version'", r"metadata has no 'version'"),
+    ("DELETE FROM metadata WHERE key = 'fps'", r"metadata has no 'fps'"),
+    ("UPDATE metadata SET value = '-10' WHERE key = 'fps'",
+     r"metadata fps is '-10'; expected a positive number"),
+    ("UPDATE trajectory_data SET pos_x = 'abc' WHERE rowid = 17",
+     r"^copy\.sqlite: trajectory_data row 17: expected a number in pos_x, got 'abc'$"),
+    ("UPDATE trajectory_data SET frame = 2.5 WHERE rowid = 5",
+     r"^copy\.sqlite:5: expected an integer tick, got 2\.5$"),
+    ("INSERT INTO trajectory_data SELECT * FROM trajectory_data WHERE rowid = 3",
+     r"^copy\.sqlite:\d+: agent \d+ appears twice at tick 0 \(also at line 3\)"),
+    ("UPDATE geometry SET wkt = 'POLYGON ((0 0, 1'", r"geometry row 1: expected WKT"),
+    ("DELETE FROM trajectory_data", r"trajectory_data is empty"),
+    ("DROP TABLE metadata", r"no table 'metadata'; expected a JuPedSim trajectory file"),
+])
+def test_bad_files(runs, tmp_path, sql, message):
+    path = _copy(runs["room"], tmp_path)
+    _edit(path, sql)
+    with pytest.raises(LogError, match=message):
+        reader.read(path)
+
+
+def test_missing_column(runs, tmp_path):
+    path = _copy(runs["room"], tmp_path)
+    _edit(path, "ALTER TABLE trajectory_data RENAME COLUMN pos_y TO y")
+    with pytest.raises(LogError, match=r"trajectory_data has no column pos_y; expected frame, "
+                       r"id, pos_x, pos_y \(found frame, id, pos_x, y, ori_x, ori_y\)"):
+        reader.read(path)
+
+
+def test_truncated_file(runs, tmp_path):
+    path = tmp_path / "cut.sqlite"
+    data = runs["bottleneck"].path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(LogError, match=r"^cut\.sqlite: damaged SQLite file \(.*malformed"):
+        reader.read(path)
+
+
+def test_sniff_rejects_other_files(tmp_path, runs):
+    other = tmp_path / "other.sqlite"
+    _edit(other, "CREATE TABLE t(a)")
+    assert not reader.sniff(other, other.read_bytes()[:100])
+    text = tmp_path / "a.txt"
+    text.write_text("#framerate: 16\n1 0 0 0 0\n")
+    assert not reader.sniff(text, text.read_bytes())
+
+
+def test_unknown_option(runs):
+    with pytest.raises(LogError, match="the jupedsim reader takes no options, got fps"):
+        reader.read(runs["room"].path, fps=25)
+
+
+def test_read_log_detects_a_real_run_and_derives_actions(runs):
+    from replay.simlog import detect_format, read_log
+
+    run = runs["bottleneck"]
+    assert detect_format(run.path) == "jupedsim"
+    tracks = read_log(run.path)
+    assert tracks.actions_derived and set(tracks.vocabulary) == {"idle", "walk", "run"}
+    assert (tracks.actions[tracks.valid] >= 0).all()
+    # Nobody runs in a jammed corridor (desired speed 1.2 m/s).
+    assert not (tracks.actions == tracks.vocabulary.index("run")).any()

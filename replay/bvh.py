@@ -1,0 +1,693 @@
+"""BVH motion files: read into :class:`~replay.skeleton.Skeleton` / :class:`Clip`, write back.
+
+Conventions (see docs/bvh.md):
+
+* Every joint keeps its own channel layout (``Skeleton.channels``): any subset of the six
+  channels, in any order. ``"Zrotation Xrotation Yrotation"`` means R = Rz · Rx · Ry
+  (intrinsic, order ``"ZXY"``), angles in degrees in the file, quaternions w-x-y-z in the
+  clip. Missing rotation channels are 0°; missing position axes keep the OFFSET value.
+* ``positions[:, j]`` is the OFFSET for joints without position channels and the channel
+  values for joints with them (usually only the root).
+* Reading keeps every frame, including the artificial T-pose frame 0 of the CMU
+  conversions; :func:`has_tpose_frame` detects it and ``clip[1:]`` drops it.
+* Line endings may be LF, CRLF or lone CR, mixed in one file; indentation is free;
+  keywords are case-insensitive; joint and End Site names may contain spaces.
+
+The hierarchy is small and parsed in Python; the MOTION numbers are parsed in one
+``np.loadtxt`` call (numpy's C parser, which also checks that every line has the same
+number of columns). Only when that fails does a slow Python pass find the exact line
+and token for the error message.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import quat
+from .errors import BVHError
+from .files import atomic_output
+from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
+
+__all__ = ["channels_from_clip", "clip_from_channels", "format_bvh", "has_tpose_frame",
+           "parse_bvh", "read_bvh", "read_bvh_channels", "write_bvh"]
+
+_CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+_KNOWN_CHANNELS = ", ".join(POSITION_CHANNELS + ROTATION_CHANNELS)
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# Control bytes other than tab, LF, VT, FF and CR never occur in a text file.
+_BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f]")
+_COUNT = re.compile(r"[0-9]+")
+_NON_BLANK = re.compile(rb"\S")
+# CRLF, LF and lone CR each end one line (editors count lines the same way).
+_EOL = re.compile(rb"\r\n?|\n")
+_EOL_TEXT = re.compile(r"\r\n?|\n")
+_FRAMES = re.compile(r"frames\s*:\s*(.*)", re.IGNORECASE)
+_FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(.*)", re.IGNORECASE)
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def read_bvh(path) -> Clip:
+    """Read a BVH file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    Clip
+        ``rotations`` (F, J, 4) w-x-y-z, ``positions`` (F, J, 3), ``fps = 1 / Frame Time``.
+
+    Raises
+    ------
+    BVHError
+        The file cannot be read or is not valid BVH; the message names the line.
+    """
+    skeleton, channels, fps = read_bvh_channels(path)
+    return clip_from_channels(skeleton, channels, fps)
+
+
+def parse_bvh(text, *, source: str = "<string>") -> Clip:
+    """Parse BVH text (``str`` or ``bytes``); ``source`` names the input in messages."""
+    skeleton, channels, fps = _parse(_as_bytes(text), source)
+    return clip_from_channels(skeleton, channels, fps)
+
+
+def read_bvh_channels(path) -> tuple[Skeleton, np.ndarray, float]:
+    """Read a BVH file without converting angles.
+
+    Returns
+    -------
+    skeleton : Skeleton
+    channels : ndarray, shape (F, C)
+        The MOTION numbers as written (degrees and file units), C = total channel count.
+    fps : float
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise BVHError(f"{path.name}: cannot read: {err.strerror or err}") from err
+    return _parse(data, str(path))
+
+
+def _as_bytes(text) -> bytes:
+    if isinstance(text, bytes | bytearray | memoryview):
+        return bytes(text)
+    if isinstance(text, str):
+        return text.encode("utf-8")
+    raise TypeError(f"parse_bvh expects str or bytes, got {type(text).__name__}")
+
+
+def _decode(raw: bytes) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
+
+
+def _place(source, line=None) -> str:
+    name = os.path.basename(str(source)) or str(source)
+    return f"{name}:{line}" if line is not None else name
+
+
+def _parse(data: bytes, source: str) -> tuple[Skeleton, np.ndarray, float]:
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    if _BINARY.search(data, 0, 4096):
+        raise BVHError(f"{_place(source)}: expected a BVH text file, got binary data "
+                       f"(starts {data[:8]!r})")
+    tokens = _Tokens(data, source)
+    skeleton = _parse_hierarchy(tokens)
+    n_frames, frame_time, frames_line = _parse_motion_header(tokens)
+    n_channels = sum(len(c) for c in skeleton.channels)
+    values = _parse_frames(data, tokens.pos, tokens.line + 1, n_channels, source)
+    if len(values) != n_frames:
+        raise BVHError(f"{_place(source, frames_line)}: expected {n_frames} frames as "
+                       f"'Frames:' says, got {len(values)} data lines")
+    return skeleton, values, 1.0 / frame_time
+
+
+class _Tokens:
+    """Whitespace tokens of the hierarchy, line by line.
+
+    The lines before the first ``MOTION`` are split in one go; later lines are read one
+    at a time, so a file without MOTION is not tokenised whole. Braces are tokens of
+    their own even when glued to a name (``JOINT Hips{``).
+    """
+
+    def __init__(self, data: bytes, source: str):
+        self.data, self.source = data, source
+        self.line = 0  # number of the current line (1-based once read)
+        self._toks: list[str] = []
+        cut = data.find(b"MOTION")
+        cut = max(data.rfind(b"\n", 0, cut), data.rfind(b"\r", 0, cut)) + 1 if cut > 0 else 0
+        lines = _EOL_TEXT.split(_decode(data[:cut]).replace("{", " { ").replace("}", " } "))
+        # The chunk ends with a line break, so the split's last item is the empty rest.
+        self._ahead = [line.split() for line in reversed(lines[:-1])]
+        self.pos = cut  # byte offset just after the current line, once past the chunk
+
+    def where(self, line=None) -> str:
+        return _place(self.source, self.line if line is None else line)
+
+    def error(self, message: str, line=None) -> BVHError:
+        return BVHError(f"{self.where(line)}: {message}")
+
+    def _read_line(self) -> bool:
+        if self._ahead:
+            self._toks = self._ahead.pop()
+            self.line += 1
+            return True
+        if self.pos >= len(self.data):
+            return False
+        eol = _EOL.search(self.data, self.pos)
+        end, after = (eol.start(), eol.end()) if eol else (len(self.data), len(self.data))
+        raw = self.data[self.pos:end]
+        self.pos, self.line = after, self.line + 1
+        self._toks = _decode(raw).replace("{", " { ").replace("}", " } ").split()
+        return True
+
+    def peek(self) -> str | None:
+        """Next token (reading on to the next non-blank line), or None at end of file."""
+        while not self._toks:
+            if not self._read_line():
+                return None
+        return self._toks[0]
+
+    def next(self, expected: str) -> str:
+        tok = self.peek()
+        if tok is None:
+            raise self.error(f"expected {expected}, got end of file")
+        return self._toks.pop(0)
+
+    def peek_line(self) -> bool:
+        """Whether tokens remain on the current line."""
+        return bool(self._toks)
+
+    def take_line(self) -> list[str]:
+        """All remaining tokens of the current line."""
+        out, self._toks = self._toks, []
+        return out
+
+    def rest_of_line(self) -> list[str]:
+        """The remaining tokens of the current line up to (not including) a brace."""
+        out = []
+        while self._toks and self._toks[0] not in "{}":
+            out.append(self._toks.pop(0))
+        return out
+
+
+@dataclass
+class _Block:
+    kind: str  # "ROOT", "JOINT" or "End Site"
+    name: str
+    line: int
+    index: int  # joint index, or the parent's index for an End Site
+    offset: np.ndarray | None = None
+    channels: tuple[str, ...] | None = None
+
+    @property
+    def label(self) -> str:
+        """``JOINT 'Spine'``, ``End Site 'tip'`` or, unnamed, ``End Site of 'Spine'``."""
+        return f"{self.kind} {self.name!r}" if self.name else f"End Site of {self.parent!r}"
+
+    parent: str = ""  # for messages about an unnamed End Site
+
+
+@dataclass
+class _Hierarchy:
+    names: list[str] = field(default_factory=list)
+    parents: list[int] = field(default_factory=list)
+    offsets: list[np.ndarray] = field(default_factory=list)
+    channels: list[tuple[str, ...]] = field(default_factory=list)
+    end_sites: list[tuple[int, np.ndarray]] = field(default_factory=list)
+
+
+def _parse_hierarchy(tok: _Tokens) -> Skeleton:
+    first = tok.next("'HIERARCHY'")
+    if first.upper() != "HIERARCHY":
+        raise tok.error(f"expected 'HIERARCHY' at the start of a BVH file, got {first!r}")
+    if (root := tok.next("'ROOT'")).upper() != "ROOT":
+        raise tok.error(f"expected 'ROOT' after HIERARCHY, got {root!r}")
+    h = _Hierarchy()
+    root_line = tok.line
+    stack = [_open_block(tok, h, "ROOT", parent=-1)]
+    while stack:
+        block = stack[-1]
+        word = tok.peek()
+        if word is None or word.upper() in ("MOTION", "ROOT"):
+            got = "end of file" if word is None else repr(word)
+            raise tok.error(f"unbalanced braces: expected '}}' to close {block.label} "
+                            f"(opened at line {block.line}), got {got}")
+        tok.next("a keyword")
+        key = word.upper()
+        if word == "}":
+            _close_block(tok, h, stack.pop())
+        elif key == "OFFSET":
+            if block.offset is not None:
+                raise tok.error(f"expected one OFFSET in {block.label}, got a second one")
+            block.offset = _read_offset(tok)
+        elif key == "CHANNELS" and block.kind != "End Site":
+            if block.channels is not None:
+                raise tok.error(f"expected one CHANNELS line in {block.label}, got a "
+                                "second one")
+            block.channels = _read_channels(tok)
+            h.channels[block.index] = block.channels
+        elif key == "JOINT" and block.kind != "End Site":
+            stack.append(_open_block(tok, h, "JOINT", parent=block.index))
+        elif key == "END" and block.kind != "End Site":
+            stack.append(_open_end_site(tok, block.index, block.name))
+        else:
+            allowed = "OFFSET or '}'" if block.kind == "End Site" else \
+                "OFFSET, CHANNELS, JOINT, End Site or '}'"
+            raise tok.error(f"expected {allowed} in {block.label}, got {word!r}")
+    if tok.peek() == "}":
+        raise tok.error("unbalanced braces: expected 'MOTION' after the ROOT block, got an "
+                        "extra '}'")
+    if not any(h.channels):
+        raise tok.error("expected CHANNELS on at least one joint, got none", root_line)
+    return Skeleton(h.names, np.array(h.parents), np.array(h.offsets), h.channels,
+                    tuple(h.end_sites))
+
+
+def _open_block(tok: _Tokens, h: _Hierarchy, kind: str, *, parent: int) -> _Block:
+    line = tok.line
+    name = " ".join(tok.rest_of_line())
+    if not name:
+        got = repr(tok.take_line()[0]) if tok.peek_line() else "end of line"
+        raise tok.error(f"expected a joint name after {kind}, got {got}")
+    if name in h.names:
+        raise tok.error(f"expected unique joint names, got {name!r} twice "
+                        f"(first at joint {h.names.index(name)})")
+    _expect_open_brace(tok, f"{kind} {name}")
+    h.names.append(name)
+    h.parents.append(parent)
+    h.offsets.append(np.zeros(3))
+    h.channels.append(())
+    return _Block(kind, name, line, len(h.names) - 1)
+
+
+def _open_end_site(tok: _Tokens, parent: int, parent_name: str) -> _Block:
+    line = tok.line
+    words = tok.rest_of_line()
+    if not words or words[0].upper() != "SITE":
+        raise tok.error(f"expected 'End Site', got {' '.join(['End'] + words)!r}")
+    _expect_open_brace(tok, "End Site")
+    return _Block("End Site", " ".join(words[1:]), line, parent, parent=parent_name)
+
+
+def _expect_open_brace(tok: _Tokens, what: str) -> None:
+    got = tok.next(f"'{{' after {what}")
+    if got != "{":
+        raise tok.error(f"expected '{{' after {what}, got {got!r}")
+
+
+def _close_block(tok: _Tokens, h: _Hierarchy, block: _Block) -> None:
+    if block.offset is None:
+        raise tok.error(f"expected OFFSET in {block.label} (opened at line {block.line}), "
+                        "got '}'")
+    if block.kind == "End Site":
+        h.end_sites.append((block.index, block.offset))
+    else:
+        h.offsets[block.index] = block.offset
+
+
+def _read_offset(tok: _Tokens) -> np.ndarray:
+    words = tok.rest_of_line()
+    if len(words) != 3:
+        raise tok.error(f"expected 3 numbers after OFFSET, got {len(words)} "
+                        f"({' '.join(words)!r})")
+    return np.array([_number(tok, w, "after OFFSET") for w in words])
+
+
+def _number(tok: _Tokens, word: str, where: str) -> float:
+    if not (_NUMBER.fullmatch(word) and np.isfinite(float(word))):
+        raise tok.error(f"expected a finite number {where}, got {word!r}")
+    return float(word)
+
+
+def _read_channels(tok: _Tokens) -> tuple[str, ...]:
+    words = tok.rest_of_line()
+    if not words or not _COUNT.fullmatch(words[0]):
+        got = repr(words[0]) if words else "end of line"
+        raise tok.error(f"expected a channel count after CHANNELS, got {got}")
+    count, names = int(words[0]), words[1:]
+    if len(names) != count:
+        raise tok.error(f"expected {count} channel names after CHANNELS {count}, got "
+                        f"{len(names)} ({' '.join(names)!r})")
+    out = []
+    for name in names:
+        canonical = _CHANNEL_NAMES.get(name.lower())
+        if canonical is None:
+            raise tok.error(f"expected a channel name ({_KNOWN_CHANNELS}), got {name!r}")
+        if canonical in out:
+            raise tok.error(f"expected each channel once per joint, got {canonical} twice")
+        out.append(canonical)
+    return tuple(out)
+
+
+def _parse_motion_header(tok: _Tokens) -> tuple[int, float, int]:
+    word = tok.next("'MOTION' after the hierarchy")
+    if word.upper() != "MOTION":
+        raise tok.error(f"expected 'MOTION' after the hierarchy, got {word!r}")
+    if rest := tok.rest_of_line():
+        raise tok.error(f"expected nothing after MOTION on its line, got {' '.join(rest)!r}")
+    frames = _header_line(tok, _FRAMES, "'Frames: <count>' after MOTION")
+    if not _COUNT.fullmatch(frames):
+        raise tok.error(f"expected a whole number of frames after 'Frames:', got {frames!r}")
+    frames_line = tok.line
+    text = _header_line(tok, _FRAME_TIME, "'Frame Time: <seconds>' after 'Frames:'")
+    if not _NUMBER.fullmatch(text):
+        raise tok.error(f"expected a number of seconds after 'Frame Time:', got {text!r}")
+    frame_time = float(text)
+    if not (np.isfinite(frame_time) and frame_time > 0 and np.isfinite(1.0 / frame_time)):
+        raise tok.error(f"expected a Frame Time > 0 seconds, got {text!r}")
+    return int(frames), frame_time, frames_line
+
+
+def _header_line(tok: _Tokens, pattern: re.Pattern, expected: str) -> str:
+    if tok.peek() is None:
+        raise tok.error(f"expected {expected}, got end of file")
+    line = " ".join(tok.take_line())
+    match = pattern.fullmatch(line)
+    if match is None:
+        raise tok.error(f"expected {expected}, got {line[:60]!r}")
+    return match.group(1).strip()
+
+
+def _parse_frames(data: bytes, start: int, first_line: int, n_channels: int,
+                  source: str) -> np.ndarray:
+    """MOTION numbers (F, C) from ``data[start:]``; F comes from the data, never the header."""
+    if _NON_BLANK.search(data, start) is None:
+        raise BVHError(f"{_place(source, first_line - 1)}: expected frame data after "
+                       "'Frame Time:', got no frames (empty MOTION section)")
+    block = io.BytesIO(data)
+    block.seek(start)
+    try:
+        values = _loadtxt(block)
+    except ValueError as err:
+        if b"\r" not in data[start:]:
+            raise _frames_error(data, start, first_line, n_channels, source, err) from err
+        # loadtxt reads LF and CRLF but not lone CR: normalise (a copy, so only now).
+        try:
+            values = _loadtxt(io.BytesIO(_lf(data[start:])))
+        except ValueError as err2:
+            raise _frames_error(data, start, first_line, n_channels, source, err2) from err2
+    if values.shape[1] != n_channels or not np.isfinite(values).all():
+        raise _frames_error(data, start, first_line, n_channels, source, None)
+    return values
+
+
+def _loadtxt(block: io.BytesIO) -> np.ndarray:
+    return np.loadtxt(block, dtype=np.float64, comments=None, ndmin=2, encoding="latin-1")
+
+
+def _lf(data: bytes) -> bytes:
+    return data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+
+
+def _frames_error(data: bytes, start: int, first_line: int, n_channels: int, source: str,
+                  err: Exception | None) -> BVHError:
+    """Slow path, only after the fast parse failed: the error for the first bad line."""
+    frame = 0
+    lines = _lf(data[start:]).decode("latin-1").split("\n")
+    for line_no, line in enumerate(lines, first_line):
+        words = line.split()
+        if not words:
+            continue
+        frame += 1
+        at = f"{_place(source, line_no)}: expected"
+        for col, word in enumerate(words, 1):
+            if not (_NUMBER.fullmatch(word) and np.isfinite(float(word))):
+                kind = "a finite number" if _non_finite(word) else "a number"
+                return BVHError(f"{at} {kind} on frame line {frame}, got {word!r} "
+                                f"(value {col})")
+        if len(words) != n_channels:
+            return BVHError(f"{at} {n_channels} numbers on frame line {frame} (one per "
+                            f"channel), got {len(words)}")
+    return BVHError(f"{_place(source)}: cannot read the MOTION numbers: {err}")
+
+
+def _non_finite(word: str) -> bool:
+    """``nan``, ``inf`` and numbers too large for float64 (loadtxt reads them all)."""
+    if _NUMBER.fullmatch(word):
+        return not np.isfinite(float(word))
+    return word.lower().lstrip("+-") in ("nan", "inf", "infinity")
+
+
+# --------------------------------------------------------------------------- angles
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where each channel of a skeleton goes, as index arrays (built once per call)."""
+
+    n_channels: int
+    pos_joint: np.ndarray  # (P,) joint of each position channel
+    pos_axis: np.ndarray  # (P,) axis 0-2
+    pos_col: np.ndarray  # (P,) column in the (F, C) channel array
+    # order -> (joints (G,), columns (G, 3) with -1 for a missing rotation channel)
+    groups: dict[str, tuple[np.ndarray, np.ndarray]]
+
+
+def _layout(skeleton: Skeleton) -> _Layout:
+    pos, groups, col = [], {}, 0
+    for j, chans in enumerate(skeleton.channels):
+        axes, cols = [], []
+        for name in chans:
+            if name in POSITION_CHANNELS:
+                pos.append((j, POSITION_CHANNELS.index(name), col))
+            else:
+                axes.append(name[0])
+                cols.append(col)
+            col += 1
+        if axes:
+            # Missing rotation axes go last with angle 0, so they leave R unchanged.
+            order = "".join(axes) + "".join(a for a in "XYZ" if a not in axes)
+            groups.setdefault(order, []).append((j, cols + [-1] * (3 - len(cols))))
+    pos_arr = np.array(pos, dtype=np.int64).reshape(-1, 3)
+    return _Layout(col, pos_arr[:, 0], pos_arr[:, 1], pos_arr[:, 2],
+                   {order: (np.array([j for j, _ in g]), np.array([c for _, c in g]))
+                    for order, g in groups.items()})
+
+
+def clip_from_channels(skeleton: Skeleton, channels, fps: float) -> Clip:
+    """Build a clip from raw BVH channel values.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    channels : array_like, shape (F, C)
+        Channel values in file order, angles in degrees.
+    fps : float
+    """
+    values = np.asarray(channels, dtype=np.float64)
+    lay = _layout(skeleton)
+    if values.ndim != 2 or values.shape[1] != lay.n_channels:
+        raise BVHError(f"expected channels of shape (F, {lay.n_channels}), got {values.shape}")
+    n, n_joints = len(values), len(skeleton)
+    positions = np.repeat(skeleton.offsets[None], n, axis=0)
+    positions[:, lay.pos_joint, lay.pos_axis] = values[:, lay.pos_col]
+    if any((cols < 0).any() for _, cols in lay.groups.values()):
+        # A zero column stands in for missing rotation channels (index -1 picks it).
+        values = np.concatenate([values, np.zeros((n, 1))], axis=1)
+    if len(lay.groups) == 1 and len(next(iter(lay.groups.values()))[0]) == n_joints:
+        # Every joint rotates in the same order (most files): no scatter copy.
+        (order, (_, cols)), = lay.groups.items()
+        return Clip(skeleton, quat.from_euler(values[:, cols], order, degrees=True),
+                    positions, fps)
+    rotations = np.zeros((n, n_joints, 4))
+    rotations[..., 0] = 1.0
+    for order, (joints, cols) in lay.groups.items():
+        rotations[:, joints] = quat.from_euler(values[:, cols], order, degrees=True)
+    return Clip(skeleton, rotations, positions, fps)
+
+
+def channels_from_clip(clip: Clip) -> np.ndarray:
+    """Channel values (F, C) of a clip in its skeleton's layout, the inverse of
+    :func:`clip_from_channels` (angles in degrees, continuous from frame to frame)."""
+    lay = _layout(clip.skeleton)
+    values = np.zeros((clip.frames, lay.n_channels + 1))
+    values[:, lay.pos_col] = clip.positions[:, lay.pos_joint, lay.pos_axis]
+    for order, (joints, cols) in lay.groups.items():
+        euler = quat.to_euler(clip.rotations[:, joints], order, degrees=True)
+        full = (cols >= 0).all(axis=1)
+        euler = np.where(full[:, None], _continuous_branch(euler), _zero_last_branch(euler))
+        values[:, cols] = np.unwrap(euler, period=360.0, axis=0)
+    return values[:, :-1]
+
+
+def _wrap(deg):
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+def _other_branch(euler):
+    """The second Euler triple of the same rotation: (a + 180, 180 - b, c + 180)."""
+    return np.stack([euler[..., 0] + 180.0, 180.0 - euler[..., 1], euler[..., 2] + 180.0],
+                    axis=-1)
+
+
+def _continuous_branch(euler):
+    """Per frame, the Euler branch that continues the previous frame's.
+
+    The canonical branch (middle angle within ±90°) is kept unless it flips: a step that
+    jumps by a half turn in the first and last angle (summed steps over 270°) where the
+    other branch moves less than 90°. Anything else (a T-pose frame 0, noisy finger data)
+    stays canonical, so values within ±90° come back as the file had them. Whether to
+    switch between frames t and t+1 does not depend on the branch frame t took (the step
+    sizes are symmetric), so the choice is a cumulative parity: no loop over frames.
+    """
+    other = _other_branch(euler)
+    stay = np.abs(_wrap(np.diff(euler, axis=0))).sum(axis=-1)
+    switch = np.abs(_wrap(other[1:] - euler[:-1])).sum(axis=-1)
+    flips = np.cumsum((switch < 90.0) & (stay > 270.0), axis=0) % 2 == 1
+    flips = np.concatenate([np.zeros((1,) + flips.shape[1:], dtype=bool), flips], axis=0)
+    return np.where(flips[..., None], other, euler)
+
+
+def _zero_last_branch(euler):
+    """For joints with fewer than 3 rotation channels: the branch whose unwritten last
+    angle is 0 (the canonical one may put 180 there)."""
+    return np.where(np.abs(_wrap(euler[..., 2:])) > 90.0, _other_branch(euler), euler)
+
+
+def has_tpose_frame(clip: Clip, *, min_change_deg: float = 20.0) -> bool:
+    """Whether frame 0 is an artificial pose (CMU conversions add an integer T-pose).
+
+    True when every rotation channel of frame 0 is a whole number of degrees, frame 1's
+    are not all whole, and some joint turns by more than ``min_change_deg`` between
+    frames 0 and 1 (real capture at 30-120 fps moves far less).
+    """
+    if clip.frames < 2:
+        return False
+    angles = channels_from_clip(clip[:2])
+    rot_cols = [c for c, name in enumerate(_flat_channels(clip.skeleton))
+                if name in ROTATION_CHANNELS]
+    if not rot_cols:
+        return False
+    frac = np.abs(angles[:, rot_cols] - np.round(angles[:, rot_cols]))
+    whole = frac.max(axis=1) < 1e-6
+    change = np.degrees(quat.angle_between(clip.rotations[0], clip.rotations[1])).max()
+    return bool(whole[0] and not whole[1] and change > min_change_deg)
+
+
+def _flat_channels(skeleton: Skeleton) -> list[str]:
+    return [name for chans in skeleton.channels for name in chans]
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def write_bvh(path, clip: Clip, *, decimals: int = 6) -> None:
+    """Write a clip as BVH, atomically (a temporary file in the same folder, then
+    ``os.replace``), with each joint's channel layout and order from its skeleton.
+
+    Joints are written depth first, children in index order; End Sites follow a joint's
+    children. End Site names are not kept by :class:`Skeleton` and are written unnamed.
+    """
+    path = Path(path)
+    text = format_bvh(clip, decimals=decimals)
+    try:
+        with atomic_output(path) as tmp:
+            tmp.write_text(text, encoding="utf-8", newline="\n")
+    except OSError as err:
+        raise BVHError(f"{path.name}: cannot write: {err.strerror or err}") from err
+
+
+def format_bvh(clip: Clip, *, decimals: int = 6) -> str:
+    """The BVH text of a clip (see :func:`write_bvh`)."""
+    if not isinstance(decimals, int | np.integer) or not 0 <= decimals <= 17:
+        raise BVHError(f"expected decimals as a whole number 0-17, got {decimals!r}")
+    if clip.frames == 0:
+        raise BVHError("expected a clip with at least one frame, got none")
+    skel = clip.skeleton
+    if not any(skel.channels):
+        raise BVHError("expected a skeleton with at least one channel, got none")
+    bad = ~(np.isfinite(clip.rotations).all(axis=-1) & np.isfinite(clip.positions).all(axis=-1))
+    if bad.any():
+        frame, joint = np.argwhere(bad)[0]
+        raise BVHError(f"expected finite rotations and positions, got NaN or inf at frame "
+                       f"{frame}, joint {skel.names[joint]!r}")
+    order = _depth_first(skel)
+    lines = ["HIERARCHY"] + _hierarchy_lines(skel, order) + [
+        "MOTION", f"Frames: {clip.frames}", f"Frame Time: {_num(1.0 / clip.fps, 12)}"]
+    values = channels_from_clip(clip)
+    starts = np.cumsum([0] + [len(c) for c in skel.channels])
+    cols = np.concatenate([np.arange(starts[j], starts[j + 1]) for j in order])
+    # Rounding first and adding 0.0 turns -0.000000 into 0.000000.
+    values = np.round(values[:, cols.astype(np.int64)], decimals) + 0.0
+    row = " ".join([f"%.{decimals}f"] * values.shape[1])
+    body = ("\n".join([row] * clip.frames) + "\n") % tuple(values.ravel().tolist())
+    return "\n".join(lines) + "\n" + body
+
+
+def _depth_first(skel: Skeleton) -> list[int]:
+    children = [[] for _ in range(len(skel))]
+    for j, p in enumerate(skel.parents[1:], 1):
+        children[p].append(j)
+    order, stack = [], [0]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(reversed(children[j]))
+    return order
+
+
+def _hierarchy_lines(skel: Skeleton, order: list[int]) -> list[str]:
+    depth = np.zeros(len(skel), dtype=np.int64)
+    for j in order[1:]:
+        depth[j] = depth[skel.parents[j]] + 1
+    lines: list[str] = []
+    open_stack: list[int] = []
+    for j in order:
+        while open_stack and open_stack[-1] != skel.parents[j]:
+            _close_joint(skel, open_stack.pop(), lines)
+        name = skel.names[j]
+        # The reader joins a name's words with single spaces and splits off braces.
+        if not name or name != " ".join(name.split()) or "{" in name or "}" in name:
+            raise BVHError(f"expected joint names that read back the same (single spaces, "
+                           f"no braces, tabs or line breaks), got {name!r}")
+        ind = "\t" * int(depth[j])
+        lines += [f"{ind}{'ROOT' if j == 0 else 'JOINT'} {name}", f"{ind}{{",
+                  f"{ind}\tOFFSET {_vec(skel.offsets[j])}",
+                  f"{ind}\tCHANNELS {' '.join((str(len(skel.channels[j])),) + skel.channels[j])}"]
+        open_stack.append(j)
+    while open_stack:
+        _close_joint(skel, open_stack.pop(), lines)
+    return lines
+
+
+def _close_joint(skel: Skeleton, j: int, lines: list[str]) -> None:
+    ind = "\t" * _depth(skel, j)
+    for parent, offset in skel.end_sites:
+        if parent == j:
+            lines += [f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {_vec(offset)}",
+                      f"{ind}\t}}"]
+    lines.append(f"{ind}}}")
+
+
+def _depth(skel: Skeleton, j: int) -> int:
+    d = 0
+    while skel.parents[j] >= 0:
+        j, d = skel.parents[j], d + 1
+    return d
+
+
+def _vec(v) -> str:
+    return " ".join(_num(x) for x in v)
+
+
+def _num(x: float, precision: int | None = None) -> str:
+    """Shortest exact decimal, never in exponent form (some BVH readers reject it)."""
+    if precision is None:
+        return np.format_float_positional(float(x) + 0.0, trim="-")
+    return np.format_float_positional(float(x), precision=precision, unique=False,
+                                      fractional=False, trim="-")

@@ -1,0 +1,333 @@
+"""The native ``replay-log`` text format: read (streaming) and write.
+
+The format is specified in ``docs/log-format.md``. In short: ``# key: value`` header
+lines (the first is ``# replay-log 1``), then one comma-separated column line, then one
+row per tick and agent. ``space: grid`` rows give a cell (``col``, ``row``), ``space:
+network`` rows a ``node`` (optionally ``to`` another node at ``fraction`` of the edge),
+``space: continuous`` rows ``x``, ``y`` in metres. ``action`` (a free word) and
+``level`` columns are optional.
+
+Rows are parsed in chunks with ``numpy.loadtxt`` into compact arrays (codes for words),
+so memory grows with the arrays, not with Python objects per line. Positions are in
+metres; grid agents stand at the centre of their cell.
+
+This module is the public face (``sniff``, ``read``, ``write_native``) and the reader's
+two passes over the file; the header is parsed in :mod:`.native_header`, the data rows
+in :mod:`.native_rows`, and the written lines come from :mod:`.native_write`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LogError, place
+from ..files import atomic_output
+from .native_header import CHUNK_LINES, MAGIC, _Header, _parse_header
+from .native_rows import _check_columns, _data_chunks, _locate, _Words
+from .native_write import _header_lines, _row_blocks, _space, _tick_numbers
+from .rows import require_increasing_ticks
+from .tracks import Tracks
+from .validate import LogWarning
+
+NAME = "native"
+
+
+def sniff(path: Path, head: bytes) -> bool:
+    """True if ``head`` (the file's first bytes) starts with the ``# replay-log`` line."""
+    return head.removeprefix(b"\xef\xbb\xbf").lstrip(b" \t").startswith(MAGIC.encode())
+
+
+def read(path: Path, *, chunk_lines: int = CHUNK_LINES) -> Tracks:
+    """Read a native ``replay-log`` file into ``Tracks``.
+
+    Parameters
+    ----------
+    path : Path
+    chunk_lines : int, keyword-only
+        Lines parsed per numpy call (memory/speed trade-off; results do not depend on it).
+
+    Raises
+    ------
+    LogError
+        Naming file and line: bad header (unknown key, newer version, missing value),
+        unknown or missing column, a field that is not a number, a tick going backwards,
+        a repeated (tick, agent), a cell outside the grid, an unknown node or edge.
+    """
+    path = Path(path)
+    if not isinstance(chunk_lines, int) or chunk_lines < 1:
+        raise LogError(f"{path.name}: chunk_lines must be a whole number >= 1, "
+                       f"got {chunk_lines!r}")
+    try:
+        return _fill(path, _scan(path, chunk=chunk_lines), chunk=chunk_lines)
+    except UnicodeDecodeError as err:
+        raise LogError(f"{place(path.name, _first_bad_line(path))}: expected UTF-8 text, got "
+                       f"byte {err.object[err.start]:#04x} ({err.reason})") from err
+
+
+def _first_bad_line(path: Path) -> int | None:
+    """Number of the first line that is not valid UTF-8 (error path only)."""
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, start=1):
+            try:
+                raw.decode("utf-8")
+            except UnicodeDecodeError:
+                return number
+    return None
+
+
+class _Ids:
+    """Agent id -> index into the sorted ids of the first pass (``searchsorted``)."""
+
+    def __init__(self, ids: np.ndarray, name: str):
+        self.ids, self.name = ids, name
+
+    def encode(self, ids: np.ndarray, numbers: np.ndarray) -> np.ndarray:
+        idx = np.minimum(np.searchsorted(self.ids, ids), self.ids.size - 1)
+        new = self.ids[idx] != ids
+        if new.any():
+            i = int(np.argmax(new))
+            raise LogError(f"{place(self.name, int(numbers[i]))}: agent {ids[i]} was not in the "
+                           "file a moment ago; it changed while being read (read it again "
+                           "once the simulation has finished)")
+        return idx
+
+
+class _Ticks:
+    """Checks that ticks never decrease, across chunks, and splits a chunk into runs."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.last: tuple[int, int] | None = None  # (tick, line) of the previous row
+
+    def runs(self, ticks: np.ndarray, numbers: np.ndarray):
+        """Start index and length of each run of equal ticks in the chunk."""
+        if self.last is None:
+            require_increasing_ticks(ticks, source=self.name, rows=numbers)
+        else:
+            require_increasing_ticks(np.concatenate([[self.last[0]], ticks]), source=self.name,
+                                     rows=np.concatenate([[self.last[1]], numbers]))
+        self.last = (int(ticks[-1]), int(numbers[-1]))
+        starts = np.flatnonzero(np.diff(ticks, prepend=ticks[0] - 1))
+        return starts, np.diff(np.append(starts, ticks.size))
+
+
+@dataclass
+class _Scan:
+    """What the first pass learns: the (T, A) frame of the arrays and where rows end."""
+
+    header: _Header
+    columns: list[str]
+    column_line: int
+    tick_values: np.ndarray  # (T,) sorted
+    times: np.ndarray  # (T,) seconds
+    agent_ids: np.ndarray  # (A,) sorted
+    last_line: int  # number of the last row read (a later, growing file is not read)
+
+
+def _scan(path: Path, *, chunk: int) -> _Scan:
+    """First pass: check the header and every row's shape; collect ticks, times, agents.
+
+    Keeps nothing per row, so the second pass can write straight into arrays of the
+    final size: the reader never holds more than those arrays and one chunk.
+    """
+    name = path.name
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        header, columns, column_line = _parse_header(fh, name)
+        _check_columns(columns, header.space, name, column_line)
+        ticks, tick_runs, time_runs, agents = _Ticks(name), [], [], []
+        last_line = column_line
+        for data, numbers in _data_chunks(fh, header, columns, column_line + 1, chunk=chunk,
+                                          name=name, words=False):
+            tick = np.asarray(data["tick"])
+            starts, counts = ticks.runs(tick, numbers)
+            tick_runs.append((tick[starts], numbers[starts]))
+            if "time" in columns:
+                time_runs.append(_run_times(np.asarray(data["time"]), starts, counts, tick,
+                                            numbers, name))
+            agents.append(np.unique(data["agent"]))
+            last_line = int(numbers[-1])
+    if not agents:
+        raise LogError(f"{name}: no rows after the column line; expected at least one "
+                       f"row ({','.join(columns)})")
+    tv = np.concatenate([t for t, _ in tick_runs])
+    lines = np.concatenate([n for _, n in tick_runs])
+    first = np.flatnonzero(np.diff(tv, prepend=tv[0] - 1))  # a tick may span chunks
+    if "time" in columns:
+        times = _tick_times(tv, np.concatenate(time_runs), lines, first, name)
+    elif header.tick is None:
+        raise LogError(f"{name}: no time step; expected a '# tick: SECONDS' header line or a "
+                       "'time' column")
+    else:
+        times = tv[first].astype(np.float64) * header.tick
+    return _Scan(header, columns, column_line, tv[first], times,
+                 np.unique(np.concatenate(agents)), last_line)
+
+
+def _run_times(times, starts, counts, ticks, numbers, name) -> np.ndarray:
+    """Time of each run of equal ticks; every row of a tick must carry the same time."""
+    expected = np.repeat(times[starts], counts)
+    off = ~np.isfinite(times) | (np.abs(times - expected) > 1e-6 * np.maximum(1.0, np.abs(times)))
+    if off.any():
+        i = int(np.argmax(off))
+        raise LogError(f"{place(name, int(numbers[i]))}: time {times[i]} s differs from other "
+                       f"rows of tick {ticks[i]} ({expected[i]} s)")
+    return times[starts]
+
+
+def _tick_times(tv, tt, lines, first, name) -> np.ndarray:
+    """One time per distinct tick from per-run times; they must agree and increase."""
+    split = np.abs(tt - np.repeat(tt[first], np.diff(np.append(first, tv.size)))) > 1e-6
+    if split.any():  # a tick continued in the next chunk with another time
+        i = int(np.argmax(split))
+        raise LogError(f"{place(name, int(lines[i]))}: time {tt[i]} s differs from other rows "
+                       f"of tick {tv[i]}")
+    times = tt[first]
+    back = np.diff(times) <= 0
+    if back.any():
+        k = int(np.argmax(back)) + 1
+        raise LogError(f"{place(name, int(lines[first[k]]))}: tick {tv[first[k]]} has time "
+                       f"{times[k]} s, expected later than tick {tv[first[k - 1]]} "
+                       f"({times[k - 1]} s)")
+    return times
+
+
+class _Arrays:
+    """The dense (T, A) arrays being filled by the second pass."""
+
+    def __init__(self, scan: _Scan):
+        shape = (scan.tick_values.size, scan.agent_ids.size)
+        self.positions = np.full(shape + (2,), np.nan)
+        self.valid = np.zeros(shape, dtype=bool)
+        wanted = {"action": "action" in scan.columns,
+                  "level": "level" in scan.columns or scan.header.space == "network",
+                  "node": scan.header.space == "network"}
+        self.extra = {key: np.full(shape, fill, dtype=dtype) for key, fill, dtype, want in (
+            ("action", -1, np.int16, wanted["action"]), ("level", -1, np.int64, wanted["level"]),
+            ("node", -1, np.int32, wanted["node"]), ("to", -1, np.int32, wanted["node"]),
+            ("fraction", np.nan, np.float64, wanted["node"])) if want}
+
+    def fill(self, ti, ai, located: dict, actions) -> None:
+        self.valid[ti, ai] = True
+        self.positions[ti, ai] = located["xy"]
+        for key, arr in self.extra.items():
+            arr[ti, ai] = actions if key == "action" else located[key]
+
+
+def _duplicate_row(ti, ai, valid, n_agents) -> int | None:
+    """Index of the first row repeating a (tick, agent) pair of this or an earlier chunk."""
+    key = ti.astype(np.int64) * n_agents + ai
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    rows = np.concatenate([np.flatnonzero(valid[ti, ai]), order[1:][same]])
+    return int(rows.min()) if rows.size else None
+
+
+def _first_line_of(path, scan, tick, agent, *, chunk) -> int:
+    """Line of the first row for (tick, agent): only to name it in a message."""
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        _parse_header(fh, path.name)
+        for data, numbers in _data_chunks(fh, scan.header, scan.columns, scan.column_line + 1,
+                                          chunk=chunk, name=path.name):
+            hit = (data["tick"] == tick) & (data["agent"] == agent)
+            if hit.any():
+                return int(numbers[np.argmax(hit)])
+    return -1
+
+
+def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
+    """Second pass: parse again, writing each chunk straight into the final arrays."""
+    name, header = path.name, scan.header
+    vocab = _Words(header.actions)
+    nodes = _Words(header.network.node_ids if header.network is not None else ())
+    ids, ticks, arrays = _Ids(scan.agent_ids, name), _Ticks(name), _Arrays(scan)
+    with open(path, encoding="utf-8-sig", newline="") as fh, warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)  # the first pass has said it already
+        _parse_header(fh, name)
+        for data, numbers in _data_chunks(fh, header, scan.columns, scan.column_line + 1,
+                                          chunk=chunk, name=name):
+            keep = numbers <= scan.last_line
+            if not keep.all():  # rows appended since the first pass
+                data, numbers = data[keep], numbers[keep]
+                if not data.shape[0]:
+                    break
+            tick = np.asarray(data["tick"])
+            starts, counts = ticks.runs(tick, numbers)
+            ti = np.repeat(np.searchsorted(scan.tick_values, tick[starts]), counts)
+            ai = ids.encode(np.asarray(data["agent"]), numbers)
+            located = _locate(data, numbers, header, nodes, name)
+            if "level" in scan.columns:
+                located["level"] = data["level"]
+            actions = (vocab.encode(data["action"], numbers, name, "action").astype(np.int16)
+                       if "action" in scan.columns else None)
+            dup = _duplicate_row(ti, ai, arrays.valid, scan.agent_ids.size)
+            if dup is not None:
+                also = _first_line_of(path, scan, tick[dup], data["agent"][dup], chunk=chunk)
+                raise LogError(f"{place(name, int(numbers[dup]))}: agent {data['agent'][dup]} "
+                               f"appears twice at tick {tick[dup]} (also at line {also}); "
+                               "expected one row per tick and agent")
+            arrays.fill(ti, ai, located, actions)
+    return _tracks(scan, arrays, vocab, source=str(path))
+
+
+def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Tracks:
+    header, extra = scan.header, arrays.extra
+    metadata = {"ticks": scan.tick_values, "space": header.space, "version": header.version,
+                "header": header.extra}
+    if header.space == "network":
+        metadata["network_place"] = {key: extra.pop(key) for key in ("node", "to", "fraction")}
+    shape = arrays.valid.shape
+    if "action" in extra:
+        words, actions = vocab.words, extra.pop("action")
+        if not vocab.declared:
+            # Codes follow first appearance; sorted words make the vocabulary independent
+            # of the order of rows.
+            order = np.argsort(np.asarray(words, dtype=object))
+            remap = np.full(len(words) + 1, -1, dtype=np.int16)  # [-1] stays -1
+            remap[order] = np.arange(order.size, dtype=np.int16)
+            actions = remap[actions]
+            words = tuple(words[i] for i in order)
+    else:
+        words, actions = (), np.full(shape, -1, dtype=np.int16)
+    return Tracks(scan.agent_ids, scan.times, arrays.positions, arrays.valid, actions, words,
+                  levels=extra.pop("level", None), geometry=header.geometry(), source=source,
+                  format=NAME, actions_derived=header.actions_derived and bool(words),
+                  metadata=metadata)
+
+
+# Written here, not in native_write, and calling the helpers by this module's
+# names: a test makes _row_blocks fail mid-write to check the atomic replace.
+def write_native(path, tracks: Tracks) -> Path:
+    """Write ``tracks`` as a native log (atomically: temp file, then ``os.replace``).
+
+    Grid tracks whose positions are all cell centres are written in grid space, network
+    tracks read from a native log in network space, anything else in continuous space;
+    geometry, actions (and whether they were derived), levels and ``x-`` header keys are
+    kept. Numbers are written in Python's shortest round-trip form, so reading the file
+    back gives equal arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its folder must exist.
+    tracks : Tracks
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    path = Path(path)
+    if tracks.vocabulary and (tracks.actions[tracks.valid] < 0).any():
+        raise LogError(f"cannot write {path.name}: some valid agent-ticks have no action")
+    space, located = _space(tracks)
+    ticks, step = _tick_numbers(tracks)
+    head = _header_lines(tracks, space, step)
+    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.writelines(head)
+        for block in _row_blocks(tracks, space, located, ticks, step):
+            fh.writelines(block)
+    return path

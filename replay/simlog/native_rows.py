@@ -1,0 +1,274 @@
+"""The data section of a native ``replay-log``: chunks of rows parsed into arrays.
+
+Rows are parsed in chunks with ``numpy.loadtxt`` into structured arrays (word columns
+become int codes through :class:`_Words`); a chunk loadtxt refuses is filtered and
+diagnosed line by line, so messages name the bad line. Positions are in metres; grid
+agents stand at the centre of their cell.
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+
+import numpy as np
+
+from ..errors import LogError, place
+from .native_header import _FLOAT, _INT, _WORD, _WORDCOL, ALLOWED, COLUMN_TYPES, REQUIRED
+from .validate import LogWarning
+
+# Words are first parsed this wide (most are short); see _data_chunks.
+_NARROW = 16
+
+
+def _check_columns(columns: list[str], space: str, name: str, line: int) -> None:
+    allowed = set(REQUIRED[space]) | ALLOWED[space]
+    for col in columns:
+        if col not in allowed:
+            raise LogError(f"{place(name, line)}: unknown column {col!r} for space {space}; "
+                           f"expected some of: {', '.join(sorted(allowed))}")
+    if len(set(columns)) != len(columns):
+        dup = next(c for c in columns if columns.count(c) > 1)
+        raise LogError(f"{place(name, line)}: column {dup!r} appears twice")
+    missing = [c for c in REQUIRED[space] if c not in columns]
+    if missing:
+        raise LogError(f"{place(name, line)}: missing column(s) {', '.join(missing)}; a "
+                       f"{space} log needs {', '.join(REQUIRED[space])}")
+    if ("to" in columns) != ("fraction" in columns):
+        raise LogError(f"{place(name, line)}: columns 'to' and 'fraction' go together")
+
+
+def _diagnose(lines, numbers, columns, name) -> tuple[int, str]:
+    """Find the first bad line of a chunk loadtxt refused; return (line, message)."""
+    for text, number in zip(lines, numbers, strict=True):
+        fields = text.rstrip("\r\n").split(",")
+        if len(fields) != len(columns):
+            return number, (f"expected {len(columns)} comma-separated fields "
+                            f"({','.join(columns)}), got {len(fields)} ({text.strip()!r})")
+        for col, value in zip(columns, fields, strict=True):
+            kind = COLUMN_TYPES[col]
+            try:
+                if kind == _INT:
+                    int(value)
+                elif kind == _FLOAT:
+                    float(value)
+            except ValueError:
+                what = "an integer" if kind == _INT else "a number"
+                return number, f"column {col!r}: expected {what}, got {value.strip()!r}"
+    return numbers[0], "could not parse these lines"
+
+
+class _Words:
+    """Running vocabulary of a word column: words become int codes chunk by chunk.
+
+    Lookup is a ``searchsorted`` into the sorted raw spellings seen so far, so a chunk
+    costs O(rows log words); only spellings not seen before go through Python.
+    """
+
+    def __init__(self, declared: tuple[str, ...] = ()):
+        self.declared = bool(declared)
+        self.codes = {w: i for i, w in enumerate(declared)}  # word -> code
+        self.raw = dict(self.codes)  # spelling as found (may carry spaces) -> code
+
+    def encode(self, words: np.ndarray, numbers: np.ndarray, name: str, col: str) -> np.ndarray:
+        codes = self._lookup(words)
+        missing = codes < 0
+        if missing.any():
+            self._learn(words[missing], numbers[missing], name, col)
+            codes = self._lookup(words)
+        return codes
+
+    def _lookup(self, words: np.ndarray) -> np.ndarray:
+        if not self.raw:
+            return np.full(words.shape, -1, dtype=np.int32)
+        keys = np.asarray(sorted(self.raw), dtype=words.dtype)
+        values = np.asarray([self.raw[k] for k in keys.tolist()], dtype=np.int32)
+        idx = np.minimum(np.searchsorted(keys, words), len(keys) - 1)
+        return np.where(keys[idx] == words, values[idx], -1)
+
+    def _learn(self, words, numbers, name, col) -> None:
+        uniq, first = np.unique(words, return_index=True)
+        for raw, i in zip(uniq.tolist(), first.tolist(), strict=True):  # new spellings only
+            word = raw.strip()
+            if not word or len(raw) >= _WORD:
+                what = "nothing" if not word else f"more than {_WORD - 1} characters"
+                raise LogError(f"{place(name, int(numbers[i]))}: column {col!r}: expected a "
+                               f"word, got {what}")
+            if word not in self.codes:
+                if self.declared:
+                    raise LogError(f"{place(name, int(numbers[i]))}: {col} {word!r} is not "
+                                   f"declared; known: {', '.join(self.codes)}")
+                self.codes[word] = len(self.codes)
+            self.raw[raw] = self.codes[word]
+
+    @property
+    def words(self) -> tuple[str, ...]:
+        return tuple(self.codes)
+
+
+def _blocks(fh, first_number: int, chunk: int):
+    """Yield (raw lines, number of the first, is_last) for chunks of the data section."""
+    number = first_number
+    block = list(itertools.islice(fh, chunk))
+    while block:
+        # Read one block ahead so the final block is known even when the file's line
+        # count is an exact multiple of the chunk size.
+        following = list(itertools.islice(fh, chunk))
+        yield block, number, not following
+        number += len(block)
+        block = following
+
+
+def _loadtxt(lines, dtype):
+    return np.loadtxt(lines, delimiter=",", dtype=dtype, ndmin=1, comments=None)
+
+
+def _parse_block(block, first, columns, dtype, name, is_last):
+    """Rows of one block and their line numbers.
+
+    The fast path hands the block to loadtxt whole. Only a block that fails (blank or
+    comment lines, or a bad line) is filtered line by line and, if still refused,
+    diagnosed; a cut-off final line of the file is dropped with a warning.
+    """
+    try:
+        data = _loadtxt(block, dtype)
+        if data.shape[0] == len(block):
+            return data, np.arange(first, first + len(block), dtype=np.int64)
+    except ValueError:
+        pass
+    keep = [i for i, s in enumerate(block) if s.strip() and not s.lstrip().startswith("#")]
+    lines = [block[i] for i in keep]
+    numbers = np.asarray(keep, dtype=np.int64) + first
+    if not lines:
+        return np.zeros(0, dtype=dtype), numbers
+    try:
+        return _loadtxt(lines, dtype), numbers
+    except ValueError as err:
+        line, why = _diagnose(lines, numbers, columns, name)
+        if not (is_last and line == numbers[-1] and not lines[-1].endswith("\n")):
+            raise LogError(f"{place(name, line)}: {why}") from err
+    warnings.warn(f"{place(name, int(numbers[-1]))}: file ends mid-line ({why}); read it up "
+                  f"to line {int(numbers[-1]) - 1} and stopped there", LogWarning, stacklevel=5)
+    if len(lines) == 1:
+        return np.zeros(0, dtype=dtype), numbers[:0]
+    try:
+        return _loadtxt(lines[:-1], dtype), numbers[:-1]
+    except ValueError as err:
+        line, why = _diagnose(lines[:-1], numbers[:-1], columns, name)
+        raise LogError(f"{place(name, line)}: {why}") from err
+
+
+def _data_chunks(fh, header, columns, first_number, *, chunk, name, words=True):
+    """Yield (structured rows, line numbers) of the data section, chunk by chunk.
+
+    Word columns are parsed 16 characters wide, and again 64 wide only for a chunk where
+    a word fills the 16 (loadtxt would cut it silently): short words halve the parse
+    time. ``words=False`` parses them one character wide, for a pass that ignores them
+    but must still see them as fields.
+    """
+    wide = [k for k, c in enumerate(columns) if COLUMN_TYPES[c] == _WORDCOL]
+
+    def dtype(width):
+        return np.dtype([(c, f"U{width}" if k in wide else COLUMN_TYPES[c])
+                         for k, c in enumerate(columns)])
+
+    narrow = dtype(_NARROW if words else 1)
+    for block, first, last in _blocks(fh, first_number, chunk):
+        data, numbers = _parse_block(block, first, columns, narrow, name, last)
+        if words and data.shape[0] and any(
+                np.char.str_len(data[columns[k]]).max() >= _NARROW for k in wide):
+            data, numbers = _parse_block(block, first, columns, dtype(_WORD), name, last)
+        del block
+        if data.shape[0]:
+            yield data, numbers
+
+
+def _locate(data, numbers, header, nodes, name) -> dict:
+    """Plane positions (and levels, network places) of one chunk's rows."""
+    if header.space == "grid":
+        return {"xy": _grid_positions(data["col"], data["row"], numbers, header.grid, name)}
+    if header.space == "network":
+        return _network_positions(data, numbers, header.network, nodes, name)
+    xy = np.stack([data["x"], data["y"]], axis=-1)
+    bad = ~np.isfinite(xy).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise LogError(f"{place(name, int(numbers[i]))}: expected a finite position in "
+                       f"metres, got ({xy[i, 0]}, {xy[i, 1]})")
+    return {"xy": xy}
+
+
+def _encode_nodes(values, numbers, nodes, name, col):
+    blank = np.char.strip(values) == ""
+    codes = np.full(values.shape, -1, dtype=np.int32)
+    if col == "node" and blank.any():
+        line = int(numbers[np.argmax(blank)])
+        raise LogError(f"{place(name, line)}: column 'node': expected a node id, got nothing")
+    if (~blank).any():
+        codes[~blank] = nodes.encode(values[~blank], numbers[~blank], name, "node")
+    return codes
+
+
+def _fractions(values, numbers, name):
+    stripped = np.char.strip(values)
+    try:
+        frac = np.where(stripped == "", "nan", stripped).astype(np.float64)
+    except ValueError as err:
+        bad = [i for i, s in enumerate(stripped.tolist()) if not _is_float(s or "nan")][0]
+        raise LogError(f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
+                       f"number from 0 to 1, got {str(stripped[bad])!r}") from err
+    bad = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise LogError(f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
+                       f"from 0 to 1, got {str(stripped[i])!r}")
+    return frac
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _grid_positions(cols_, rows_, lines, grid, name):
+    outside = (cols_ < 0) | (cols_ >= grid.shape[0]) | (rows_ < 0) | (rows_ >= grid.shape[1])
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise LogError(f"{place(name, int(lines[i]))}: cell ({cols_[i]}, {rows_[i]}) is outside "
+                       f"the grid; expected col 0-{grid.shape[0] - 1}, row 0-{grid.shape[1] - 1}")
+    return grid.cell_centres(cols_, rows_)
+
+
+def _network_positions(data, numbers, network, nodes, name) -> dict:
+    """Plane positions, levels and (node, to, fraction) of agents at nodes or on edges."""
+    node = _encode_nodes(data["node"], numbers, nodes, name, "node")
+    if "to" in data.dtype.names:
+        to = _encode_nodes(data["to"], numbers, nodes, name, "to")
+        frac = _fractions(data["fraction"], numbers, name)
+    else:
+        to, frac = np.full(node.shape, -1, dtype=np.int32), np.full(node.shape, np.nan)
+    half = (to >= 0) != ~np.isnan(frac)
+    if half.any():
+        i = int(np.argmax(half))
+        raise LogError(f"{place(name, int(numbers[i]))}: 'to' and 'fraction' must both be "
+                       "given (agent on an edge) or both be empty (agent at a node)")
+    on_edge = to >= 0
+    n = len(network.node_ids)
+    known = np.zeros(n * n, dtype=bool)
+    if network.edges.size:
+        known[network.edges[:, 0] * n + network.edges[:, 1]] = True
+        known[network.edges[:, 1] * n + network.edges[:, 0]] = True
+    missing = on_edge & ~known[node * n + np.maximum(to, 0)]
+    if missing.any():
+        i = int(np.argmax(missing))
+        raise LogError(f"{place(name, int(numbers[i]))}: no edge {network.node_ids[node[i]]} - "
+                       f"{network.node_ids[to[i]]} in the header; declare it with "
+                       "'# edge: A B'")
+    f = np.where(on_edge, frac, 0.0)
+    other = np.where(on_edge, to, node)
+    xy = (1 - f[:, None]) * network.coordinates[node] + f[:, None] * network.coordinates[other]
+    levels = np.where(f < 0.5, network.levels[node], network.levels[other])
+    return {"xy": xy, "level": levels, "node": node, "to": to, "fraction": frac}

@@ -33,12 +33,15 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip check
 	touch $@
 
-# OSMesa for headless pyrender. apt-get runs only when the library is missing.
+# Headless GL for pyrender: OSMesa (the default backend) and Mesa EGL (the option).
+# apt-get runs only when a library is missing.
+GL_LIBS := libOSMesa.so:libosmesa6 libEGL.so.1:libegl1 libEGL_mesa.so.0:libegl-mesa0
 sysdeps:
-	@if ldconfig -p 2>/dev/null | grep -q 'libOSMesa\.so'; then :; else \
-		echo "installing libosmesa6 (headless OpenGL)"; \
+	@missing=""; for pair in $(GL_LIBS); do lib=$${pair%%:*}; pkg=$${pair##*:}; \
+		ldconfig -p 2>/dev/null | grep -q "$$lib" || missing="$$missing $$pkg"; done; \
+	if [ -n "$$missing" ]; then echo "installing$$missing (headless OpenGL)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
-		apt-get install -y -qq --no-install-recommends libosmesa6; fi
+		apt-get install -y -qq --no-install-recommends $$missing; fi
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis .ruff_cache

@@ -1,0 +1,585 @@
+"""Headless rendering of a static building and one merged, deforming avatar mesh.
+
+Conventions: world frame Y up, metres. A camera pose is a (4, 4) camera-to-world
+matrix in the OpenGL convention (the camera looks along its -Z axis, +Y is screen up).
+Images are (H, W, 3) uint8 RGB, row 0 at the top.
+
+The building is uploaded to the GPU once. All avatars share ONE mesh whose position
+and normal buffers are rewritten in place each frame with ``glBufferSubData``: no GL
+object is created or deleted after the first frame, which is both the fastest path
+measured (docs/bench-render.md: 0.85-0.99 of drawing static triangles, 1.6-2.5x one
+re-created node per avatar) and what keeps memory flat over long renders.
+
+This module and :mod:`replay.glcompat` are the only ones that import pyrender or
+OpenGL; they are imported lazily, after :func:`replay.glcompat.select_backend`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+
+from replay import glcompat
+from replay.errors import RenderError
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A camera: a pose and a projection.
+
+    Attributes
+    ----------
+    pose : ndarray, shape (4, 4)
+        Camera-to-world transform (OpenGL convention: looks along -Z).
+    yfov : float or None
+        Vertical field of view in radians for a perspective camera; None when
+        orthographic.
+    xmag, ymag : float or None
+        Half width and half height of the view in metres for an orthographic camera.
+    znear, zfar : float
+        Clip distances in metres (``zfar`` None: infinite, perspective only).
+    """
+
+    pose: np.ndarray
+    yfov: float | None = np.pi / 3
+    xmag: float | None = None
+    ymag: float | None = None
+    znear: float = 0.05
+    zfar: float | None = 1000.0
+
+    def __post_init__(self):
+        pose = np.asarray(self.pose, dtype=np.float64)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise RenderError(f"camera pose: expected a finite (4, 4) matrix, got {pose.shape}")
+        object.__setattr__(self, "pose", pose)
+        ortho = self.xmag is not None or self.ymag is not None
+        if ortho and (self.xmag is None or self.ymag is None or self.zfar is None):
+            raise RenderError("orthographic camera: needs xmag, ymag and a finite zfar")
+        if not ortho and (self.yfov is None or not 0 < self.yfov < np.pi):
+            raise RenderError(f"perspective camera: yfov must be in (0, pi), got {self.yfov}")
+
+    @property
+    def orthographic(self) -> bool:
+        return self.xmag is not None
+
+    @classmethod
+    def looking_at(cls, eye, target, *, up=(0.0, 1.0, 0.0), **projection) -> Camera:
+        """Camera at `eye` looking at `target`; `projection` as for the constructor."""
+        return cls(look_at(eye, target, up=up), **projection)
+
+
+def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """Camera-to-world pose of a camera at `eye` looking at `target`.
+
+    Parameters
+    ----------
+    eye, target, up : array_like, shape (3,)
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+
+    >>> look_at((0, 0, 5), (0, 0, 0))[:3, 3].tolist()
+    [0.0, 0.0, 5.0]
+    """
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    back = eye - target
+    if np.linalg.norm(back) < 1e-12:
+        raise RenderError(f"look_at: eye and target are the same point {eye.tolist()}")
+    back /= np.linalg.norm(back)
+    right = np.cross(up, back)
+    if np.linalg.norm(right) < 1e-9:
+        raise RenderError(f"look_at: up {up.tolist()} is parallel to the view direction")
+    right /= np.linalg.norm(right)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, np.cross(back, right), back, eye
+    return pose
+
+
+def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 10.0) -> Camera:
+    """Orthographic camera looking straight down, framing `bounds`.
+
+    The simulation plane's +y (world -Z) is screen up, +x is screen right. The camera
+    sits `headroom` metres above the top of `bounds`, so people standing on a floor
+    given as the bounds are still in front of it.
+
+    Parameters
+    ----------
+    bounds : array_like, shape (2, 3)
+        World-space axis-aligned box (min corner, max corner) to frame.
+    aspect : float
+        Image width / height.
+    margin : float
+        Extra border, as a fraction of the framed size.
+    headroom : float
+        Height of the camera above ``bounds``, metres (orthographic: no perspective
+        change, only what lies below it is drawn).
+    """
+    lo, hi = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+    if not (np.all(np.isfinite([lo, hi])) and np.all(hi >= lo)):
+        raise RenderError(f"top_down: bounds must be finite with max >= min, got {[lo, hi]}")
+    half = np.maximum((hi - lo) / 2, 1e-3) * (1 + margin)
+    ymag = max(half[2], half[0] / aspect)
+    centre = (lo + hi) / 2
+    height = hi[1] + headroom
+    pose = np.eye(4)
+    # Rotate -90 degrees about X: the camera's -Z points down (-Y), its +Y points to -Z.
+    pose[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
+    pose[:3, 3] = centre[0], height, centre[2]
+    depth = height - lo[1] + 1.0
+    return Camera(pose, yfov=None, xmag=ymag * aspect, ymag=ymag, znear=0.01, zfar=depth)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """A directional sun and ambient light.
+
+    Attributes
+    ----------
+    direction : (3,) float
+        Direction the sunlight travels (world frame).
+    intensity : float
+        Sun intensity (pyrender units, W/m^2 for directional lights).
+    ambient : float
+        Ambient light level, 0..1 on every channel.
+    """
+
+    direction: tuple = (-0.4, -1.0, -0.3)
+    intensity: float = 3.0
+    ambient: float = 0.35
+    color: tuple = (1.0, 1.0, 1.0)
+
+
+def vertex_normals_operator(faces, n_vertices: int) -> scipy.sparse.csr_matrix:
+    """Sparse (V, F) incidence matrix: ``op @ face_cross`` sums area-weighted normals."""
+    faces = np.asarray(faces, dtype=np.int64)
+    rows = faces.ravel()
+    cols = np.repeat(np.arange(len(faces)), 3)
+    data = np.ones(len(rows), dtype=np.float32)
+    return scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n_vertices, len(faces)))
+
+
+def vertex_normals(vertices, faces, *, operator=None) -> np.ndarray:
+    """Area-weighted unit vertex normals, vectorised.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3)
+    faces : array_like, shape (F, 3) int, counter-clockwise seen from outside
+    operator : sparse matrix, optional
+        From :func:`vertex_normals_operator`, to reuse across frames.
+
+    Returns
+    -------
+    ndarray, shape (V, 3) float32 (zero for a vertex in no face)
+    """
+    v = np.asarray(vertices, dtype=np.float32)
+    corners = np.ascontiguousarray(np.asarray(faces).T, dtype=np.intp)
+    if operator is None:
+        operator = vertex_normals_operator(faces, len(v))
+    return _normals(v, corners, operator)
+
+
+def _normals(v: np.ndarray, corners: np.ndarray, operator) -> np.ndarray:
+    # Component arrays (3, F) and a hand-written cross product: about twice as fast as
+    # np.cross on (F, 3) rows for a million faces.
+    vt = v.T
+    a = np.take(vt, corners[0], axis=1)
+    e1 = np.take(vt, corners[1], axis=1) - a
+    e2 = np.take(vt, corners[2], axis=1) - a
+    cross = np.empty((corners.shape[1], 3), dtype=np.float32)
+    cross[:, 0] = e1[1] * e2[2] - e1[2] * e2[1]
+    cross[:, 1] = e1[2] * e2[0] - e1[0] * e2[2]
+    cross[:, 2] = e1[0] * e2[1] - e1[1] * e2[0]
+    n = np.asarray(operator @ cross, dtype=np.float32)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def downsample(image, factor: int) -> np.ndarray:
+    """Average `factor` x `factor` pixel blocks (the supersampling resolve).
+
+    Parameters
+    ----------
+    image : array_like, shape (H * factor, W * factor, 3) uint8
+    factor : int
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3) uint8, each the rounded mean of its block
+    """
+    rgb = np.ascontiguousarray(image, dtype=np.uint8)
+    if factor == 1:
+        return rgb
+    from PIL import Image  # a dependency of imageio
+
+    # Pillow's box reduce: ~15x faster than a numpy mean over reshaped blocks at 720p.
+    return np.asarray(Image.fromarray(rgb).reduce(int(factor)))
+
+
+def _rgba(colors, n: int, what: str) -> np.ndarray:
+    c = np.asarray(colors, dtype=np.float32)
+    if c.ndim == 1:
+        c = np.broadcast_to(c, (n, c.shape[0]))
+    if c.ndim != 2 or c.shape[0] != n or c.shape[1] not in (3, 4):
+        raise RenderError(f"{what}: expected ({n}, 3) or ({n}, 4) colours, got {c.shape}")
+    if not np.all((c >= 0) & (c <= 1)):
+        raise RenderError(f"{what}: colours must lie in 0..1 (float RGB[A])")
+    out = np.ones((n, 4), dtype=np.float32)
+    out[:, : c.shape[1]] = c
+    return out
+
+
+def overview(bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float = 0.9,
+             azimuth: float = 0.6) -> Camera:
+    """Perspective camera that keeps the whole of `bounds` in view.
+
+    Parameters
+    ----------
+    bounds : array_like, shape (2, 3)
+        World-space box to frame.
+    aspect : float
+        Image width / height.
+    yfov : float
+        Vertical field of view, radians.
+    elevation, azimuth : float
+        View direction in radians: angle above the ground plane, and rotation about
+        +Y from the +Z side.
+    """
+    lo, hi = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+    centre, radius = (lo + hi) / 2, max(np.linalg.norm(hi - lo) / 2, 0.5)
+    half_fov = min(yfov, 2 * np.arctan(np.tan(yfov / 2) * aspect)) / 2
+    distance = radius / np.sin(half_fov)
+    direction = np.array([np.cos(elevation) * np.sin(azimuth), np.sin(elevation),
+                          np.cos(elevation) * np.cos(azimuth)])
+    return Camera(look_at(centre + distance * direction, centre), yfov=yfov,
+                  znear=max(distance - radius, 0.01) * 0.5, zfar=(distance + radius) * 2)
+
+
+def _import_pyrender():
+    try:
+        import pyrender
+    except ImportError as err:
+        raise RenderError(f"cannot import pyrender ({err}); pip install pyrender2 "
+                          f"'PyOpenGL>=3.1.9'") from err
+    return pyrender
+
+
+class Renderer:
+    """Off-screen renderer of a static building and one merged avatar mesh.
+
+    Use as a context manager (or call :meth:`close`) to free the GL context.
+
+    Parameters
+    ----------
+    building : trimesh.Trimesh or None
+        Static geometry in world coordinates, uploaded once. Its visual colours are
+        used when it has any.
+    faces : array_like, shape (F, 3) int, or None
+        Triangles of all avatars, indexing the merged vertex array (counter-clockwise
+        seen from outside). None: no avatars.
+    colors : array_like, shape (V, 3) or (V, 4), float in 0..1
+        Per-vertex avatar colour (repeat one colour per agent for agent colours);
+        V is the merged vertex count every :meth:`render` call must match.
+    width, height : int
+        Output image size in pixels.
+    backend : {"osmesa", "egl"} or None
+        Headless GL backend; see :func:`replay.glcompat.select_backend`.
+    antialias : int
+        Supersampling factor: render at ``antialias`` times the size in each axis and
+        average down (1 = off). Works the same on every backend.
+    background : sequence of 3 floats
+        Clear colour, RGB in 0..1.
+    shadows : bool
+        Directional shadows cast by the sun.
+    camera : Camera or None
+        Initial camera; None frames the building with :func:`overview`.
+    lighting : Lighting
+    """
+
+    def __init__(self, building=None, faces=None, colors=None, *, width: int = 640,
+                 height: int = 360, backend: str | None = None, antialias: int = 2,
+                 background=(1.0, 1.0, 1.0), shadows: bool = False,
+                 camera: Camera | None = None, lighting: Lighting | None = None):
+        if int(width) < 1 or int(height) < 1 or int(antialias) < 1:
+            raise RenderError(
+                f"renderer: width, height and antialias must be >= 1, got "
+                f"{width}x{height}, antialias {antialias}")
+        self.width, self.height, self.antialias = int(width), int(height), int(antialias)
+        background = _rgba(background, 1, "background")[0, :3]
+        self._offscreen = None
+        self._avatar = self._avatar_node = None
+        self._colors = np.zeros((0, 4), dtype=np.float32)
+        self._streams = None  # GL buffer names: positions, normals, colours
+        self.backend = glcompat.select_backend(backend)
+        self._pyrender = pyrender = _import_pyrender()
+        self._flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if shadows else 0
+        lighting = lighting or Lighting()
+        self._scene = pyrender.Scene(bg_color=(*background, 1.0),
+                                     ambient_light=(lighting.ambient,) * 3)
+        self._building_bounds = None
+        if building is not None:
+            self._add_building(building)
+        if faces is not None:
+            self._add_avatars(faces, colors)
+        self._add_sun(lighting)
+        self._camera_node = self._scene.add(self._pyrender.PerspectiveCamera(yfov=1.0))
+        self.camera = camera or overview(self._frame_bounds(), aspect=width / height)
+        self._offscreen = self._open_context()
+
+    # ----------------------------------------------------------------- set-up
+    def _open_context(self):
+        try:
+            return self._pyrender.OffscreenRenderer(self.width * self.antialias,
+                                                    self.height * self.antialias)
+        except Exception as err:  # GL errors arrive as many unrelated types
+            raise RenderError(
+                f"{self.backend} backend: cannot create a {self.width}x{self.height} GL "
+                f"context ({type(err).__name__}: {err}); check the GL libraries "
+                f"({glcompat.install_hint(self.backend)}) or try the other backend") from err
+
+    def _add_building(self, building) -> None:
+        import trimesh
+
+        if not isinstance(building, trimesh.Trimesh) or len(building.faces) == 0:
+            raise RenderError(
+                f"building: expected a non-empty trimesh.Trimesh, got {type(building).__name__}")
+        mesh = self._pyrender.Mesh.from_trimesh(building, smooth=False)
+        self._scene.add(mesh, name="building")
+        self._building_bounds = np.asarray(building.bounds, dtype=np.float64)
+
+    def _add_avatars(self, faces, colors) -> None:
+        if colors is None:
+            raise RenderError("avatars: faces given without per-vertex colours")
+        n = len(np.asarray(colors))
+        faces = np.asarray(faces)
+        if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
+            raise RenderError(f"avatars: expected (F, 3) integer faces, got {faces.shape} "
+                              f"{faces.dtype}")
+        if faces.size and (faces.min() < 0 or faces.max() >= n):
+            raise RenderError(f"avatars: face indices must lie in 0..{n - 1} (V = {n} "
+                              f"colours), found {faces.min()}..{faces.max()}")
+        self._colors = _rgba(colors, n, "avatars")
+        # Positions and normals, each contiguous: sent to GL as they are every frame.
+        self._stream = np.zeros((2, n, 3), dtype=np.float32)
+        self._stream[1, :, 1] = 1.0
+        self._faces = faces.astype(np.uint32)
+        self._corners = np.ascontiguousarray(faces.T, dtype=np.intp)
+        self._normals_op = vertex_normals_operator(faces, n)
+        if n == 0 or len(faces) == 0:
+            return  # nothing to draw; render() still checks V == 0
+        self._avatar = self._pyrender.Primitive(
+            positions=self._stream[0], normals=self._stream[1], color_0=self._colors,
+            indices=self._faces,
+            material=self._pyrender.MetallicRoughnessMaterial(
+                metallicFactor=0.0, roughnessFactor=0.8))
+        self._avatar_node = self._scene.add(self._pyrender.Mesh([self._avatar]), name="avatars")
+
+    def _add_sun(self, lighting: Lighting) -> None:
+        direction = np.asarray(lighting.direction, dtype=np.float64)
+        light = self._pyrender.DirectionalLight(color=lighting.color,
+                                                intensity=lighting.intensity)
+        up = (0.0, 0.0, 1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else None
+        pose = look_at(-direction, (0, 0, 0), **({"up": up} if up else {}))
+        self._scene.add(light, pose=pose)
+
+    def _frame_bounds(self) -> np.ndarray:
+        if self._building_bounds is not None:
+            return self._building_bounds
+        return np.array([[-5.0, 0.0, -5.0], [5.0, 2.0, 5.0]])
+
+    # ---------------------------------------------------------------- per frame
+    @property
+    def n_vertices(self) -> int:
+        """V, the merged avatar vertex count :meth:`render` expects."""
+        return len(self._colors)
+
+    @property
+    def camera(self) -> Camera:
+        return self._camera
+
+    @camera.setter
+    def camera(self, camera: Camera) -> None:
+        if not isinstance(camera, Camera):
+            raise RenderError(f"camera: expected a replay.render.Camera, got "
+                              f"{type(camera).__name__}")
+        pr = self._pyrender
+        if camera.orthographic:
+            gl_camera = pr.OrthographicCamera(xmag=camera.xmag, ymag=camera.ymag,
+                                              znear=camera.znear, zfar=camera.zfar)
+        else:
+            gl_camera = pr.PerspectiveCamera(yfov=camera.yfov, znear=camera.znear,
+                                             zfar=camera.zfar)
+        # Swapping the node's camera object creates no GL state.
+        self._camera_node.camera = gl_camera
+        self._scene.set_pose(self._camera_node, camera.pose)
+        self._camera = camera
+
+    def set_colors(self, colors) -> None:
+        """Replace the per-vertex avatar colours, shape (V, 3) or (V, 4), or one colour."""
+        self._colors = _rgba(colors, self.n_vertices, "set_colors")
+        if self._streams is not None:
+            self._send(self._streams[2], self._colors)
+        elif self._avatar is not None:
+            self._avatar.color_0 = self._colors
+
+    def render(self, vertices=None, normals=None, *, camera: Camera | None = None) -> np.ndarray:
+        """Draw one frame.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (V, 3), or None
+            Avatar vertex positions this frame, world frame. None keeps the last
+            frame's avatars (nothing is sent to GL), e.g. to draw the same instant from
+            another camera; required on the first frame when there are avatars.
+        normals : array_like, shape (V, 3), optional
+            Unit vertex normals; computed from the faces when omitted.
+        camera : Camera, optional
+            Becomes the current camera.
+
+        Returns
+        -------
+        ndarray, shape (height, width, 3) uint8
+        """
+        if self._offscreen is None:
+            raise RenderError("renderer: render() after close()")
+        if camera is not None:
+            self.camera = camera
+        self._update_avatars(vertices, normals)
+        try:
+            color, _ = self._offscreen.render(self._scene, flags=self._flags)
+        except Exception as err:  # PyOpenGL raises GLError, EGLError, ctypes errors ...
+            raise RenderError(f"{self.backend} backend: drawing failed "
+                              f"({type(err).__name__}: {err})") from err
+        if self._streams is None and self._avatar is not None:
+            self._adopt_buffers()
+        return self._downsample(color)
+
+    def _update_avatars(self, vertices, normals) -> None:
+        n = self.n_vertices
+        if vertices is None:
+            if n and self._avatar is not None and self._avatar._vaid is None:
+                raise RenderError(f"render: expected ({n}, 3) avatar vertices for the first "
+                                  f"frame, got None")
+            return
+        v = self._checked(vertices, n, "vertices")
+        if self._avatar is None:
+            return
+        positions, normal = self._stream
+        positions[:] = v
+        if normals is None:
+            normal[:] = _normals(positions, self._corners, self._normals_op)
+        else:
+            normal[:] = self._checked(normals, n, "normals")
+        if self._flags:
+            self._refresh_bounds()
+        if self._streams is None:
+            # Not in the GL context yet: the first draw uploads the primitive's arrays.
+            self._avatar.positions, self._avatar.normals = positions, normal
+        else:
+            self._send(self._streams[0], positions)
+            self._send(self._streams[1], normal)
+
+    @staticmethod
+    def _checked(values, n: int, what: str) -> np.ndarray:
+        a = np.asarray(values)
+        if a.shape != (n, 3):
+            raise RenderError(f"render: expected ({n}, 3) avatar {what}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
+            raise RenderError(f"render: avatar {what} are not finite (first at vertex {bad})")
+        return a
+
+    def _adopt_buffers(self) -> None:
+        """Give the avatar's position, normal and colour attributes a buffer each.
+
+        pyrender interleaves all attributes in one buffer; rewriting it would mean a
+        strided copy of every vertex each frame. After the first draw the avatar's
+        vertex array object is pointed at three buffers of our own instead (created
+        once, freed with the primitive), so a frame sends two contiguous arrays.
+        """
+        from OpenGL import GL
+
+        prim = self._avatar
+        self._offscreen._platform.make_current()
+        names = [int(b) for b in np.atleast_1d(GL.glGenBuffers(3))]
+        GL.glBindVertexArray(prim._vaid)
+        # Attribute locations as pyrender assigns them: position, normal, colour.
+        arrays = (self._stream[0], self._stream[1], self._colors)
+        for location, (name, data) in enumerate(zip(names, arrays, strict=True)):
+            GL.glBindBuffer(GL.GL_ARRAY_BUFFER, name)
+            GL.glBufferData(GL.GL_ARRAY_BUFFER, data.nbytes, data, GL.GL_DYNAMIC_DRAW)
+            GL.glVertexAttribPointer(location, data.shape[1], GL.GL_FLOAT, GL.GL_FALSE, 0,
+                                     ctypes.c_void_p(0))
+        GL.glBindVertexArray(0)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[0])
+        GL.glBufferData(GL.GL_ARRAY_BUFFER, 0, None, GL.GL_STATIC_DRAW)  # free the old copy
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+        prim._buffers.extend(names)  # pyrender deletes them with the primitive
+        self._streams = names
+
+    def _send(self, name: int, data: np.ndarray) -> None:
+        from OpenGL import GL
+
+        self._offscreen._platform.make_current()
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, name)
+        GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, data.nbytes, data)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def _refresh_bounds(self) -> None:
+        # The shadow camera is placed from the scene bounds, which pyrender caches.
+        v = self._stream[0]
+        self._avatar._bounds = np.stack([v.min(axis=0), v.max(axis=0)])
+        self._avatar_node.mesh._bounds = None
+        self._scene._bounds = None
+
+    def _downsample(self, color: np.ndarray) -> np.ndarray:
+        return downsample(color[:, :, :3], self.antialias)
+
+    # ------------------------------------------------------------ diagnostics
+    def gl_objects(self) -> dict:
+        """GL state counts, to check that nothing is re-created per frame.
+
+        Returns
+        -------
+        dict
+            ``programs``: compiled shader programs held by pyrender's cache;
+            ``avatar_vao`` and ``avatar_buffers``: the avatar mesh's GL names (None
+            before the first frame).
+        """
+        renderer = self._offscreen._renderer if self._offscreen else None
+        programs = len(renderer._program_cache._program_cache) if renderer else 0
+        prim = self._avatar
+        return {
+            "programs": programs,
+            "avatar_vao": None if prim is None else prim._vaid,
+            "avatar_buffers": None if prim is None else tuple(int(b) for b in prim._buffers),
+        }
+
+    # --------------------------------------------------------------- clean-up
+    def close(self) -> None:
+        """Free the GL context (idempotent)."""
+        if self._offscreen is None:
+            return
+        offscreen, self._offscreen = self._offscreen, None
+        import OpenGL.contextdata
+
+        try:
+            offscreen._platform.make_current()
+            key = OpenGL.contextdata.getContext()
+            offscreen.delete()
+        except Exception as err:
+            raise RenderError(f"{self.backend} backend: closing the GL context failed "
+                              f"({type(err).__name__}: {err})") from err
+        # PyOpenGL keeps arrays per context; drop them so a new context reusing the
+        # address starts clean and nothing accumulates over many renderers.
+        OpenGL.contextdata.cleanupContext(key)
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

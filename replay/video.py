@@ -1,0 +1,242 @@
+"""Frame writers: an MP4 file or a folder of numbered PNGs.
+
+Both are context managers that write under a temporary name in the destination
+folder and move the result to its final name only when the ``with`` block ends
+normally. An exception or Ctrl-C inside the block removes the temporary output, so a
+half-written video never sits under the final name.
+
+Frames are (H, W, 3) uint8 RGB arrays, all of one size.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from replay.errors import RenderError, place
+
+
+def _check_frame(frame, size, where: str) -> np.ndarray:
+    a = np.asarray(frame)
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
+        raise RenderError(f"{where}: expected an (H, W, 3) uint8 frame, got {a.shape} {a.dtype}")
+    if size is not None and a.shape[:2] != size:
+        raise RenderError(f"{where}: frame size changed from {size[1]}x{size[0]} to "
+                          f"{a.shape[1]}x{a.shape[0]}")
+    return a
+
+
+class _Writer:
+    """Common life cycle: open a temporary target, commit or discard it on exit."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.count = 0
+        self._size = None
+        self._done = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def close(self) -> None:
+        """Finish writing and move the output to its final name."""
+        if self._done:
+            return
+        self._done = True
+        try:
+            self._finish()
+        except BaseException:
+            self._discard()
+            raise
+
+    def abort(self) -> None:
+        """Stop and remove the temporary output; nothing appears under the final name."""
+        if self._done:
+            return
+        self._done = True
+        self._discard()
+
+
+class MP4Writer(_Writer):
+    """Write frames to an H.264 MP4 with imageio-ffmpeg.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name (``.mp4``); its folder must exist.
+    fps : float
+        Frames per second.
+    quality : float
+        imageio-ffmpeg's 1..10 scale, 10 best; for libx264 it becomes
+        ``-crf int((1 - quality / 10) * 51)``, so 7 is CRF 15 and 5 is CRF 25.
+    codec : str
+        ffmpeg video codec.
+
+    Notes
+    -----
+    ``yuv420p`` (what players expect) needs an even width and height; the frame size
+    is never changed behind your back (``macro_block_size=1``).
+    """
+
+    def __init__(self, path, *, fps: float = 25.0, quality: float = 7.0,
+                 codec: str = "libx264"):
+        super().__init__(path)
+        if not fps > 0:
+            raise RenderError(f"{place(path)}: fps must be > 0, got {fps}")
+        if not 1 <= quality <= 10:
+            raise RenderError(f"{place(path)}: quality must be in 1..10, got {quality}")
+        if not self.path.parent.is_dir():
+            raise RenderError(f"{place(path)}: output folder {self.path.parent} does not exist")
+        self.fps, self.quality, self.codec = float(fps), float(quality), codec
+        # Named, not created: ffmpeg creates it with the user's usual permissions.
+        self._tmp = self.path.parent / f".{self.path.stem}.{secrets.token_hex(4)}.partial.mp4"
+        self._writer = None
+
+    def write(self, frame) -> None:
+        """Append one (H, W, 3) uint8 frame."""
+        a = _check_frame(frame, self._size, place(self.path))
+        if self._writer is None:
+            self._open(a.shape[:2])
+        try:
+            self._writer.append_data(a)
+        except Exception as err:
+            raise RenderError(f"{place(self.path)}: ffmpeg failed at frame {self.count} "
+                              f"({err})") from err
+        self.count += 1
+
+    def _open(self, size) -> None:
+        height, width = size
+        if width % 2 or height % 2:
+            raise RenderError(f"{place(self.path)}: MP4 (yuv420p) needs an even width and "
+                              f"height, got {width}x{height}")
+        import imageio.v2 as imageio
+
+        self._size = size
+        try:
+            self._writer = imageio.get_writer(
+                self._tmp, format="FFMPEG", mode="I", fps=self.fps, codec=self.codec,
+                quality=self.quality, macro_block_size=1, pixelformat="yuv420p",
+                ffmpeg_log_level="error")
+        except (ImportError, RuntimeError, ValueError) as err:
+            raise RenderError(f"{place(self.path)}: cannot start the MP4 writer ({err}); "
+                              f"pip install imageio imageio-ffmpeg") from err
+
+    def _finish(self) -> None:
+        if self._writer is None:
+            raise RenderError(f"{place(self.path)}: no frames were written")
+        self._writer.close()
+        self._verify()
+        os.replace(self._tmp, self.path)
+
+    def _verify(self) -> None:
+        # imageio does not report ffmpeg's exit status (a bad codec, a full disk): count
+        # the packets of the finished file, without decoding, before calling it done.
+        import imageio_ffmpeg
+
+        probe = subprocess.run(
+            [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-i",
+             str(self._tmp), "-map", "0:v:0", "-c", "copy", "-f", "null", "-"],
+            capture_output=True, text=True, timeout=600)
+        counts = re.findall(r"frame=\s*(\d+)", probe.stderr)
+        found = int(counts[-1]) if counts else 0
+        if probe.returncode != 0 or found != self.count:
+            last = (probe.stderr.strip().splitlines() or ["no output"])[-1]
+            raise RenderError(f"{place(self.path)}: ffmpeg wrote {found} of {self.count} "
+                              f"frames ({self.codec}: {last})")
+
+    def _discard(self) -> None:
+        try:
+            if self._writer is not None:
+                self._writer.close()
+        except Exception:  # ffmpeg may already be gone (Ctrl-C reaches it too)
+            pass
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+
+class PNGWriter(_Writer):
+    """Write frames as numbered PNGs into a folder.
+
+    Frames go to a hidden temporary folder inside `path` and are moved to
+    ``{prefix}{index:05d}.png`` when the writer closes. Existing files of the same
+    names are replaced; other files in the folder are left alone.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination folder; created if missing (its parent must exist).
+    prefix : str
+        File name before the frame number.
+    start : int
+        Number of the first frame.
+    """
+
+    def __init__(self, path, *, prefix: str = "frame_", start: int = 0):
+        super().__init__(path)
+        if not self.path.parent.is_dir():
+            raise RenderError(f"{place(path)}: parent folder {self.path.parent} does not exist")
+        if self.path.exists() and not self.path.is_dir():
+            raise RenderError(f"{place(path)}: expected a folder for PNG frames, found a file")
+        self._created = not self.path.exists()
+        self.path.mkdir(exist_ok=True)
+        self.prefix, self.start = prefix, int(start)
+        self._tmp = Path(tempfile.mkdtemp(dir=self.path, prefix=".partial-"))
+        self.files: list[Path] = []
+
+    def write(self, frame) -> None:
+        """Add one (H, W, 3) uint8 frame."""
+        a = _check_frame(frame, self._size, place(self.path))
+        self._size = a.shape[:2]
+        import imageio.v3 as iio
+
+        iio.imwrite(self._tmp / self._name(self.count), a)
+        self.count += 1
+
+    def _name(self, i: int) -> str:
+        return f"{self.prefix}{self.start + i:05d}.png"
+
+    def _finish(self) -> None:
+        if self.count == 0:
+            raise RenderError(f"{place(self.path)}: no frames were written")
+        for i in range(self.count):
+            target = self.path / self._name(i)
+            os.replace(self._tmp / self._name(i), target)
+            self.files.append(target)
+        self._tmp.rmdir()
+
+    def _discard(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        if self._created:
+            try:
+                self.path.rmdir()  # only if still empty: never remove a user's files
+            except OSError:
+                pass
+
+
+def open_writer(path, *, fps: float = 25.0, quality: float = 7.0) -> _Writer:
+    """A writer chosen by the destination: a ``.mp4`` file, else a PNG folder.
+
+    A path ending in a separator, or an existing folder, or one without a suffix means
+    numbered PNGs in that folder.
+    """
+    text = os.fspath(path)
+    p = Path(text)
+    if p.suffix.lower() == ".mp4" and not text.endswith(("/", os.sep)):
+        return MP4Writer(p, fps=fps, quality=quality)
+    if p.suffix and not text.endswith(("/", os.sep)) and not p.is_dir():
+        raise RenderError(f"{place(p)}: unknown output type {p.suffix!r}; expected a .mp4 "
+                          f"file or a folder (ending in /) for PNG frames")
+    return PNGWriter(p)

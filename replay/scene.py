@@ -22,7 +22,65 @@ SCENE_VERSION = 1
 ASSETS = Path(os.environ.get("REPLAY_ASSETS", Path(__file__).resolve().parents[1] / "assets"))
 CATALOGS = {"default": "catalog.toml", "cmu": "cmu_catalog.toml"}
 _KEYS = {"version", "log", "log_format", "log_options", "catalog", "thresholds",
-         "animation", "actions"}
+         "animation", "actions", "building", "render", "camera"}
+CAMERAS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
+COLORS = ("id", "action", "speed")
+
+
+@dataclass(frozen=True)
+class BuildingOptions:
+    """[building]: a mesh file, or (without one) walls built from the log's geometry."""
+
+    mesh: Path | None = None  # OBJ, glTF/GLB, STL, PLY
+    units: float = 1.0  # metres per mesh unit
+    up: str = "y"  # the mesh's up axis: "y" or "z"
+    wall_height: float = 2.5  # metres, for walls built from the log
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """[render]: image size and quality, time range, looks."""
+
+    width: int = 1280
+    height: int = 720
+    antialias: int = 2  # supersampling factor (1 = off)
+    quality: float = 7.0  # MP4 quality 1..10
+    start: float | None = None  # seconds on the log's clock (default: its first tick)
+    end: float | None = None  # (default: its last tick)
+    backend: str | None = None  # "osmesa" (default) or "egl"; PYOPENGL_PLATFORM wins
+    shadows: bool = False
+    background: tuple = (1.0, 1.0, 1.0)
+    color: str = "id"  # agent shirts: "id", "action" or "speed"
+    skinning: str = "linear"  # or "dual_quaternion"
+
+    def __post_init__(self):
+        if self.color not in COLORS:
+            raise ValueError(f"color must be one of {', '.join(COLORS)}, got {self.color!r}")
+        if self.width % 2 or self.height % 2 or self.width < 2 or self.height < 2:
+            raise ValueError(f"width and height must be even and positive (MP4 needs it), "
+                             f"got {self.width}x{self.height}")
+
+
+@dataclass(frozen=True)
+class CameraOptions:
+    """[camera]: where the view comes from."""
+
+    kind: str = "overview"  # overview, top_down, fixed, orbit, follow, first_person
+    eye: tuple | None = None  # world metres, for "fixed"
+    target: tuple | None = None
+    agent: int | None = None  # agent id, for "follow" and "first_person"
+    yfov: float = 45.0  # degrees
+    distance: float = 5.0  # "follow": metres behind the agent ...
+    height: float = 2.0  # ... and above it
+    orbit_seconds: float = 40.0  # "orbit": one turn
+
+    def __post_init__(self):
+        if self.kind not in CAMERAS:
+            raise ValueError(f"kind must be one of {', '.join(CAMERAS)}, got {self.kind!r}")
+        if self.kind == "fixed" and (self.eye is None or self.target is None):
+            raise ValueError("a fixed camera needs eye = [x, y, z] and target = [x, y, z]")
+        if self.kind in ("follow", "first_person") and self.agent is None:
+            raise ValueError(f"a {self.kind} camera needs agent = <id>")
 
 
 @dataclass(frozen=True)
@@ -37,6 +95,9 @@ class Scene:
     thresholds: SpeedThresholds = SpeedThresholds()
     animation: AnimationOptions = AnimationOptions()
     actions: dict = field(default_factory=dict)
+    building: BuildingOptions = BuildingOptions()
+    render: RenderOptions = RenderOptions()
+    camera: CameraOptions = CameraOptions()
 
 
 def load_scene(path, *, catalog: str | None = None) -> Scene:
@@ -87,7 +148,20 @@ def _parse(path: Path) -> Scene:
         animation=_options(AnimationOptions, _table(spec, "animation", name), name,
                            "animation"),
         actions=actions,
+        building=_building(_table(spec, "building", name), base, name),
+        render=_options(RenderOptions, _table(spec, "render", name), name, "render"),
+        camera=_options(CameraOptions, _table(spec, "camera", name), name, "camera"),
     )
+
+
+def _building(values: dict, base: Path, name: str) -> BuildingOptions:
+    values = dict(values)
+    if "mesh" in values:
+        if not isinstance(values["mesh"], str):
+            raise SceneError(f"{name}: [building] mesh must be a file path, got "
+                             f"{values['mesh']!r}")
+        values["mesh"] = base / values["mesh"]
+    return _options(BuildingOptions, values, name, "building")
 
 
 def _table(spec: dict, key: str, name: str) -> dict:
@@ -98,17 +172,45 @@ def _table(spec: dict, key: str, name: str) -> dict:
 
 
 def _options(cls, values: dict, name: str, section: str):
+    """``cls(**values)`` with each value checked against the type of its default."""
     known = {f.name: f for f in fields(cls)}
     for key, value in values.items():
         if key not in known:
             raise SceneError(f"{name}: [{section}] unknown key {key!r}; known: "
                              f"{', '.join(known)}")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise SceneError(f"{name}: [{section}] {key} must be a number, got {value!r}")
+        if not _fits(value, known[key].default):
+            raise SceneError(f"{name}: [{section}] {key} must be {_kind(known[key].default)}, "
+                             f"got {value!r}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     try:
         return cls(**values)
     except Exception as err:  # the dataclass's own validation, e.g. SpeedThresholds
         raise SceneError(f"{name}: [{section}] {err}") from err
+
+
+def _fits(value, default) -> bool:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int | float):
+        return number and (not isinstance(default, int) or isinstance(value, int)
+                           or float(value).is_integer())
+    if isinstance(default, str):
+        return isinstance(value, str)
+    if isinstance(default, tuple) or default is None:
+        return value is None or number or isinstance(value, str) or (
+            isinstance(value, list) and all(isinstance(v, int | float) for v in value))
+    return isinstance(value, type(default))
+
+
+def _kind(default) -> str:
+    if isinstance(default, bool):
+        return "true or false"
+    if isinstance(default, int | float):
+        return "a whole number" if isinstance(default, int) else "a number"
+    if isinstance(default, str):
+        return "a string"
+    return "a number, a string or a list of numbers"
 
 
 def _catalog_path(value, base: Path, name: str) -> Path:

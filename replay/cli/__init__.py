@@ -17,7 +17,7 @@ from .. import __version__
 from ..errors import ReplayError
 
 # Command groups, in the order --help lists them.
-GROUPS = ("bvh", "log", "animation")
+GROUPS = ("bvh", "log", "animation", "render")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,147 @@
+"""``replay render``, ``replay frame`` and ``replay snapshot``: a scene to pictures.
+
+    replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
+    replay frame SCENE --time T -o frame.png [options]
+    replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
+"""
+
+from __future__ import annotations
+
+import sys
+import time as clock
+from pathlib import Path
+
+from ..errors import SceneError
+from ..scene import CAMERAS, COLORS, load_scene
+from ..snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
+
+_SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
+
+
+def register(subparsers) -> None:
+    render = subparsers.add_parser(
+        "render", help="render a scene to an MP4 video or a folder of PNG frames",
+        description="Render a scene (or a bare log) to MP4 (a .mp4 path) or numbered PNG "
+        "frames (a folder path ending in /). The file appears under its name only once "
+        "complete; Ctrl-C leaves none.")
+    render.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    render.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="renders/NAME.mp4, or DIR/ for PNG frames")
+    render.add_argument("--start", type=float, metavar="S", help="first second to render")
+    render.add_argument("--end", type=float, metavar="S", help="last second to render")
+    _view_options(render)
+    render.set_defaults(func=_render)
+
+    frame = subparsers.add_parser(
+        "frame", help="render the single frame at a time to PNG",
+        description="Render only the frame nearest --time (seconds on the log's clock).")
+    frame.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    frame.add_argument("--time", type=float, required=True, metavar="T")
+    frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
+    _view_options(frame)
+    frame.set_defaults(func=_frame)
+
+    snap = subparsers.add_parser(
+        "snapshot", help="compare frames with golden images (image regression tests)",
+        description="Render the frames at --times and compare each with the golden image "
+        "in --golden (one verdict line per frame, a diff image per mismatch, exit 1 on any "
+        "mismatch). --update (re)writes the golden images.")
+    snap.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    snap.add_argument("--times", required=True, metavar="T1,T2,...",
+                      help="comma-separated seconds")
+    snap.add_argument("--golden", type=Path, required=True, metavar="DIR")
+    snap.add_argument("--update", action="store_true", help="write the golden images")
+    snap.add_argument("--tolerance", type=float, default=TOLERANCE, metavar="SHARE",
+                      help=f"share of pixels allowed to differ (default {TOLERANCE})")
+    snap.add_argument("--pixel-threshold", type=int, default=PIXEL_THRESHOLD, metavar="N",
+                      help="channel difference (0-255) above which a pixel differs "
+                      f"(default {PIXEL_THRESHOLD})")
+    _view_options(snap)
+    snap.set_defaults(func=_snapshot)
+
+
+def _view_options(p) -> None:
+    p.add_argument("--width", type=int, help="image width in pixels (even)")
+    p.add_argument("--height", type=int, help="image height in pixels (even)")
+    p.add_argument("--fps", type=float, help="output frame rate (the animation's)")
+    p.add_argument("--camera", choices=CAMERAS, help="camera kind")
+    p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
+    p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
+    p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
+    p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
+    p.add_argument("--catalog", metavar="CATALOG", help="motion catalog name or path")
+
+
+def _scene(args):
+    from dataclasses import replace
+
+    from ..pipeline import with_overrides
+
+    scene = load_scene(args.scene, catalog=args.catalog)
+    if args.fps is not None:
+        scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
+    kind = args.camera
+    try:
+        return with_overrides(scene, width=args.width, height=args.height,
+                              antialias=args.antialias, backend=args.backend,
+                              color=args.color, kind=kind, agent=args.agent,
+                              start=getattr(args, "start", None), end=getattr(args, "end", None))
+    except ValueError as err:
+        raise SceneError(f"{args.scene.name}: {err}") from err
+
+
+def _renderer(args):
+    from ..pipeline import SceneRenderer
+
+    return SceneRenderer(_scene(args))
+
+
+def _render(args) -> int:
+    from tqdm import tqdm
+
+    from ..video import open_writer
+
+    with _renderer(args) as r:
+        frames = r.frames()
+        start = clock.perf_counter()
+        with open_writer(args.output, fps=r.animation.options.fps,
+                         quality=r.options.quality) as writer, \
+                tqdm(total=len(frames), unit="frame", file=sys.stderr,
+                     disable=None, desc="rendering") as bar:
+            n = r.render_to(writer, frames, progress=bar)
+        seconds = clock.perf_counter() - start
+    print(f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
+          f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
+          f"({n / max(seconds, 1e-9):.1f} frames/s)")
+    return 0
+
+
+def _frame(args) -> int:
+    with _renderer(args) as r:
+        index = r.frame_index(args.time)
+        write_png(args.output, r.frame(index))
+        t = r.animation.times[index]
+    print(f"wrote {args.output}: frame {index} (t = {t:.3f} s)")
+    return 0
+
+
+def _snapshot(args) -> int:
+    try:
+        times = [float(t) for t in args.times.split(",") if t.strip()]
+    except ValueError as err:
+        raise SceneError(f"--times: expected comma-separated seconds, got {args.times!r}") \
+            from err
+    if not times:
+        raise SceneError("--times: expected at least one time")
+    args.golden.mkdir(parents=True, exist_ok=True)
+    failed = 0
+    with _renderer(args) as r:
+        for t in times:
+            image = r.frame(r.frame_index(t))
+            verdict = check(image, args.golden / golden_name(t), update=args.update,
+                            pixel_threshold=args.pixel_threshold, tolerance=args.tolerance)
+            print(verdict.message)
+            failed += not verdict.ok
+    if failed:
+        print(f"{failed} of {len(times)} frames differ", file=sys.stderr)
+    return 1 if failed else 0

@@ -1,0 +1,240 @@
+"""From a scene to frames: animate, skin every avatar at once, render, write.
+
+``SceneRenderer`` holds everything that is set up once — the animation schedule, the
+building mesh, the avatar and its skinner, the GL renderer with one merged mesh of all
+agents — and renders any frame on demand: :meth:`SceneRenderer.frame` for one (``replay
+frame``, snapshots), :meth:`SceneRenderer.render_to` for a time range into a video or PNG
+folder (``replay render``). Poses are evaluated in chunks of frames, which keeps the
+animator's numpy calls large; skinning is one matrix product per frame for all agents.
+Agents not present at a frame are collapsed to a point below the floor.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import replace
+
+import numpy as np
+
+from . import motion, quat
+from .animate import Animation
+from .avatar import default_avatar, default_colors
+from .building import building_from_geometry, load_building
+from .errors import SceneError
+from .render import Camera, Renderer, look_at, overview, top_down
+from .scene import CameraOptions, RenderOptions, Scene, scene_animation
+from .skinning import Skinner, vertex_major_faces
+
+CHUNK = 16  # frames of poses evaluated together
+HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
+SHIRT_PARTS = ("torso", "upper_arm", "bone")
+ACTION_PALETTE = {"idle": (0.55, 0.55, 0.6), "walk": (0.2, 0.45, 0.8),
+                  "run": (0.85, 0.3, 0.15), "crouch": (0.9, 0.7, 0.1),
+                  "crawl": (0.6, 0.25, 0.7), "jump": (0.2, 0.7, 0.35)}
+
+
+class SceneRenderer:
+    """Render a scene's frames (context manager; see the module docstring)."""
+
+    def __init__(self, scene: Scene, *, options: RenderOptions | None = None,
+                 camera: CameraOptions | None = None):
+        self.scene = scene
+        self.options = options or scene.render
+        self.camera_options = camera or scene.camera
+        self.tracks, self.catalog, self.animation = scene_animation(scene)
+        anim = self.animation
+        self.building = _building(scene, self.tracks)
+        self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
+        self.skinner = Skinner(self.avatar, method=self.options.skinning)
+        self.n_agents = anim.agent_ids.shape[0]
+        self._part_colors = default_colors(self.avatar)[:, :3] / 255.0
+        self._shirt = np.isin(np.asarray(self.avatar.parts),
+                              [i for i, n in enumerate(_part_names()) if n in SHIRT_PARTS])
+        self.bounds = _bounds(self.building, anim)
+        self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
+        self._chunk = None
+        o = self.options
+        self.renderer = Renderer(
+            self.building, vertex_major_faces(self.avatar.faces, self.n_agents),
+            self._colors(0), width=o.width, height=o.height, backend=o.backend,
+            antialias=o.antialias, shadows=o.shadows, background=o.background,
+            camera=self._camera(0))
+
+    # ------------------------------------------------------------------ frames
+    def frame_index(self, time: float) -> int:
+        """The frame nearest ``time`` (seconds on the log's clock), clamped to the log."""
+        anim = self.animation
+        return int(np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0,
+                           anim.n_frames - 1))
+
+    def frame(self, index: int) -> np.ndarray:
+        """The image (H, W, 3) uint8 of frame ``index``."""
+        rotations, positions, valid = self._pose(index)
+        vertices, normals = self.skinner(rotations, positions)
+        hide = ~valid
+        if self.camera_options.kind == "first_person":
+            hide = hide | (self.animation.agent_ids == self.camera_options.agent)
+        vertices[hide] = HIDDEN
+        if self.options.color in ("action", "speed"):
+            self.renderer.set_colors(self._colors(index))
+        self.renderer.camera = self._camera(index)
+        # (A, V, 3) views of the vertex-major buffer the merged mesh draws.
+        return self.renderer.render(vertices.swapaxes(0, 1).reshape(-1, 3),
+                                    normals.swapaxes(0, 1).reshape(-1, 3))
+
+    def frames(self, start: float | None = None, end: float | None = None) -> range:
+        """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
+        start = self.options.start if start is None else start
+        end = self.options.end if end is None else end
+        first = 0 if start is None else self.frame_index(start)
+        last = self.animation.n_frames - 1 if end is None else self.frame_index(end)
+        if last < first:
+            raise SceneError(f"time range {start} .. {end} s holds no frame of the log "
+                             f"({self.animation.times[0]:g} .. {self.animation.times[-1]:g} s)")
+        return range(first, last + 1)
+
+    def render_to(self, writer, frames, *, progress=None) -> int:
+        """Render ``frames`` into an open video/PNG ``writer``; returns frames written."""
+        count = 0
+        for index in frames:
+            writer.write(self.frame(index))
+            count += 1
+            if progress is not None:
+                progress.update(1)
+        return count
+
+    def _pose(self, index: int):
+        if self._chunk_start is None or not 0 <= index - self._chunk_start < CHUNK:
+            frames = np.arange(index, min(index + CHUNK, self.animation.n_frames))
+            poses = self.animation.poses(frames)
+            grot, gpos = poses.global_joints()
+            self._chunk_start, self._chunk = index, (grot, gpos, poses.valid)
+        k = index - self._chunk_start
+        grot, gpos, valid = self._chunk
+        return grot[k], gpos[k], valid[k]
+
+    # ------------------------------------------------------------------ looks
+    def _colors(self, index: int) -> np.ndarray:
+        """Per-vertex colours of the merged mesh, vertex-major (V * A, 3)."""
+        agent = _agent_colors(self.animation, self.options.color, index)  # (A, 3)
+        colors = np.broadcast_to(self._part_colors[:, None, :],
+                                 (self._part_colors.shape[0], self.n_agents, 3)).copy()
+        colors[self._shirt] = agent
+        return colors.reshape(-1, 3)
+
+    def _camera(self, index: int) -> Camera:
+        return _camera(self.camera_options, self.animation, self.bounds, index,
+                       self.options.width / self.options.height, self._pose)
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _part_names():
+    from .avatar import PART_NAMES
+
+    return PART_NAMES
+
+
+def _building(scene: Scene, tracks):
+    b = scene.building
+    if b.mesh is not None:
+        return load_building(b.mesh, units=b.units, up=b.up)
+    if tracks.geometry is not None:
+        return building_from_geometry(tracks.geometry, wall_height=b.wall_height,
+                                      source=tracks.source)
+    return None  # the renderer draws no building; agents stand in the void
+
+
+def _bounds(building, anim: Animation) -> np.ndarray:
+    """World box (2, 3) to frame: the building, else where the agents go."""
+    if building is not None:
+        return np.asarray(building.bounds, dtype=np.float64)
+    p = anim.plane[anim.valid]
+    if p.size == 0:
+        return np.array([[-5.0, 0.0, -5.0], [5.0, 2.0, 5.0]])
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    return np.array([[lo[0], 0.0, -hi[1]], [hi[0], 2.0, -lo[1]]])
+
+
+def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
+    """(A, 3) RGB in 0..1: a distinct hue per agent id, or by action, or by speed."""
+    a = anim.agent_ids.shape[0]
+    if mode == "id":
+        hues = (anim.agent_ids * 0.618033988749895) % 1.0  # golden-ratio spread
+        return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(a, 3)
+    if mode == "speed":  # blue (still) to red (3 m/s and more)
+        s = np.clip(anim.speed[index] / 3.0, 0.0, 1.0)[:, None]
+        return (1 - s) * np.array([0.2, 0.4, 0.85]) + s * np.array([0.9, 0.2, 0.1])
+    state = anim.state[index]
+    names = np.array([anim.states[s] if s >= 0 else "idle" for s in state])
+    if anim.states[0] in names:  # locomotion: by speed, idle / walk / run
+        fast = anim.speed[index] > 2.0
+        slow = anim.speed[index] < 0.3
+        names = np.where(names == anim.states[0],
+                         np.where(fast, "run", np.where(slow, "idle", "walk")), names)
+    grey = (0.5, 0.5, 0.5)
+    return np.array([ACTION_PALETTE.get(n, grey) for n in names]).reshape(a, 3)
+
+
+def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) -> Camera:
+    yfov = np.radians(opt.yfov)
+    if opt.kind == "overview":
+        # Frame the floor and the people on it, not the tops of the walls.
+        low = bounds.copy()
+        low[1, 1] = min(low[1, 1], low[0, 1] + 1.8)
+        return overview(low, aspect=aspect, yfov=yfov, elevation=1.0)
+    if opt.kind == "top_down":
+        return top_down(bounds, aspect=aspect)
+    if opt.kind == "fixed":
+        return Camera.looking_at(opt.eye, opt.target, yfov=yfov)
+    if opt.kind == "orbit":
+        centre = bounds.mean(axis=0)
+        radius = max(np.linalg.norm(bounds[1] - bounds[0]) * 0.75, 1.0)
+        angle = 2 * np.pi * anim.times[index] / opt.orbit_seconds
+        eye = centre + [radius * np.sin(angle), radius * 0.6, radius * np.cos(angle)]
+        return Camera.looking_at(eye, centre, yfov=yfov)
+    agent = _agent_index(anim, opt.agent)
+    grot, gpos, _ = pose(index)
+    yaw = anim.heading[index, agent]
+    forward = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
+    if opt.kind == "follow":
+        target = gpos[agent, 0] + [0.0, 0.3, 0.0]
+        eye = target - forward * opt.distance + [0.0, opt.height, 0.0]
+        return Camera(look_at(eye, target), yfov=yfov)
+    head = gpos[agent, _head(anim)]
+    gaze = quat.apply(grot[agent, 0], motion.rest_forward(anim.catalog.skeleton))
+    gaze[1] = 0.0
+    gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
+    return Camera(look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]),
+                  yfov=yfov, znear=0.05)
+
+
+def _agent_index(anim: Animation, agent_id) -> int:
+    hits = np.flatnonzero(anim.agent_ids == agent_id)
+    if agent_id is None or len(hits) == 0:
+        ids = ", ".join(str(i) for i in anim.agent_ids[:10])
+        raise SceneError(f"camera: needs agent = <id> of an agent in the log; ids: {ids}"
+                         f"{' ...' if len(anim.agent_ids) > 10 else ''}")
+    return int(hits[0])
+
+
+def _head(anim: Animation) -> int:
+    names = anim.catalog.skeleton.names
+    return names.index("Head") if "Head" in names else int(np.argmax(
+        motion.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
+
+
+def with_overrides(scene: Scene, **values) -> Scene:
+    """The scene with render/camera settings replaced where a value is not None."""
+    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
+    camera = {k: v for k, v in values.items() if v is not None and hasattr(scene.camera, k)
+              and k not in render}
+    return replace(scene, render=replace(scene.render, **render),
+                   camera=replace(scene.camera, **camera))

@@ -1,0 +1,97 @@
+"""End to end: a scene to frames, video and golden-image snapshots (OSMesa, headless)."""
+
+import os
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from replay.cli import main
+from replay.pipeline import SceneRenderer, with_overrides
+from replay.scene import load_scene
+from replay.snapshot import check, golden_name, read_png
+
+EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
+GOLDEN = ROOT / "tests" / "golden"
+SMALL = ["--width", "320", "--height", "180", "--antialias", "1"]
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    scene = with_overrides(load_scene(EXAMPLE), width=320, height=180, antialias=1,
+                           backend="osmesa")
+    with SceneRenderer(scene) as r:
+        yield r
+
+
+def test_frames_show_moving_people(renderer):
+    a = renderer.frame(renderer.frame_index(4.0))
+    b = renderer.frame(renderer.frame_index(6.0))
+    assert a.shape == (180, 320, 3) and a.dtype == np.uint8
+    changed = np.abs(a.astype(int) - b.astype(int)).max(axis=-1) > 40
+    # People moved between the frames; the building did not.
+    assert 0.0005 < changed.mean() < 0.05
+    # Rendering a frame again gives the same pixels (on one backend).
+    assert np.array_equal(a, renderer.frame(renderer.frame_index(4.0)))
+
+
+def test_absent_agents_are_not_drawn(renderer):
+    anim = renderer.animation
+    nobody = np.flatnonzero(~anim.valid.any(axis=1))
+    assert anim.valid[renderer.frame_index(4.0)].any()
+    if len(nobody):  # frames with no agent look like the empty building
+        empty = renderer.frame(int(nobody[0]))
+        assert empty.std() > 0
+
+
+@pytest.mark.parametrize("kind", ["top_down", "orbit", "follow", "first_person"])
+def test_cameras(kind):
+    scene = with_overrides(load_scene(EXAMPLE), width=160, height=90, antialias=1,
+                           kind=kind, agent=1)
+    with SceneRenderer(scene) as r:
+        image = r.frame(r.frame_index(5.0))
+    assert image.std() > 3  # something is in view, not a blank image
+
+
+def test_render_cli_writes_a_real_mp4(tmp_path, capsys):
+    out = tmp_path / "clip.mp4"
+    assert main(["render", str(EXAMPLE), "-o", str(out), "--end", "1.0", *SMALL]) == 0
+    frames = iio.imread(out, index=None)
+    assert frames.shape == (31, 180, 320, 3)  # 0 .. 1 s at 30 fps
+    assert "31 frames at 30 fps" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]
+
+
+def test_render_cli_png_folder_and_frame(tmp_path):
+    assert main(["render", str(EXAMPLE), "-o", f"{tmp_path}/frames/", "--start", "2",
+                 "--end", "2.2", *SMALL]) == 0
+    assert len(list((tmp_path / "frames").glob("*.png"))) == 7
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(tmp_path / "f.png"),
+                 *SMALL]) == 0
+    assert read_png(tmp_path / "f.png").shape == (180, 320, 3)
+
+
+def test_snapshot_catches_a_moved_agent(tmp_path, capsys):
+    golden = tmp_path / "golden"
+    args = ["snapshot", str(EXAMPLE), "--golden", str(golden), *SMALL]
+    assert main([*args, "--times", "4,6", "--update"]) == 0
+    assert main([*args, "--times", "4,6"]) == 0
+    assert capsys.readouterr().out.count(": ok") == 2
+    # The frame 0.5 s later has every agent elsewhere: it must not pass as t = 4.
+    (golden / golden_name(4.5)).write_bytes((golden / golden_name(4.0)).read_bytes())
+    assert main([*args, "--times", "4.5"]) == 1
+    out = capsys.readouterr().out
+    assert "MISMATCH" in out and (golden / (golden_name(4.5)[:-4] + ".diff.png")).is_file()
+    assert main([*args, "--times", "9"]) == 1
+    assert "no golden image" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("time", [3.0, 7.5])
+def test_golden_frames(renderer, time):
+    """The project's own golden images (OSMesa, Mesa llvmpipe); REPLAY_UPDATE_GOLDEN=1
+    rewrites them. A mismatch leaves a .diff.png beside the golden file."""
+    path = GOLDEN / f"continuous_{golden_name(time)}"
+    image = renderer.frame(renderer.frame_index(time))
+    verdict = check(image, path, update=bool(os.environ.get("REPLAY_UPDATE_GOLDEN")))
+    assert verdict.ok, verdict.message

@@ -17,12 +17,13 @@ from dataclasses import replace
 import numpy as np
 
 from . import motion, quat
-from .animate import Animation
+from .animate import Animation, animate
 from .avatar import default_avatar, default_colors
 from .building import building_from_geometry, load_building
 from .errors import SceneError
 from .render import Camera, Renderer, look_at, overview, top_down
-from .scene import CameraOptions, RenderOptions, Scene, scene_animation
+from .scene import CameraOptions, Scene, load_scene_catalog, load_tracks
+from .simlog import Tracks
 from .skinning import Skinner, vertex_major_faces
 
 CHUNK = 16  # frames of poses evaluated together
@@ -36,16 +37,18 @@ ACTION_PALETTE = {"idle": (0.55, 0.55, 0.6), "walk": (0.2, 0.45, 0.8),
 class SceneRenderer:
     """Render a scene's frames (context manager; see the module docstring)."""
 
-    def __init__(self, scene: Scene, *, options: RenderOptions | None = None,
-                 camera: CameraOptions | None = None):
+    def __init__(self, scene: Scene, *, tracks: Tracks | None = None):
+        """``tracks`` replaces reading the scene's log (benchmarks, tests)."""
         self.scene = scene
-        self.options = options or scene.render
-        self.camera_options = camera or scene.camera
-        self.tracks, self.catalog, self.animation = scene_animation(scene)
-        anim = self.animation
+        self.options = scene.render
+        self.camera_options = scene.camera
+        self.tracks = load_tracks(scene) if tracks is None else tracks
+        self.catalog = load_scene_catalog(scene)
+        self.animation = anim = animate(self.tracks, self.catalog, scene.animation)
         self.building = _building(scene, self.tracks)
         self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
-        self.skinner = Skinner(self.avatar, method=self.options.skinning)
+        # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
+        self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.n_agents = anim.agent_ids.shape[0]
         self._part_colors = default_colors(self.avatar)[:, :3] / 255.0
         self._shirt = np.isin(np.asarray(self.avatar.parts),

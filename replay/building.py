@@ -101,6 +101,7 @@ def _read_mesh(path: Path, kind: str) -> trimesh.Trimesh:
 
 # ------------------------------------------------------------- built from a log
 def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
+                           obstacle_height: float | None = None,
                            wall_thickness: float = 0.2, floor: bool = True,
                            openings=(), source: str = "") -> trimesh.Trimesh:
     """A floor, walls and obstacles built from a log's geometry (see module docstring).
@@ -110,6 +111,9 @@ def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
     geometry : replay.simlog.tracks.Geometry
     wall_height, wall_thickness : float, keyword-only
         Metres.
+    obstacle_height : float or None, keyword-only
+        Metres; obstacles (desks, pillars, holes in the walkable area) are this tall
+        (None: as tall as the walls).
     floor : bool, keyword-only
         Build the floor slab (top at h = 0, ``FLOOR_THICKNESS`` thick).
     openings : iterable of shapely geometries, keyword-only
@@ -124,7 +128,9 @@ def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
         World coordinates; ``metadata["parts"]`` gives the face range of each part.
     """
     where = place(source) if source else "geometry"
-    for name, value in (("wall_height", wall_height), ("wall_thickness", wall_thickness)):
+    obstacle_height = wall_height if obstacle_height is None else obstacle_height
+    for name, value in (("wall_height", wall_height), ("wall_thickness", wall_thickness),
+                        ("obstacle_height", obstacle_height)):
         if not (np.isfinite(value) and value > 0):
             raise SceneError(f"{where}: {name} must be a positive number of metres, "
                              f"got {value!r}")
@@ -133,7 +139,7 @@ def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
     if floor:
         parts.append(("floor", _extrude(ground, -FLOOR_THICKNESS, 0.0), FLOOR_COLOR))
     parts.append(("walls", _extrude(walls, 0.0, wall_height), WALL_COLOR))
-    parts.append(("obstacles", _extrude(solids, 0.0, wall_height), OBSTACLE_COLOR))
+    parts.append(("obstacles", _extrude(solids, 0.0, obstacle_height), OBSTACLE_COLOR))
     return _assemble(parts, source)
 
 

@@ -151,6 +151,7 @@ def _building(scene: Scene, tracks):
         return load_building(b.mesh, units=b.units, up=b.up)
     if tracks.geometry is not None:
         return building_from_geometry(tracks.geometry, wall_height=b.wall_height,
+                                      obstacle_height=b.obstacle_height,
                                       source=tracks.source)
     return None  # the renderer draws no building; agents stand in the void
 
@@ -189,10 +190,7 @@ def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
 def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) -> Camera:
     yfov = np.radians(opt.yfov)
     if opt.kind == "overview":
-        # Frame the floor and the people on it, not the tops of the walls.
-        low = bounds.copy()
-        low[1, 1] = min(low[1, 1], low[0, 1] + 1.8)
-        return overview(low, aspect=aspect, yfov=yfov, elevation=1.0)
+        return _fitted_overview(bounds, aspect, yfov)
     if opt.kind == "top_down":
         return top_down(bounds, aspect=aspect)
     if opt.kind == "fixed":
@@ -217,6 +215,39 @@ def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) ->
     gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
     return Camera(look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]),
                   yfov=yfov, znear=0.05)
+
+
+def _fitted_overview(bounds, aspect: float, yfov: float, *, elevation: float = 0.95,
+                     azimuth: float = 0.3, margin: float = 0.95) -> Camera:
+    """``render.overview``'s view direction, moved in until the box's corners touch the
+    image border: the bounding sphere it starts from leaves a building small in frame."""
+    wide = overview(bounds, aspect=aspect, yfov=yfov, elevation=elevation, azimuth=azimuth)
+    lo, hi = bounds
+    centre = (lo + hi) / 2
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    direction = wide.pose[:3, 3] - centre
+    far = np.linalg.norm(direction)
+    direction /= far
+    tan_y = np.tan(yfov / 2)
+
+    def fits(distance: float) -> bool:
+        pose = look_at(centre + distance * direction, centre)
+        local = (corners - pose[:3, 3]) @ pose[:3, :3]  # camera frame, looking along -z
+        depth = -local[:, 2]
+        if np.any(depth <= 0.05):
+            return False
+        return bool(np.all(np.abs(local[:, 0] / depth) <= margin * tan_y * aspect)
+                    and np.all(np.abs(local[:, 1] / depth) <= margin * tan_y))
+
+    near = 0.0
+    for _ in range(30):  # bisection between a distance that fits and one that does not
+        mid = (near + far) / 2
+        near, far = (near, mid) if fits(mid) else (mid, far)
+    eye = centre + far * direction
+    radius = np.linalg.norm(hi - lo) / 2
+    return Camera(look_at(eye, centre), yfov=yfov, znear=max(far - radius, 0.05) * 0.5,
+                  zfar=(far + radius) * 2)
 
 
 def _agent_index(anim: Animation, agent_id) -> int:

@@ -35,6 +35,7 @@ class BuildingOptions:
     units: float = 1.0  # metres per mesh unit
     up: str = "y"  # the mesh's up axis: "y" or "z"
     wall_height: float = 2.5  # metres, for walls built from the log
+    obstacle_height: float | None = None  # metres (None: as tall as the walls)
 
 
 @dataclass(frozen=True)

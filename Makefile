@@ -9,9 +9,15 @@ STAMP  := $(VENV)/.installed
 # Real CMU motion capture, read in place (never copied into the repository).
 export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
 
-.PHONY: demo test lint bench sysdeps venv clean
+.PHONY: demo motion-demo test lint bench sysdeps venv clean
 
+# Renders the default scene (scenes/demo.toml) to renders/demo.mp4.
 demo: sysdeps venv
+	$(BIN)/replay render scenes/demo.toml -o renders/demo.mp4
+	@echo "demo video: $(abspath renders/demo.mp4)"
+
+# The motion demo: CMU walk joined to jump (the founding paper's example).
+motion-demo: venv
 	$(BIN)/python -m replay.demo renders
 
 test: sysdeps venv

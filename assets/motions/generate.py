@@ -878,7 +878,6 @@ def main(out_dir: Path = HERE) -> int:
     for name, clip in all_clips().items():
         path = out_dir / f"{name}.bvh"
         write_bvh(path, clip, decimals=DECIMALS)
-        path.chmod(0o644)  # write_bvh's temporary file is private (mkstemp): share it
         print(f"wrote {path} ({path.stat().st_size // 1024} KiB)")
     return 0
 

@@ -24,8 +24,11 @@ test: sysdeps venv
 	$(BIN)/ruff check replay tests benchmarks
 	$(BIN)/python -m pytest
 
-bench: venv
-	$(BIN)/python benchmarks/run_all.py
+# Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
+BENCHES := bench_quat bench_bvh bench_fk bench_logs bench_animate bench_skinning \
+	bench_render bench_end_to_end
+bench: sysdeps venv
+	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
 lint: venv
 	$(BIN)/ruff check replay tests benchmarks

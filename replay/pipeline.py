@@ -12,7 +12,9 @@ Agents not present at a frame are collapsed to a point below the floor.
 from __future__ import annotations
 
 import colorsys
+import threading
 from dataclasses import replace
+from queue import Queue
 
 import numpy as np
 
@@ -56,6 +58,7 @@ class SceneRenderer:
         self.bounds = _bounds(self.building, anim)
         self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
         self._chunk = None
+        self._static_camera = None
         o = self.options
         self.renderer = Renderer(
             self.building, vertex_major_faces(self.avatar.faces, self.n_agents),
@@ -97,13 +100,38 @@ class SceneRenderer:
         return range(first, last + 1)
 
     def render_to(self, writer, frames, *, progress=None) -> int:
-        """Render ``frames`` into an open video/PNG ``writer``; returns frames written."""
+        """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
+
+        Encoding runs in a second thread, overlapping the next frame's posing, skinning
+        and drawing (ffmpeg and the GL rasteriser release the GIL).
+        """
+        queue: Queue = Queue(maxsize=4)
+        failure: list[BaseException] = []
+
+        def drain():
+            while (image := queue.get()) is not None:
+                if not failure:
+                    try:
+                        writer.write(image)
+                    except BaseException as err:  # re-raised in the rendering thread
+                        failure.append(err)
+
+        thread = threading.Thread(target=drain, name="replay-writer", daemon=True)
+        thread.start()
         count = 0
-        for index in frames:
-            writer.write(self.frame(index))
-            count += 1
-            if progress is not None:
-                progress.update(1)
+        try:
+            for index in frames:
+                if failure:
+                    break
+                queue.put(self.frame(index))
+                count += 1
+                if progress is not None:
+                    progress.update(1)
+        finally:
+            queue.put(None)
+            thread.join()
+        if failure:
+            raise failure[0]
         return count
 
     def _pose(self, index: int):
@@ -126,8 +154,13 @@ class SceneRenderer:
         return colors.reshape(-1, 3)
 
     def _camera(self, index: int) -> Camera:
-        return _camera(self.camera_options, self.animation, self.bounds, index,
-                       self.options.width / self.options.height, self._pose)
+        static = self.camera_options.kind in ("overview", "top_down", "fixed")
+        if static and self._static_camera is not None:
+            return self._static_camera  # fitting the overview is a 30-step search
+        camera = _camera(self.camera_options, self.animation, self.bounds, index,
+                         self.options.width / self.options.height, self._pose)
+        self._static_camera = camera if static else None
+        return camera
 
     def close(self) -> None:
         self.renderer.close()

@@ -7,7 +7,7 @@ Images are (H, W, 3) uint8 RGB, row 0 at the top.
 The building is uploaded to the GPU once. All avatars share ONE mesh whose position
 and normal buffers are rewritten in place each frame with ``glBufferSubData``: no GL
 object is created or deleted after the first frame, which is both the fastest path
-measured (docs/bench-render.md: 0.85-0.99 of drawing static triangles, 1.6-2.5x one
+measured (docs/benchmarks.md: 0.85-0.99 of drawing static triangles, 1.6-2.5x one
 re-created node per avatar) and what keeps memory flat over long renders.
 
 This module and :mod:`replay.glcompat` are the only ones that import pyrender or

@@ -5,7 +5,7 @@ vertices, pre-multiplied by their weights, form a constant ``(V, 4J)`` matrix ``
 ``K[v, 4j + c] = w[v, j] * (x, y, z, 1)[v, c]``, and the skinning transforms of all agents
 a dense ``(4J, 3A)`` matrix ``T``, so ``K @ T`` is every posed vertex, ``(V, A, 3)``.
 ``K`` has at most 4 of every J weights non-zero and is kept sparse (scipy CSR): see
-docs/bench-skinning.md for this against dense BLAS, blended matrices and a gather.
+docs/benchmarks.md for this against dense BLAS, blended matrices and a gather.
 
 Dual-quaternion skinning (DQS) blends unit dual quaternions instead of matrices, which
 keeps a twisted limb from collapsing (LBS's "candy wrapper"). Each vertex's blend is

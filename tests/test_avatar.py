@@ -1,10 +1,10 @@
-import os
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_mocap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,7 +15,6 @@ from replay.errors import MotionError, SceneError
 from replay.skeleton import Skeleton
 
 ROOT = Path(__file__).resolve().parents[1]
-MOCAP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
 WALK, MAX3DS, SQUAT = ("walk_cmu_02_01.bvh", "walk_start_stop_cmu3dsmax_131_01.bvh",
                        "squat_bend_jumpingjacks_cmu_13_29.bvh")
 HUMAN = {"torso", "neck", "head", "upper_arm", "forearm", "hand", "thigh", "shin", "foot",
@@ -24,14 +23,7 @@ HUMAN = {"torso", "neck", "head", "upper_arm", "forearm", "hand", "thigh", "shin
 
 @cache
 def cmu_skeleton(name: str) -> Skeleton:
-    path = MOCAP / name
-    if not path.is_file():
-        message = (f"CMU clip {path} not found: set REPLAY_MOCAP_DIR to the folder with "
-                   f"the shared motion capture (see SOURCES.md there)")
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
-    return read_bvh(path).skeleton
+    return read_bvh(require_mocap(name)).skeleton
 
 
 @cache

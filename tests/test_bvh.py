@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import re
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_mocap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -18,8 +18,6 @@ from replay.errors import BVHError
 from replay.skeleton import Clip, Skeleton
 
 DATA = Path(__file__).parent / "data"
-ROOT = Path(__file__).resolve().parents[1]
-MOCAP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
 # name -> Frames: header, from SOURCES.md in the mocap folder.
 CMU_FRAMES = {
     "walk_cmu_02_01.bvh": 344,
@@ -38,14 +36,7 @@ ARM_ZXY = {"LeftShoulder", "LeftElbow", "LeftWrist", "lhand", "LFingers", "LThum
 
 
 def mocap(name: str) -> Path:
-    path = MOCAP / name
-    if not path.is_file():
-        message = (f"CMU clip {path} not found: set REPLAY_MOCAP_DIR to the folder with "
-                   "the clips listed in SOURCES.md")
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
-    return path
+    return require_mocap(name)
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,13 @@ stay within human joint ranges and describe a person about 1.75 m tall.
 from __future__ import annotations
 
 import importlib.util
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_mocap
 
 from replay import quat
 from replay.bvh import has_tpose_frame, read_bvh
@@ -62,14 +62,7 @@ def generator():
 
 
 def mocap_dir() -> Path:
-    path = Path(os.environ.get("REPLAY_MOCAP_DIR", REPO.parent / "shared" / "mocap"))
-    if not (path / "walk_cmu_02_01.bvh").is_file():
-        message = (f"CMU clips not found in {path} (set REPLAY_MOCAP_DIR to the folder "
-                   f"holding walk_cmu_02_01.bvh)")
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
-    return path
+    return require_mocap("walk_cmu_02_01.bvh").parent
 
 
 def stride(clip) -> np.ndarray:

@@ -1,10 +1,10 @@
-import os
 from functools import cache
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import require_mocap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,21 +15,13 @@ from replay.errors import MotionError
 from replay.skinning import Skinner, skinning_transforms, vertex_major_faces
 
 ROOT = Path(__file__).resolve().parents[1]
-MOCAP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
 WALK = "walk_cmu_02_01.bvh"
 METHODS = ("linear", "dual_quaternion")
 
 
 @cache
 def walk():
-    path = MOCAP / WALK
-    if not path.is_file():
-        message = (f"CMU clip {path} not found: set REPLAY_MOCAP_DIR to the folder with "
-                   f"the shared motion capture (see SOURCES.md there)")
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
-    clip = read_bvh(path)
+    clip = read_bvh(require_mocap(WALK))
     return clip, default_avatar(clip.skeleton)
 
 

@@ -8,6 +8,7 @@ agent's motion as BVH, or report the motion quality.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import warnings
@@ -19,8 +20,8 @@ from ..metrics import measure
 from ..scene import CATALOGS, load_scene, scene_animation
 from ..simlog.validate import LogWarning
 
-_SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
-_CATALOG_HELP = f"motion catalog: {', '.join(CATALOGS)} or a catalog .toml path"
+SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
+CATALOG_HELP = f"motion catalog: {', '.join(CATALOGS)} or a catalog .toml path"
 
 
 def register(subparsers) -> None:
@@ -29,13 +30,13 @@ def register(subparsers) -> None:
         description="Animate a scene and write one agent's (or every agent's) whole "
         "animation as a BVH file: metres, Y up, the simulation's (x, y) at BVH "
         "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate.")
-    export.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    export.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     who = export.add_mutually_exclusive_group(required=True)
     who.add_argument("--agent", type=int, metavar="ID", help="the agent id in the log")
     who.add_argument("--all", action="store_true", help="every agent, one file each in -o DIR")
     export.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
                         help="the .bvh file (with --agent) or a folder (with --all)")
-    export.add_argument("--catalog", metavar="CATALOG", help=_CATALOG_HELP)
+    export.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     export.set_defaults(func=_export)
 
     metrics = subparsers.add_parser(
@@ -44,24 +45,31 @@ def register(subparsers) -> None:
         "error, heading error while moving, foot skating against the source motions, "
         "angular-velocity steps at action switches against inside the motions, root "
         "jumps (docs/animation.md defines each).")
-    metrics.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    metrics.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
-    metrics.add_argument("--catalog", metavar="CATALOG", help=_CATALOG_HELP)
+    metrics.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     metrics.set_defaults(func=_metrics)
 
 
-def _animation(args):
-    """Animate, printing log and catalog warnings as one line each."""
+@contextlib.contextmanager
+def one_line_warnings():
+    """Print log and catalog warnings raised inside the block as one line each."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
         warnings.simplefilter("always", CatalogWarning)
-        result = scene_animation(load_scene(args.scene, catalog=args.catalog))
-    for w in caught:
-        if issubclass(w.category, LogWarning | CatalogWarning):
-            print(f"replay: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    return result
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, LogWarning | CatalogWarning):
+                    print(f"replay: warning: {w.message}", file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
+def _animation(args):
+    with one_line_warnings():
+        return scene_animation(load_scene(args.scene, catalog=args.catalog))
 
 
 def _export(args) -> int:

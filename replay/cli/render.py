@@ -14,8 +14,7 @@ from pathlib import Path
 from ..errors import SceneError
 from ..scene import CAMERAS, COLORS, load_scene
 from ..snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
-
-_SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
+from .animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
 
 
 def register(subparsers) -> None:
@@ -24,7 +23,7 @@ def register(subparsers) -> None:
         description="Render a scene (or a bare log) to MP4 (a .mp4 path) or numbered PNG "
         "frames (a folder path ending in /). The file appears under its name only once "
         "complete; Ctrl-C leaves none.")
-    render.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    render.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     render.add_argument("-o", "--output", required=True, metavar="OUT",
                         help="renders/NAME.mp4, or DIR/ for PNG frames")
     render.add_argument("--start", type=float, metavar="S", help="first second to render")
@@ -35,7 +34,7 @@ def register(subparsers) -> None:
     frame = subparsers.add_parser(
         "frame", help="render the single frame at a time to PNG",
         description="Render only the frame nearest --time (seconds on the log's clock).")
-    frame.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     frame.add_argument("--time", type=float, required=True, metavar="T")
     frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
     _view_options(frame)
@@ -46,7 +45,7 @@ def register(subparsers) -> None:
         description="Render the frames at --times and compare each with the golden image "
         "in --golden (one verdict line per frame, a diff image per mismatch, exit 1 on any "
         "mismatch). --update (re)writes the golden images.")
-    snap.add_argument("scene", type=Path, metavar="SCENE", help=_SCENE_HELP)
+    snap.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     snap.add_argument("--times", required=True, metavar="T1,T2,...",
                       help="comma-separated seconds")
     snap.add_argument("--golden", type=Path, required=True, metavar="DIR")
@@ -69,7 +68,7 @@ def _view_options(p) -> None:
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
     p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
-    p.add_argument("--catalog", metavar="CATALOG", help="motion catalog name or path")
+    p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
 
 
 def _scene(args):
@@ -93,7 +92,8 @@ def _scene(args):
 def _renderer(args):
     from ..pipeline import SceneRenderer
 
-    return SceneRenderer(_scene(args))
+    with one_line_warnings():
+        return SceneRenderer(_scene(args))
 
 
 def _render(args) -> int:

@@ -78,3 +78,11 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
     assert main(["metrics", str(tmp_path / "missing.toml")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["grid.rlog", "network.rlog", "continuous.rlog",
+                                  "jupedsim_bottleneck.sqlite", "../demo.rlog"])
+def test_log_info_on_every_shipped_example(name, capsys):
+    assert main(["log", "info", str(EXAMPLE.parent / name), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["agents"] > 0 and info["ticks"] > 1

@@ -48,8 +48,11 @@ def read_png(path) -> np.ndarray:
 def write_png(path, image) -> None:
     import imageio.v3 as iio
 
-    with atomic_output(path, suffix=".png") as tmp:
-        iio.imwrite(tmp, np.asarray(image, dtype=np.uint8), extension=".png")
+    try:
+        with atomic_output(path, suffix=".png") as tmp:
+            iio.imwrite(tmp, np.asarray(image, dtype=np.uint8), extension=".png")
+    except OSError as err:
+        raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
 def compare(image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD,

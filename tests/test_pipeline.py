@@ -95,3 +95,16 @@ def test_golden_frames(renderer, time):
     image = renderer.frame(renderer.frame_index(time))
     verdict = check(image, path, update=bool(os.environ.get("REPLAY_UPDATE_GOLDEN")))
     assert verdict.ok, verdict.message
+
+
+def test_cli_output_errors_are_one_line(tmp_path, capsys):
+    missing = tmp_path / "no" / "such"
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"),
+                 *SMALL]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("replay: error: RenderError:") and "cannot write" in err
+    assert len(err.splitlines()) == 1
+    assert main(["render", str(EXAMPLE), "-o", str(missing / "v.mp4"), *SMALL]) == 1
+    assert "output folder" in capsys.readouterr().err
+    assert main(["render", str(EXAMPLE), "-o", str(tmp_path / "v.avi"), *SMALL]) == 1
+    assert "unknown output type '.avi'" in capsys.readouterr().err

@@ -45,6 +45,13 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"replay: error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
+    except OSError as err:
+        # A file-system failure no stage turned into a ReplayError: still one line.
+        if args.debug:
+            raise
+        where = f": {err.filename}" if err.filename else ""
+        print(f"replay: error: {err.strerror or err}{where}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("replay: interrupted", file=sys.stderr)
         return 130

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, require_mocap
 
-from replay import quat
+from replay import motion, quat
 from replay.bvh import read_bvh
 from replay.catalog import CatalogWarning, build_catalog, load_catalog, retarget
 from replay.errors import SceneError
@@ -75,11 +75,15 @@ def test_retarget_scales_root_by_leg_length():
     moved = retarget(other, target, units=0.05)
     assert moved.skeleton is target
     assert np.allclose(moved.rotations, other.rotations)
-    rest = lambda sk: sk.offsets  # noqa: E731
-    ratio = moved.positions[:, 0] / (other.positions[:, 0] * 0.05)
-    assert np.allclose(ratio[np.isfinite(ratio) & (np.abs(other.positions[:, 0]) > 1)],
-                       ratio[0, 1], rtol=1e-9)
-    assert not np.allclose(rest(target), rest(other.skeleton) * 0.05)
+
+    def leg(skeleton):  # hips above the lowest joint, standing at rest
+        rest = motion.rest_positions(skeleton)[: len(skeleton)]
+        return rest[0, 1] - rest[:, 1].min()
+
+    expected = leg(target) / (leg(other.skeleton) * 0.05)
+    assert abs(expected - 1.0) > 0.01  # subjects 02 and 12 have different legs
+    assert np.allclose(moved.positions[:, 0], other.positions[:, 0] * 0.05 * expected)
+    assert np.allclose(moved.positions[:, 1:], target.offsets[1:])
 
 
 def test_unknown_action_falls_back_with_one_warning(cmu):

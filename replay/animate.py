@@ -106,6 +106,7 @@ class Animation:
     seg_previous: np.ndarray  # (M,) the same agent's preceding segment if adjacent, else -1
     clock_offset: np.ndarray  # (A,) seconds added to in-place loop clocks
     rate: np.ndarray  # (A,) playback-rate factor of in-place loops
+    bank: _Bank  # the catalog's motions stacked for sampling
 
     @property
     def n_frames(self) -> int:
@@ -145,7 +146,7 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     states, state = _states(tracks, catalog, tick, valid)
     dt = 1.0 / opt.fps
     distance = np.cumsum(np.where(valid, speed, 0.0), axis=0) * dt
-    stride = _stride(catalog, speed, opt)
+    stride = _stride(catalog, speed)
     rng = np.random.default_rng([opt.seed, tracks.n_agents])
     phase = np.cumsum(np.where(valid, speed / stride, 0.0), axis=0) * dt
     phase += rng.random(tracks.n_agents)
@@ -155,7 +156,7 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     return Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
                      sim_height, height, heading, speed, blend_speed, distance, phase,
                      states, state, segment, seg_start, seg_end, seg_state, seg_prev,
-                     clock_offset, rate)
+                     clock_offset, rate, _Bank(catalog))
 
 
 def _frame_times(ticks: np.ndarray, fps: float) -> np.ndarray:
@@ -279,7 +280,7 @@ def _states(tracks: Tracks, catalog: Catalog, tick, valid):
     return states, np.where(valid, state, -1).astype(np.int16)
 
 
-def _stride(catalog: Catalog, speed, opt: AnimationOptions) -> np.ndarray:
+def _stride(catalog: Catalog, speed) -> np.ndarray:
     """Stride length (m per gait cycle) of the speed-blended gait at each frame."""
     if not catalog.gait:
         return np.ones_like(speed)
@@ -349,17 +350,6 @@ class _Bank:
         height = self.height[a] + frac * (self.height[b] - self.height[a])
         sway = self.sway[a] + frac[..., None] * (self.sway[b] - self.sway[a])
         return rot, height, sway
-
-
-_BANKS: dict[int, _Bank] = {}
-
-
-def _bank(catalog: Catalog) -> _Bank:
-    key = id(catalog)
-    if key not in _BANKS:
-        _BANKS.clear()  # one catalog at a time is the normal case; keep memory bounded
-        _BANKS[key] = _Bank(catalog)
-    return _BANKS[key]
 
 
 def _smoothstep(x):
@@ -448,7 +438,7 @@ def _parts(bank, m, mask, tau, length, local, clip, time, weight, fade):
 
 
 def _poses(anim: Animation, frames: np.ndarray, agents: np.ndarray) -> Poses:
-    bank = _bank(anim.catalog)
+    bank = anim.bank
     fr = np.repeat(frames[:, None], len(agents), axis=1)
     ag = np.broadcast_to(agents, fr.shape)
     seg = anim.segment[fr, ag]

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from . import motion, quat
-from .animate import Animation, _bank
+from .animate import Animation
 from .catalog import CONTACT_HEIGHT_M, CONTACT_SPEED_M_S
 
 HEADING_MIN_SPEED = 0.3
@@ -198,7 +198,7 @@ def _source_skating(anim: Animation) -> float:
 
 def _motion_skating(anim: Animation, name: str) -> float:
     """Foot skating of one catalog motion played as recorded (its travel put back)."""
-    bank = _bank(anim.catalog)
+    bank = anim.bank
     m = anim.catalog.motions[name]
     fps = anim.options.fps
     t = np.arange(max(3, int(m.duration * fps))) / fps
@@ -216,7 +216,7 @@ def _motion_skating(anim: Animation, name: str) -> float:
 
 def _clip_steps(anim: Animation) -> float:
     """Largest angular-velocity step inside the source motions, at the animation's fps."""
-    bank = _bank(anim.catalog)
+    bank = anim.bank
     fps = anim.options.fps
     worst = 0.0
     for clip in range(len(bank.frames)):

@@ -106,8 +106,9 @@ def _render(args) -> int:
         start = clock.perf_counter()
         with open_writer(args.output, fps=r.animation.options.fps,
                          quality=r.options.quality) as writer, \
-                tqdm(total=len(frames), unit="frame", file=sys.stderr,
-                     disable=None, desc="rendering") as bar:
+                tqdm(total=len(frames), unit="frame", file=sys.stderr, desc="rendering",
+                     # In a log file (no terminal) a line every 30 s, not every frame.
+                     mininterval=0.5 if sys.stderr.isatty() else 30.0) as bar:
             n = r.render_to(writer, frames, progress=bar)
         seconds = clock.perf_counter() - start
     print(f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "

@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import motion
+from . import joins
 from .bvh import read_bvh, write_bvh
 from .errors import ReplayError
 
@@ -29,7 +29,7 @@ def mocap_dir() -> Path:
     return Path(os.environ.get("REPLAY_MOCAP_DIR", default))
 
 
-def run(outdir: Path, *, transition: float = motion.DEFAULT_TRANSITION) -> motion.JoinMetrics:
+def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> joins.JoinMetrics:
     folder = mocap_dir()
     missing = [name for name in (WALK, JUMP) if not (folder / name).is_file()]
     if missing:
@@ -37,10 +37,10 @@ def run(outdir: Path, *, transition: float = motion.DEFAULT_TRANSITION) -> motio
         raise ReplayError(f"motion capture folder {folder}: {where}; set REPLAY_MOCAP_DIR "
                           f"to the folder holding {WALK} and {JUMP}")
     walk, jump = read_bvh(folder / WALK), read_bvh(folder / JUMP)
-    joined, (seam,) = motion.join_seams(walk, jump, transition=transition,
-                                        labels=[WALK, JUMP])
-    metrics = motion.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
-                                  sources=(walk, jump))
+    joined, (seam,) = joins.join_seams(walk, jump, transition=transition,
+                                       labels=[WALK, JUMP])
+    metrics = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
+                                 sources=(walk, jump))
     outdir.mkdir(parents=True, exist_ok=True)
     write_bvh(outdir / OUTPUT, joined)
     print(f"wrote {outdir / OUTPUT}: {WALK} then {JUMP}, {joined.frames} frames at "
@@ -50,7 +50,7 @@ def run(outdir: Path, *, transition: float = motion.DEFAULT_TRANSITION) -> motio
     return metrics
 
 
-def table(m: motion.JoinMetrics) -> str:
+def table(m: joins.JoinMetrics) -> str:
     """The seam's figures, the same inside the source clips, and the goal."""
     rows = [
         ("root step (units/frame)", m.root_step_seam, m.root_step_inside_max, "<= inside max"),

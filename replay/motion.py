@@ -1,38 +1,27 @@
-"""Clip operations: forward kinematics, resampling, joining, blending, join metrics.
+"""Clip operations: forward kinematics, heading and height, units, resampling, trimming.
 
 Pure functions over :class:`~replay.skeleton.Clip` and plain arrays, vectorised over
 frames, joints and any leading batch dimensions (no Python loop over frames or joints;
-forward kinematics loops over skeleton depth levels only).
+forward kinematics loops over skeleton depth levels only). Joining, looping, blending
+and join metrics build on these in :mod:`replay.joins`.
 
 Conventions: quaternions w-x-y-z ``(..., 4)``; world frame Y up, the ground plane is X-Z;
 the heading (facing) of a pose is the yaw of the root's forward axis projected on X-Z,
 ``atan2(x, z)``, so 0 faces +Z and a rotation about +Y by ``a`` adds ``a``. Lengths are in
 the clip's own units (CMU: about 0.0564 m a unit) unless a name says ``_m``.
-
-CMU's artificial T-pose frame 0 (``replay.bvh.has_tpose_frame``) never reaches a seam or
-a blend: :func:`join`, :func:`loop` and :func:`blend` drop it (``drop_tpose=True``), see
-docs/motion.md.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import asdict, dataclass, replace
+from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
 
 from . import quat
-from .bvh import has_tpose_frame
 from .errors import MotionError
-from .skeleton import POSITION_CHANNELS, Clip, Skeleton
-
-# Default cross-fade between joined clips, seconds: long enough for walking -> standing
-# on the spot to slow down without a visible jolt (measured in docs/motion.md).
-DEFAULT_TRANSITION = 1.0
-# Finite-difference window for root velocities at a seam (join and measure_join): a few
-# frames, far shorter than a footstep, long enough to average single-frame mocap jitter.
-VELOCITY_WINDOW = 0.025
+from .skeleton import Clip, Skeleton
 
 # Metres per file unit, tried in turn by detect_units; "cmu" is CMU's (1 / 0.45) inch.
 UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048,
@@ -168,7 +157,7 @@ def detect_units(height) -> tuple[str, float] | None:
     return min(fits)[1:] if fits else None
 
 
-# -------------------------------------------------------------- resample, trim, loop
+# ------------------------------------------------------------------ resample, trim
 def resample(clip: Clip, fps: float) -> Clip:
     """The clip sampled at ``fps``: slerp for rotations, linear for translations.
 
@@ -200,251 +189,7 @@ def trim(clip: Clip, start_s: float = 0.0, end_s: float | None = None) -> Clip:
     return clip[i0:i1 + 1]
 
 
-def loop(clip: Clip, n: int | None = None, *, duration: float | None = None,
-         transition: float = DEFAULT_TRANSITION, drop_tpose: bool = True) -> Clip:
-    """The clip played ``n`` times, or repeated and trimmed to ``duration`` seconds.
-
-    Each repeat is joined with :func:`join` (root carried on, heading aligned, cross-fade
-    of ``transition`` seconds), so a locomotion clip keeps travelling.
-    """
-    if (n is None) == (duration is None):
-        raise MotionError("loop: give exactly one of n (repeats) or duration (seconds)")
-    if drop_tpose and has_tpose_frame(clip):
-        clip = clip[1:]
-    overlap = _transition_frames(transition, clip.fps)
-    if duration is not None:
-        need = _positive(duration, "duration") * clip.fps + 1
-        step = clip.frames - overlap
-        if step < 1:
-            raise MotionError(f"loop: transition of {overlap} frames leaves nothing of a "
-                              f"{clip.frames}-frame clip")
-        n = max(1, int(np.ceil((need - clip.frames) / step)) + 1)
-    try:
-        whole = int(n) == n and n >= 1
-    except (TypeError, ValueError):
-        whole = False
-    if not whole:
-        raise MotionError(f"loop: n must be a whole number >= 1, got {n!r}")
-    out = clip if n == 1 else join(*[clip] * int(n), transition=transition, drop_tpose=False)
-    return out if duration is None else trim(out, 0.0, duration)
-
-
-# ------------------------------------------------------------------------------ join
-@dataclass(frozen=True)
-class Seam:
-    """Where one clip starts in a joined clip: its first frame and the cross-fade length."""
-
-    frame: int
-    transition_frames: int
-
-
-def join(a: Clip, b: Clip, *more: Clip, transition: float = DEFAULT_TRANSITION,
-         drop_tpose: bool = True, labels=None) -> Clip:
-    """Clip ``b`` (then each of ``more``) after ``a``; see :func:`join_seams`."""
-    return join_seams(a, b, *more, transition=transition, drop_tpose=drop_tpose,
-                      labels=labels)[0]
-
-
-def join_seams(a: Clip, b: Clip, *more: Clip, transition: float = DEFAULT_TRANSITION,
-               drop_tpose: bool = True, labels=None) -> tuple[Clip, tuple[Seam, ...]]:
-    """Join clips one after another (a left fold) and say where each seam is.
-
-    Each next clip is resampled to the first clip's fps, rotated about +Y so its heading
-    continues the previous clip's, and re-based on the ground plane so its root carries
-    on from the previous root with its own per-frame deltas, starting with its first
-    delta (the root never stalls). Its root height is its own. Over ``transition``
-    seconds the last frames of the previous clip and the first of the next overlap and
-    cross-fade with a smoothstep weight: log-quaternion blend of local rotations,
-    blended root velocity and height (``transition=0`` is a hard cut).
-
-    Parameters
-    ----------
-    a, b, *more : Clip
-        Same joint names and nesting; bone lengths may differ (``a``'s offsets are used).
-    transition : float
-        Cross-fade length in seconds; shortened at a seam where a clip is too short for
-        it (fades never overlap; ``Seam.transition_frames`` is what was used).
-    drop_tpose : bool
-        Drop a CMU artificial T-pose frame 0 from every clip (``has_tpose_frame``).
-    labels : sequence of str, optional
-        Names for the clips in error messages (file names), default "clip 1", ...
-
-    Returns
-    -------
-    joined : Clip
-        At ``a``'s fps, with ``a``'s skeleton.
-    seams : tuple of Seam
-        One per joined clip after the first: the first joined frame it influences.
-    """
-    clips = _prepare([a, b, *more], drop_tpose=drop_tpose, labels=labels)
-    n = _transition_frames(transition, clips[0].fps)
-    out, seams, free = clips[0], [], clips[0].frames
-    for i, clip in enumerate(clips[1:], start=2):
-        # Fades never overlap: each uses at most the previous clip's unfaded frames
-        # (keeping one) and, when another clip follows, half of this one.
-        room = clip.frames - 1 if i == len(clips) else clip.frames // 2
-        fade = max(0, min(n, free - 1, room))
-        seams.append(Seam(out.frames - fade, fade))
-        out, free = _join_two(out, clip, fade), clip.frames - fade
-    return out, tuple(seams)
-
-
-def smoothstep(x) -> np.ndarray:
-    """``3x^2 - 2x^3`` on [0, 1]: zero slope at both ends."""
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-def _join_two(a: Clip, b: Clip, n: int) -> Clip:
-    s = a.frames - n  # joined frame where b's frame 0 lands
-    k = np.arange(b.frames)
-    w = np.where(k < n, smoothstep((k + 1) / (n + 1)), 1.0)
-    ha, hb = heading(a), heading(b, forward=rest_forward(a.skeleton))
-    # Hard cut: carry on with b's own first turn, as the root carries on with its first step.
-    target = ha[s] if n else ha[-1] + (hb[1] - hb[0] if b.frames > 1 else 0.0)
-    turn = yaw_rotation(target - hb[0])
-    rot = b.rotations.copy()
-    rot[:, 0] = quat.mul(turn, rot[:, 0])
-    pos = b.positions.copy()
-    if n:
-        pair = np.stack([a.rotations[s:], rot[:n]], axis=-2)
-        rot[:n] = quat.log_blend(pair, np.stack([1 - w[:n], w[:n]], axis=-1)[:, None, :])
-        pos[:n] = (1 - w[:n, None, None]) * a.positions[s:] + w[:n, None, None] * pos[:n]
-    pos[:, 0] = _root_path(a, quat.apply(turn, b.root_positions), s, w)
-    rotations = np.concatenate([a.rotations[:s], rot])
-    positions = np.concatenate([a.positions[:s], pos])
-    return _with_offsets(Clip(a.skeleton, rotations, positions, a.fps), a.skeleton)
-
-
-def _root_path(a: Clip, root_b: np.ndarray, s: int, w: np.ndarray) -> np.ndarray:
-    """Root positions (F_b, 3) of b's frames once joined after ``a[:s]``."""
-    n = a.frames - s
-    # Ground-plane steps into each of b's frames; frame 0 borrows b's first step.
-    first = root_b[1] - root_b[0] if len(root_b) > 1 else np.zeros(3)
-    step = np.diff(root_b, axis=0, prepend=(root_b[0] - first)[None])
-    if n:
-        # Blend the clips' mean velocities at the fade's edges rather than their
-        # per-frame steps, so neither clip's stride-by-stride speed ripple is smeared in.
-        v0 = _edge_velocity(a.root_positions[:s], -1, a.fps)
-        v1 = _edge_velocity(root_b[n:], 0, a.fps)
-        step[:n] = (1 - w[:n, None]) * v0 + w[:n, None] * v1
-    root = np.empty_like(root_b)
-    root[:, [0, 2]] = a.root_positions[s - 1, [0, 2]] + np.cumsum(step[:, [0, 2]], axis=0)
-    root[:, 1] = root_b[:, 1]  # height: b's own, faded in from a's
-    root[:n, 1] = (1 - w[:n]) * a.root_positions[s:, 1] + w[:n] * root_b[:n, 1]
-    return root
-
-
-def _edge_velocity(path, end: int, fps: float) -> np.ndarray:
-    """Mean per-frame step (3,) over ``VELOCITY_WINDOW`` at the start (0) or end (-1)."""
-    h = min(_window_frames(VELOCITY_WINDOW, fps), len(path) - 1)
-    if h < 1:
-        return np.zeros(3)
-    return (path[h] - path[0]) / h if end == 0 else (path[-1] - path[-1 - h]) / h
-
-
-# ----------------------------------------------------------------------------- blend
-def blend(clips, weights, *, drop_tpose: bool = True, labels=None) -> Clip:
-    """Weighted blend of time-aligned clips of one topology.
-
-    Clips are resampled to the first clip's fps and cut to the shortest; rotations are
-    blended per joint and frame in log-quaternion space (``quat.log_blend``), positions
-    linearly; joints without position channels keep the first clip's offsets.
-
-    Parameters
-    ----------
-    clips : sequence of Clip, length N
-    weights : array_like, shape (N,) or (F, N)
-        Per clip, constant or per frame of the shortest clip; >= 0, summing to > 0
-        (normalised here).
-    drop_tpose : bool
-        Drop a CMU artificial T-pose frame 0 from every clip first.
-    labels : sequence of str, optional
-        Names for the clips in error messages.
-
-    Returns
-    -------
-    Clip
-        At the first clip's fps, with its skeleton, as long as the shortest clip.
-    """
-    clips = _prepare(list(clips), drop_tpose=drop_tpose, labels=labels, minimum=1)
-    frames = min(c.frames for c in clips)
-    w = _blend_weights(weights, len(clips), frames)
-    rot = np.stack([c.rotations[:frames] for c in clips], axis=-2)  # (F, J, N, 4)
-    pos = np.stack([c.positions[:frames] for c in clips], axis=-2)  # (F, J, N, 3)
-    out = Clip(clips[0].skeleton, quat.log_blend(rot, w[:, None, :]),
-               np.einsum("fn,fjnc->fjc", w, pos), clips[0].fps)
-    return _with_offsets(out, clips[0].skeleton)
-
-
-def _blend_weights(weights, n: int, frames: int) -> np.ndarray:
-    try:
-        w = np.asarray(weights, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise MotionError(f"blend: weights must be numbers, got {weights!r}") from err
-    if w.shape not in ((n,), (frames, n)):
-        raise MotionError(f"blend: expected {n} weights (one per clip) or an array "
-                          f"({frames}, {n}), got shape {w.shape}")
-    if not np.all(np.isfinite(w)):
-        raise MotionError("blend: weights must be finite numbers")
-    if np.any(w < 0):
-        raise MotionError(f"blend: weights must be >= 0, got {w.min():g}")
-    total = w.sum(axis=-1, keepdims=True)
-    if np.any(total <= 0):
-        raise MotionError("blend: weights must not all be zero")
-    return np.broadcast_to(w / total, (frames, n))
-
-
 # ------------------------------------------------------------------------ validation
-def _labels(labels, n: int) -> list[str]:
-    return list(labels) if labels is not None else [f"clip {i + 1}" for i in range(n)]
-
-
-def _prepare(clips: list[Clip], *, drop_tpose: bool, labels, minimum: int = 2) -> list[Clip]:
-    """Drop T-pose frames, check topology, resample to the first clip's fps."""
-    names = _labels(labels, len(clips))
-    if len(clips) < minimum or len(names) != len(clips):
-        raise MotionError(f"expected at least {minimum} clips (and one label each), got "
-                          f"{len(clips)} clips, {len(names)} labels")
-    first = clips[0].skeleton
-    for clip, name in zip(clips[1:], names[1:], strict=True):
-        if not first.same_topology(clip.skeleton):
-            raise MotionError(f"{name} has a different skeleton from {names[0]}: "
-                              f"{_topology_diff(first, clip.skeleton)}")
-    if drop_tpose:
-        clips = [c[1:] if c.frames > 1 and has_tpose_frame(c) else c for c in clips]
-    out = [c if c.fps == clips[0].fps else resample(c, clips[0].fps) for c in clips]
-    for clip, name in zip(out, names, strict=True):
-        if clip.frames < 1:
-            raise MotionError(f"{name} has no frames")
-    return out
-
-
-def _topology_diff(a: Skeleton, b: Skeleton) -> str:
-    if len(a) != len(b):
-        extra = sorted(set(a.names) ^ set(b.names))
-        return (f"{len(a)} vs {len(b)} joints; joints in only one: "
-                f"{', '.join(extra[:8]) or '(none: same names, other order)'}")
-    diff = [f"{x!r} vs {y!r}" if x != y else f"{x!r} (parent)"
-            for x, y, pa, pb in zip(a.names, b.names, a.parents, b.parents, strict=True)
-            if x != y or pa != pb]
-    more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
-    return "joints differ: " + ", ".join(diff[:6]) + more
-
-
-def _with_offsets(clip: Clip, skeleton: Skeleton) -> Clip:
-    """Joints without position channels take ``skeleton``'s offsets (the first clip's)."""
-    fixed = np.array([not any(c in POSITION_CHANNELS for c in ch) for ch in skeleton.channels],
-                     dtype=bool)
-    pos = clip.positions.copy()
-    pos[:, fixed] = skeleton.offsets[fixed]
-    return replace(clip, positions=pos)
-
-
-def _window_frames(seconds: float, fps: float) -> int:
-    return max(1, int(round(seconds * fps)))
-
-
 def _positive(value, what: str) -> float:
     try:
         v = float(value)
@@ -455,195 +200,7 @@ def _positive(value, what: str) -> float:
     return v
 
 
-def _transition_frames(transition, fps: float) -> int:
-    try:
-        t = float(transition)
-    except (TypeError, ValueError) as err:
-        raise MotionError(f"transition must be seconds >= 0, got {transition!r}") from err
-    if not (np.isfinite(t) and t >= 0):
-        raise MotionError(f"transition must be seconds >= 0, got {transition!r}")
-    return int(round(t * fps))
-
-
-# ---------------------------------------------------------------------- join metrics
-@dataclass(frozen=True)
-class JoinMetrics:
-    """Continuity of a joined clip at one seam, next to the same figures inside clips.
-
-    "Seam" values are maxima over every estimate whose frames straddle a step the join
-    made (from the seam frame through the end of its cross-fade), except
-    ``speed_change_seam``: the two speed windows meet at a seam frame (the frame before
-    the fade through its end); ``speed_change_straddling`` also counts windows that
-    straddle a fade's edge, partly raw capture. "Inside" values are over the source clips
-    when given, else over the rest of the joined clip. Lengths in clip units, speeds in
-    units per second, angles in degrees, angular velocity in rad/s.
-    """
-
-    seam_frame: int
-    transition_frames: int
-    root_step_seam: float
-    root_step_inside_max: float
-    root_step_inside_median: float
-    speed_before: float
-    speed_after: float
-    speed_change_seam: float
-    speed_change_straddling: float
-    speed_change_inside_median: float
-    speed_change_inside_max: float
-    mean_speed_before_seam: float
-    facing_step_seam_deg: float
-    facing_step_inside_max_deg: float
-    angvel_step_seam: float
-    angvel_step_seam_joint: str
-    angvel_step_inside_max: float
-    angvel_step_inside_joint: str
-
-    @property
-    def speed_change_ratio(self) -> float:
-        """Seam speed change over the mean ground speed before the seam."""
-        return self.speed_change_seam / max(self.mean_speed_before_seam, 1e-12)
-
-    def as_dict(self) -> dict:
-        return {**asdict(self), "speed_change_ratio": self.speed_change_ratio}
-
-
-def measure_join(joined: Clip, seam_frame: int, *, transition_frames: int = 0,
-                 sources=None, window: float = VELOCITY_WINDOW, forward=None,
-                 drop_tpose: bool = True) -> JoinMetrics:
-    """Measure a seam of a joined clip (see :class:`JoinMetrics`, docs/motion.md).
-
-    Parameters
-    ----------
-    joined : Clip
-    seam_frame : int
-        First frame of the joined clip that the next clip influences (``Seam.frame``).
-    transition_frames : int
-        Length of the cross-fade after ``seam_frame`` (``Seam.transition_frames``).
-    sources : sequence of Clip, optional
-        The clips either side of the seam, for the "inside" figures (T-pose frames
-        dropped as by :func:`join` and resampled to ``joined.fps``). Without them the
-        rest of ``joined`` serves.
-    window : float
-        Seconds over which ground speed is taken by finite differences either side of a
-        frame (at least one frame): long enough to average single-frame mocap jitter.
-    drop_tpose : bool
-        Drop CMU T-pose frames from ``sources`` (as :func:`join` does).
-
-    Notes
-    -----
-    * root step: distance the root moves between consecutive frames;
-    * speed change at frame i: ``| |v_after(i)| - |v_before(i)| |``, ``v_before``
-      (``v_after``) the ground-plane root velocity over ``window`` ending (starting) at
-      frame i, so a step in speed at the seam shows in full;
-    * facing step: heading change between consecutive frames;
-    * angular-velocity step at frame i: ``|w(i+1) - w(i)|`` of a joint's local angular
-      velocity ``w(i) = 2 log(q(i-1)^-1 q(i)) fps``, the largest over joints.
-    """
-    f, s, n = joined.frames, int(seam_frame), int(transition_frames)
-    h = _window_frames(window, joined.fps)
-    if not (1 <= s and s + n < f - h):
-        raise MotionError(f"measure_join: seam frame {s} with a {n}-frame transition does "
-                          f"not leave {h} frames either side inside a {f}-frame clip")
-    series = _continuity(joined, h, forward)
-    # A value is "at the seam" if the frames it reads straddle a step the join made ...
-    near = {k: (x.at >= s - x.after) & (x.at <= s + n + x.before - 1)
-            for k, x in series.items()}
-    clear = {k: ~m for k, m in near.items()}
-    straddling = series["speed"].pick(near["speed"]).max()
-    # ... except speed, taken with the two windows meeting at each seam frame: windows
-    # straddling a fade's edge mostly show the capture's own stride ripple (docs/motion.md).
-    near["speed"] = (series["speed"].at >= s - 1) & (series["speed"].at <= s + n)
-    seam = {k: x.pick(near[k]) for k, x in series.items()}
-    if sources is None:
-        inside = {k: x.pick(clear[k]) for k, x in series.items()}
-        ground = joined.root_positions[:s, [0, 2]]
-    else:
-        clips = _prepare(list(sources), drop_tpose=drop_tpose, labels=None, minimum=1)
-        clips = [resample(c, joined.fps) for c in clips]
-        per = [_continuity(c, h, forward) for c in clips]
-        inside = {k: _Series.join([p[k] for p in per]) for k in series}
-        ground = clips[0].root_positions[:, [0, 2]]
-    gr = joined.root_positions[:, [0, 2]]
-    back = min(h, s - 1)
-    names = joined.skeleton.names
-    return JoinMetrics(
-        seam_frame=s, transition_frames=n,
-        root_step_seam=seam["root"].max(),
-        root_step_inside_max=inside["root"].max(),
-        root_step_inside_median=inside["root"].median(),
-        speed_before=float(np.linalg.norm(gr[s - 1] - gr[s - 1 - back]) * joined.fps / back
-                           if back else 0.0),
-        speed_after=float(np.linalg.norm(gr[s + n + h] - gr[s + n]) * joined.fps / h),
-        speed_change_seam=seam["speed"].max(), speed_change_straddling=straddling,
-        speed_change_inside_median=inside["speed"].median(),
-        speed_change_inside_max=inside["speed"].max(),
-        mean_speed_before_seam=_Series(np.linalg.norm(np.diff(ground, axis=0), axis=1)
-                                       * joined.fps).mean(),
-        facing_step_seam_deg=seam["facing"].max(),
-        facing_step_inside_max_deg=inside["facing"].max(),
-        angvel_step_seam=seam["angvel"].max(),
-        angvel_step_seam_joint=names[seam["angvel"].argmax_joint()],
-        angvel_step_inside_max=inside["angvel"].max(),
-        angvel_step_inside_joint=names[inside["angvel"].argmax_joint()],
-    )
-
-
-@dataclass(frozen=True)
-class _Series:
-    """One continuity figure per frame: ``values`` sit at frames ``at`` and read
-    ``before`` frames back and ``after`` frames ahead; ``joint`` says whose it is."""
-
-    values: np.ndarray
-    at: np.ndarray | None = None
-    before: int = 0
-    after: int = 0
-    joint: np.ndarray | None = None
-
-    def pick(self, mask) -> _Series:
-        return _Series(self.values[mask], self.at[mask], self.before, self.after,
-                       None if self.joint is None else self.joint[mask])
-
-    @staticmethod
-    def join(parts) -> _Series:
-        first = parts[0]
-        joints = None if first.joint is None else np.concatenate([p.joint for p in parts])
-        return _Series(np.concatenate([p.values for p in parts]),
-                       np.concatenate([p.at for p in parts]), first.before, first.after,
-                       joints)
-
-    # Empty series (clips too short for a window) read as 0 rather than failing.
-    def max(self) -> float:
-        return float(self.values.max()) if self.values.size else 0.0
-
-    def median(self) -> float:
-        return float(np.median(self.values)) if self.values.size else 0.0
-
-    def mean(self) -> float:
-        return float(self.values.mean()) if self.values.size else 0.0
-
-    def argmax_joint(self) -> int:
-        return int(self.joint[np.argmax(self.values)]) if self.values.size else 0
-
-
-def _continuity(clip: Clip, h: int, forward) -> dict[str, _Series]:
-    """The per-frame continuity figures of a clip (see :func:`measure_join`)."""
-    f = clip.frames
-    frames = np.arange(f)
-    root = clip.root_positions
-    ground = root[:, [0, 2]]
-    v_before = np.linalg.norm(ground[h:f - h] - ground[:max(f - 2 * h, 0)], axis=1)
-    v_after = np.linalg.norm(ground[2 * h:] - ground[h:f - h], axis=1)
-    yaw = np.degrees(np.abs(np.diff(heading(clip, forward=forward))))
-    dw = np.linalg.norm(np.diff(angular_velocity(clip), axis=0), axis=-1)  # (F - 2, J)
-    joint = np.argmax(dw, axis=1) if dw.size else np.zeros(0, dtype=np.int64)
-    return {
-        "root": _Series(np.linalg.norm(np.diff(root, axis=0), axis=1), frames[1:], 1, 0),
-        "speed": _Series(np.abs(v_after - v_before) * clip.fps / h, frames[h:f - h], h, h),
-        "facing": _Series(yaw, frames[1:], 1, 0),
-        "angvel": _Series(dw[np.arange(len(dw)), joint], frames[1:-1], 1, 1, joint),
-    }
-
-
+# ------------------------------------------------------------------ angular velocity
 def angular_velocity(clip: Clip) -> np.ndarray:
     """Local angular velocity into each frame, rad/s in the joint's frame, (F - 1, J, 3)."""
     q = quat.unroll(clip.rotations, axis=0)

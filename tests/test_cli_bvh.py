@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import require_mocap
 
-from replay import demo, motion, quat
+from replay import demo, joins, quat
 from replay.bvh import has_tpose_frame, read_bvh, write_bvh
 from replay.cli import main
 from replay.skeleton import Clip, Skeleton
@@ -84,11 +84,11 @@ def test_join_walk_jump_writes_a_clip_that_reads_back(tmp_path, capsys):
     code, out, err = run(capsys, "bvh", "join", cmu(WALK), cmu(JUMP), "-o", out_path)
     assert code == 0 and err == ""
     back = read_bvh(out_path)
-    fade = round(motion.DEFAULT_TRANSITION * back.fps)
+    fade = round(joins.DEFAULT_TRANSITION * back.fps)
     assert back.frames == 343 + 322 - fade
     assert f"wrote {out_path}: {back.frames} frames at 120 fps" in out
     assert "jump_cmu_16_01.bvh from 1.858 s: fade 1.000 s; root step" in out
-    expected, _ = motion.join_seams(read_bvh(cmu(WALK)), read_bvh(cmu(JUMP)))
+    expected, _ = joins.join_seams(read_bvh(cmu(WALK)), read_bvh(cmu(JUMP)))
     assert np.all(quat.angle_between(back.rotations, expected.rotations) < 1e-5)
     assert np.allclose(back.positions, expected.positions, atol=1e-5)
     text = out_path.read_text()

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import motion
+from .. import joins, motion
 from ..bvh import has_tpose_frame, read_bvh, write_bvh
 from ..errors import ReplayError, place
 from ..skeleton import Clip
@@ -50,9 +50,9 @@ def register(subparsers) -> None:
     join.add_argument("files", type=Path, nargs="+", metavar="FILE",
                       help="two or more clips of one skeleton topology")
     _output(join)
-    join.add_argument("--transition", type=_seconds, default=motion.DEFAULT_TRANSITION,
+    join.add_argument("--transition", type=_seconds, default=joins.DEFAULT_TRANSITION,
                       metavar="S", help="cross-fade seconds, 0 for a hard cut "
-                      f"(default {motion.DEFAULT_TRANSITION:g}); shortened where a clip "
+                      f"(default {joins.DEFAULT_TRANSITION:g}); shortened where a clip "
                       "is too short for it")
     join.add_argument("--fps", type=_positive_float, metavar="N",
                       help="resample the result (default: the first clip's fps)")
@@ -168,12 +168,12 @@ def _join(args) -> int:
     _check_output(args)
     clips = [read_bvh(p) for p in args.files]
     labels = [place(p) for p in args.files]
-    joined, seams = motion.join_seams(*clips, transition=args.transition, labels=labels)
+    joined, seams = joins.join_seams(*clips, transition=args.transition, labels=labels)
     lines = []
     pairs = zip(clips, clips[1:], strict=False)
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
-        m = motion.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
-                                sources=pair)
+        m = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
+                               sources=pair)
         lines.append(f"  {label} from {seam.frame / joined.fps:.3f} s: "
                      + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
@@ -184,7 +184,7 @@ def _join(args) -> int:
     return 0
 
 
-def describe_metrics(m: motion.JoinMetrics, *, fps: float) -> str:
+def describe_metrics(m: joins.JoinMetrics, *, fps: float) -> str:
     """One line of seam figures next to the same figures inside the source clips."""
     return (f"fade {m.transition_frames / fps:.3f} s; root step {m.root_step_seam:.3g} "
             f"(inside max {m.root_step_inside_max:.3g}); speed change "
@@ -200,7 +200,7 @@ def _blend(args) -> int:
         raise ReplayError(f"--weights gives {len(args.weights)} numbers for "
                           f"{len(args.files)} clips; give one per clip")
     clips = [read_bvh(p) for p in args.files]
-    out = motion.blend(clips, args.weights, labels=[place(p) for p in args.files])
+    out = joins.blend(clips, args.weights, labels=[place(p) for p in args.files])
     write_bvh(args.output, out)
     _wrote(args.output, out)
     return 0

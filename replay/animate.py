@@ -7,8 +7,9 @@ Two steps, both vectorised over agents and frames:
    one state per agent. A state is either ``locomotion`` — idle and the catalog's gait
    motions blended by speed — or one of the other motions (crouch, jump, crawl ...).
 2. :meth:`Animation.poses` samples the catalog for any set of frames: up to three
-   weighted clip samples for the current state and three for the state being faded out,
-   blended per joint with ``quat.log_blend``; the root is put on the simulated path.
+   weighted clip samples for the current state and three for each of the two states
+   being faded out, blended per joint with ``quat.log_blend``; the root is put on the
+   simulated path.
 
 The simulator owns the root: its plane position is the smoothed simulated position plus
 the motion's small sway, its heading follows the velocity (held while the agent stands).
@@ -44,12 +45,25 @@ class AnimationOptions:
     heading_smoothing: float = 0.15  # Gaussian sigma of the (unwrapped) heading angle
     hold_heading_below: float = 0.2  # keep the last heading while slower than this
     idle_below: float = 0.05  # pure idle at or below this speed ...
-    walk_above: float = 0.4  # ... pure gait at or above this one
+    walk_above: float = 0.25  # ... pure gait at or above this one (a slow shuffle walks)
     blend_smoothing: float = 0.5  # Gaussian sigma of the speed that picks idle/walk/run
     transition: float = 0.3  # cross-fade between states
     part_fade: float = 0.15  # cross-fade between a motion's enter, hold and exit parts
     level_height: float = 3.0
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
+
+    def __post_init__(self):
+        if not self.fps > 0:
+            raise ValueError(f"fps must be > 0, got {self.fps!r}")
+        for name in ("smoothing", "heading_smoothing", "hold_heading_below", "idle_below",
+                     "blend_smoothing", "transition", "part_fade", "level_height"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not self.walk_above > self.idle_below:
+            raise ValueError(f"walk_above ({self.walk_above}) must exceed idle_below "
+                             f"({self.idle_below})")
+        if not 0 <= self.variety < 1:
+            raise ValueError(f"variety must be in [0, 1), got {self.variety!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +118,7 @@ class Animation:
     seg_end: np.ndarray  # (M,) one past its last frame
     seg_state: np.ndarray  # (M,)
     seg_previous: np.ndarray  # (M,) the same agent's preceding segment if adjacent, else -1
+    seg_has_next: np.ndarray  # (M,) an adjacent segment of the same agent follows
     clock_offset: np.ndarray  # (A,) seconds added to in-place loop clocks
     rate: np.ndarray  # (A,) playback-rate factor of in-place loops
     bank: _Bank  # the catalog's motions stacked for sampling
@@ -147,16 +162,34 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     dt = 1.0 / opt.fps
     distance = np.cumsum(np.where(valid, speed, 0.0), axis=0) * dt
     stride = _stride(catalog, speed)
-    rng = np.random.default_rng([opt.seed, tracks.n_agents])
+    ids = tracks.agent_ids
     phase = np.cumsum(np.where(valid, speed / stride, 0.0), axis=0) * dt
-    phase += rng.random(tracks.n_agents)
+    phase += _agent_uniform(opt.seed, ids, 0)
     segment, seg_start, seg_end, seg_state, seg_prev = _segments(state)
-    clock_offset = rng.random(tracks.n_agents) * 60.0
-    rate = 1.0 + opt.variety * rng.uniform(-1.0, 1.0, tracks.n_agents)
+    seg_has_next = np.zeros(len(seg_state), dtype=bool)
+    seg_has_next[seg_prev[seg_prev >= 0]] = True
+    clock_offset = _agent_uniform(opt.seed, ids, 1) * 60.0
+    rate = 1.0 + opt.variety * (2.0 * _agent_uniform(opt.seed, ids, 2) - 1.0)
     return Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
                      sim_height, height, heading, speed, blend_speed, distance, phase,
                      states, state, segment, seg_start, seg_end, seg_state, seg_prev,
-                     clock_offset, rate, _Bank(catalog))
+                     seg_has_next, clock_offset, rate, _Bank(catalog))
+
+
+def _agent_uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
+    """Uniform [0, 1) numbers per agent from (seed, agent id, stream) alone.
+
+    A counter-based hash (SplitMix64's finaliser), so an agent looks the same whatever
+    other agents the log holds and in whatever order a reader lists them.
+    """
+    with np.errstate(over="ignore"):
+        x = (np.asarray(ids, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+             + np.uint64((int(seed) * 0xD1B54A32D192ED03 + stream * 0x94D049BB133111EB)
+                         % 2**64))
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return (x >> np.uint64(11)).astype(np.float64) / float(2**53)
 
 
 def _frame_times(ticks: np.ndarray, fps: float) -> np.ndarray:
@@ -167,7 +200,7 @@ def _frame_times(ticks: np.ndarray, fps: float) -> np.ndarray:
 def _sample_path(tracks: Tracks, times: np.ndarray, level_height: float):
     """Simulated positions and floor heights linearly interpolated at frame times.
 
-    A frame is valid where both neighbouring ticks are (or it falls on a valid tick).
+    A frame is valid where both neighbouring ticks are, or where the nearer one is.
     Returns plane positions (F, A, 2), floor heights (F, A), validity and the nearest
     valid tick per frame (for the action).
     """
@@ -186,7 +219,9 @@ def _sample_path(tracks: Tracks, times: np.ndarray, level_height: float):
     p0, p1 = p[i0], p[i1]
     v0, v1 = tracks.valid[i0], tracks.valid[i1]
     wv = w[:, None]
-    valid = (v0 & v1) | (v0 & (wv < 1e-9)) | (v1 & (wv > 1 - 1e-9))
+    # Present between two valid ticks, and up to half a tick beyond a first or last one
+    # (so an agent seen at a single tick between two frames still gets a frame).
+    valid = (v0 & v1) | (v0 & (wv < 0.5)) | (v1 & (wv >= 0.5))
     pos = np.where(v0[..., None] & v1[..., None], p0 + wv[..., None] * (p1 - p0),
                    np.where(v0[..., None], p0, p1))
     pos = np.where(valid[..., None], np.nan_to_num(pos), 0.0)
@@ -248,22 +283,30 @@ def _heading(velocity, speed, valid, opt: AnimationOptions) -> np.ndarray:
     # Plane (vx, vy) is world (vx, 0, -vy); heading = atan2(world x, world z).
     moving = valid & (speed > opt.hold_heading_below)
     yaw = np.where(moving, np.arctan2(velocity[..., 0], -velocity[..., 1]), np.nan)
-    yaw = _fill_nan(yaw[..., None])[..., 0]  # hold the last heading, the first before
+    yaw = _fill_within_spans(yaw, valid)  # hold the last heading, take the first before
     yaw = np.unwrap(np.where(np.isnan(yaw), 0.0, yaw), axis=0)
-    sigma = opt.heading_smoothing * opt.fps
-    return gaussian_filter1d(yaw, sigma, axis=0, mode="nearest") if sigma > 0 else yaw
+    # Valid-aware, so an agent re-entering after a gap does not inherit its old heading.
+    return _smooth(yaw[..., None], valid, opt.heading_smoothing * opt.fps,
+                   taper=False)[..., 0]
 
 
-def _fill_nan(a: np.ndarray) -> np.ndarray:
-    """Forward-fill NaN along axis 0, then back-fill the leading NaN (vectorised)."""
-    ok = ~np.isnan(a[..., 0])
-    idx = np.where(ok, np.arange(a.shape[0])[:, None], 0)
-    np.maximum.accumulate(idx, axis=0, out=idx)
-    out = np.take_along_axis(a, idx[..., None].repeat(a.shape[-1], -1), axis=0)
-    first = np.argmax(ok, axis=0)
-    lead = np.arange(a.shape[0])[:, None] < first[None, :]
-    fill = np.take_along_axis(a, first[None, :, None].repeat(a.shape[-1], -1), axis=0)
-    return np.where(lead[..., None], fill, out)
+def _fill_within_spans(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(F, A) with NaN filled from the last non-NaN value of the same presence span, or
+    before the first from the span's first one (vectorised). Spans with no value stay NaN."""
+    f = a.shape[0]
+    idx = np.arange(f)[:, None]
+    span_start = np.maximum.accumulate(np.where(valid & ~np.r_[np.zeros((1,) + valid.shape[1:],
+                                                                       bool), valid[:-1]],
+                                                idx, 0), axis=0)
+    ok = ~np.isnan(a)
+    last = np.maximum.accumulate(np.where(ok, idx, -1), axis=0)
+    nxt = np.minimum.accumulate(np.where(ok, idx, f)[::-1], axis=0)[::-1]
+    span_end = np.minimum.accumulate(np.where(~valid, idx, f)[::-1], axis=0)[::-1]
+    use_last = last >= span_start
+    use_next = ~use_last & (nxt < span_end)
+    pick = np.where(use_last, last, np.where(use_next, nxt, 0))
+    filled = np.take_along_axis(a, pick, axis=0)
+    return np.where(ok, a, np.where(use_last | use_next, filled, np.nan))
 
 
 def _states(tracks: Tracks, catalog: Catalog, tick, valid):
@@ -321,6 +364,7 @@ class _Bank:
         parts = []
         for m in catalog.motions.values():
             parts += [m] + [p for p in (m.enter, m.exit) if p is not None]
+        self.motions = parts
         self.index = {p.name: i for i, p in enumerate(parts)}
         self.start = np.cumsum([0] + [p.frames for p in parts[:-1]])
         self.frames = np.array([p.frames for p in parts])
@@ -388,7 +432,11 @@ def _state_layers(anim: Animation, bank: _Bank, seg, frames, agents):
                 local = (anim.distance[frames, agents] - d0) / m.facts.speed
             elif m.mode == "once":
                 local = tau
-            _parts(bank, m, mask, tau, length, local, clip, time, weight, opt.part_fade)
+            # A state that begins or ends with the agent's presence (or the log) has no
+            # change to show there: no enter or exit part.
+            edges = (anim.seg_previous[segc] >= 0, anim.seg_has_next[segc])
+            _parts(bank, m, mask, tau, length, local, edges, clip, time, weight,
+                   opt.part_fade)
     return clip, time, weight
 
 
@@ -418,15 +466,23 @@ def _locomotion(anim, bank, mask, speed, phase, clock, clip, time, weight):
         weight[..., layer] = np.where(mask, (1.0 - idle_w) * w, weight[..., layer])
 
 
-def _parts(bank, m, mask, tau, length, local, clip, time, weight, fade):
-    """A motion with optional enter/exit parts: enter, then the body, exit at the end."""
-    d_in = m.enter.duration if m.enter else 0.0
-    d_out = m.exit.duration if m.exit else 0.0
-    squeeze = np.minimum(1.0, length / max(d_in + d_out, 1e-9)) if d_in + d_out else 1.0
+def _parts(bank, m, mask, tau, length, local, edges, clip, time, weight, fade):
+    """A motion with optional enter/exit parts: enter, then the body, exit at the end.
+
+    ``edges`` = (has a previous state, has a next state), per item: enter and exit play
+    only where there is a change to show, squeezed up to twice their speed when the state
+    is short, and not at all when it is shorter still."""
+    has_prev, has_next = edges
+    d_in = np.where(has_prev, m.enter.duration, 0.0) if m.enter else np.zeros_like(tau)
+    d_out = np.where(has_next, m.exit.duration, 0.0) if m.exit else np.zeros_like(tau)
+    # Parts play at most twice as fast; a state too short for that just fades to the body.
+    too_short = length < 0.5 * (d_in + d_out)
+    d_in, d_out = np.where(too_short, 0.0, d_in), np.where(too_short, 0.0, d_out)
+    parts = d_in + d_out
+    squeeze = np.where(parts > 0, np.minimum(1.0, length / np.maximum(parts, 1e-9)), 1.0)
     t_in, t_out = tau / squeeze, (tau - (length - d_out * squeeze)) / squeeze
-    w_in = 1.0 - _smoothstep((tau - (d_in * squeeze - fade)) / fade) if m.enter else 0.0
-    w_out = _smoothstep(t_out / fade) if m.exit else 0.0
-    w_out = np.where(t_out > -fade, w_out, 0.0) if m.exit else 0.0
+    w_in = np.where(d_in > 0, 1.0 - _smoothstep((tau - (d_in * squeeze - fade)) / fade), 0.0)
+    w_out = np.where((d_out > 0) & (t_out > -fade), _smoothstep(t_out / fade), 0.0)
     w_body = np.clip(1.0 - w_in - w_out, 0.0, 1.0)
     for layer, part, t, w in ((0, m, local, w_body), (1, m.enter, t_in, w_in),
                               (2, m.exit, t_out, w_out)):
@@ -437,24 +493,41 @@ def _parts(bank, m, mask, tau, length, local, clip, time, weight, fade):
         weight[..., layer] = np.where(mask, w, weight[..., layer])
 
 
+def layers(anim: Animation, frames, agents):
+    """Weighted clip samples of every (frame, agent): clip ids, times and weights
+    (n, a, K), weights summing to 1 where the agent is present.
+
+    The current state fades in over ``transition`` seconds from the previous one, which
+    may itself still be fading in from the one before: three states deep, so a state
+    shorter than the fade does not pop."""
+    bank, opt = anim.bank, anim.options
+    fr = np.repeat(np.asarray(frames)[:, None], len(agents), axis=1)
+    ag = np.broadcast_to(np.asarray(agents), fr.shape)
+    chain, fades = [anim.segment[fr, ag]], []
+    for _ in range(2):
+        seg = chain[-1]
+        segc = np.maximum(seg, 0)
+        prev = np.where(seg >= 0, anim.seg_previous[segc], -1)
+        tau = (fr - anim.seg_start[segc]) / opt.fps
+        fades.append(np.where(prev >= 0, _smoothstep(tau / max(opt.transition, 1e-9)), 1.0))
+        chain.append(prev)
+    share = [fades[0], (1 - fades[0]) * fades[1], (1 - fades[0]) * (1 - fades[1])]
+    sampled = [_state_layers(anim, bank, seg, fr, ag) for seg in chain]
+    clip = np.concatenate([c for c, _, _ in sampled], axis=-1)
+    time = np.concatenate([t for _, t, _ in sampled], axis=-1)
+    weight = np.concatenate([w * f[..., None] for (_, _, w), f in zip(sampled, share,
+                                                                       strict=True)], -1)
+    total = weight.sum(axis=-1, keepdims=True)
+    weight = np.where(total > 0, weight / np.where(total > 0, total, 1.0),
+                      1.0 / weight.shape[-1])
+    return clip, time, weight
+
+
 def _poses(anim: Animation, frames: np.ndarray, agents: np.ndarray) -> Poses:
-    bank = anim.bank
     fr = np.repeat(frames[:, None], len(agents), axis=1)
     ag = np.broadcast_to(agents, fr.shape)
-    seg = anim.segment[fr, ag]
-    cur = _state_layers(anim, bank, seg, fr, ag)
-    segc = np.maximum(seg, 0)
-    prev = np.where(seg >= 0, anim.seg_previous[segc], -1)
-    tau = (fr - anim.seg_start[segc]) / anim.options.fps
-    fade = _smoothstep(tau / max(anim.options.transition, 1e-9))
-    fade = np.where(prev >= 0, fade, 1.0)
-    old = _state_layers(anim, bank, prev, fr, ag)
-    clip = np.concatenate([cur[0], old[0]], axis=-1)
-    time = np.concatenate([cur[1], old[1]], axis=-1)
-    weight = np.concatenate([cur[2] * fade[..., None], old[2] * (1 - fade[..., None])], -1)
-    total = weight.sum(axis=-1, keepdims=True)
-    weight = np.where(total > 0, weight / np.where(total > 0, total, 1.0), 1.0 / weight.shape[-1])
-    blended, h, s = _sample_and_blend(bank, clip, time, weight)
+    clip, time, weight = layers(anim, frames, agents)
+    blended, h, s = _sample_and_blend(anim.bank, clip, time, weight)
     yaw = anim.heading[fr, ag]
     c, sn = np.cos(yaw), np.sin(yaw)
     plane = anim.plane[fr, ag]

@@ -174,19 +174,29 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     motions = {m: build.motion(m, entry) for m, entry in entries.items()}
     motions = _level_feet(motions, motions[ref_name].facts.foot_level)
     aliases = _aliases(spec.get("aliases", {}), motions, name)
-    gait = tuple(spec.get("gait", [m for m, v in motions.items()
-                                   if v.travel and v.mode == "loop" and v.facts.cycle_time]))
+    def gait_motion(v: Motion) -> bool:
+        return v.travel and v.mode == "loop" and bool(v.facts.cycle_time)
+
+    gait = tuple(spec.get("gait", [m for m, v in motions.items() if gait_motion(v)]))
     for g in gait:
-        if g not in motions or not motions[g].travel:
-            raise SceneError(f"{name}: gait motion {g!r} must be a travelling motion; "
-                             f"travelling: {', '.join(m for m in motions if motions[m].travel)}")
+        if g not in motions or not gait_motion(motions[g]):
+            fit = [m for m, v in motions.items() if gait_motion(v)]
+            raise SceneError(f"{name}: gait motion {g!r} must be a travelling loop with a "
+                             f"measured gait cycle; such motions: {', '.join(fit) or 'none'}")
     gait = tuple(sorted(gait, key=lambda g: motions[g].facts.speed))
-    idle = spec.get("idle", "idle" if "idle" in motions else first)
+    in_place = [m for m, v in motions.items() if not v.travel and v.mode == "loop"]
+    idle = spec.get("idle", "idle" if "idle" in motions else (in_place or [None])[0])
+    if idle is None:
+        raise SceneError(f"{name}: no standing motion: name one with idle = \"...\" (an "
+                         f"in-place loop); motions: {', '.join(motions)}")
     fallback = spec.get("fallback", idle)
     for key, value in (("idle", idle), ("fallback", fallback)):
         if value not in motions:
             raise SceneError(f"{name}: {key} = {value!r} is not a motion; motions: "
                              f"{', '.join(motions)}")
+    if motions[idle].travel:
+        raise SceneError(f"{name}: idle = {idle!r} travels; standing agents need an "
+                         f"in-place motion")
     return Catalog(skeleton, motions, aliases, gait, idle, fallback, fps, str(source), feet)
 
 

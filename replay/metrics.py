@@ -10,7 +10,7 @@ All measures are over valid agent-frames at the animation's frame rate:
   a stride does not count;
 * foot skating: share of foot-frames with a foot (toe joint) within 5 cm of its contact
   level moving faster than 0.5 m/s horizontally, against the same measure on the source
-  motions (catalog.ClipFacts.skating);
+  motions played as recorded, averaged over the agent-frames each one dominates;
 * angular-velocity steps: the largest change between consecutive frames of any joint's
   angular velocity (deg/s per frame), near state switches versus elsewhere, and inside the
   source motions themselves at the same frame rate;
@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from . import motion, quat
-from .animate import Animation
+from .animate import Animation, layers
 from .catalog import CONTACT_HEIGHT_M, CONTACT_SPEED_M_S
 
 HEADING_MIN_SPEED = 0.3
@@ -68,6 +68,7 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
     sim_velocity = _window_velocity(anim.sim_plane, anim.valid, fps,
                                     max(HEADING_WINDOW_S, tick))
     body_yaw = np.zeros(anim.valid.shape)
+    usage = np.zeros(len(anim.bank.motions))  # agent-frames each bank clip dominates
     acc = {"err": [], "low": 0, "skate": 0, "seam": 0.0, "inside": 0.0,
            "jump": 0.0}
     for begin in range(0, f_total, chunk):
@@ -75,6 +76,10 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
         first = begin - frames[0]  # frames before `first` only give differences
         p = anim.poses(frames)
         valid = p.valid
+        # The clip each present agent mostly plays in each frame (the heaviest layer).
+        clip, _, weight = layers(anim, frames[first:], np.arange(valid.shape[1]))
+        main = np.take_along_axis(clip, np.argmax(weight, axis=-1)[..., None], -1)[..., 0]
+        usage += np.bincount(main[valid[first:]], minlength=len(usage))
         grot, gpos = p.global_joints()
         sim = anim.sim_plane[frames]
         err = np.hypot(p.root_positions[..., 0] - sim[..., 0],
@@ -100,7 +105,7 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
         heading_p95_deg=float(np.percentile(heading, 95)) if heading.size else 0.0,
         heading_max_deg=float(heading.max(initial=0.0)),
         foot_skating=acc["skate"] / max(acc["low"], 1),
-        source_foot_skating=_source_skating(anim),
+        source_foot_skating=_source_skating(anim, usage),
         seam_step_max=acc["seam"], inside_step_max=acc["inside"],
         clip_step_max=_clip_steps(anim), root_jump_max_m=acc["jump"])
 
@@ -110,11 +115,25 @@ def _rms(x) -> float:
 
 
 def _window_velocity(plane, valid, fps, half_window) -> np.ndarray:
+    """Velocity over +-half_window, or over the window's valid side next to an entry or
+    exit (so the first frames after an agent appears are checked too); NaN otherwise."""
     k = max(1, int(round(half_window * fps)))
+    f = plane.shape[0]
     v = np.full(plane.shape, np.nan)
-    ok = valid[2 * k:] & valid[:-2 * k]
-    d = (plane[2 * k:] - plane[:-2 * k]) * (fps / (2 * k))
-    v[k:-k] = np.where(ok[..., None], d, np.nan)
+    if f <= k:
+        return v
+    ahead = np.zeros(valid.shape, bool)
+    behind = np.zeros(valid.shape, bool)
+    ahead[:-k] = valid[:-k] & valid[k:]
+    behind[k:] = valid[k:] & valid[:-k]
+    forward = np.full(plane.shape, np.nan)
+    backward = np.full(plane.shape, np.nan)
+    forward[:-k] = (plane[k:] - plane[:-k]) * (fps / k)
+    backward[k:] = (plane[k:] - plane[:-k]) * (fps / k)
+    central = 0.5 * (forward + backward)
+    v = np.where((ahead & behind)[..., None], central,
+                 np.where(ahead[..., None], forward,
+                          np.where(behind[..., None], backward, np.nan)))
     return v
 
 
@@ -181,28 +200,24 @@ def _near_seams(anim: Animation) -> np.ndarray:
     return near | np.isin(anim.state, parted)
 
 
-def _source_skating(anim: Animation) -> float:
+def _source_skating(anim: Animation, usage: np.ndarray) -> float:
     """The source motions' own foot skating at the animation's frame rate, measured like
-    the animation's and weighted by how often each state is used."""
-    cat = anim.catalog
-    used = anim.state[anim.valid]
-    values, weights = [], []
-    for code, name in enumerate(anim.states):
-        share = float(np.mean(used == code)) if used.size else 0.0
-        if share > 0:
-            names = [*cat.gait, cat.idle] if code == 0 else [name]
-            values.append(max(_motion_skating(anim, n) for n in names))
-            weights.append(share)
-    return float(np.average(values, weights=weights)) if values else 0.0
+    the animation's, averaged over the agent-frames in which each motion (or part) is the
+    heaviest layer: an agent standing is held to idle's skating, one walking to walk's."""
+    if usage.sum() <= 0:
+        return 0.0
+    used = np.flatnonzero(usage > 1e-9)
+    values = [_motion_skating(anim, int(c)) for c in used]
+    return float(np.average(values, weights=usage[used]))
 
 
-def _motion_skating(anim: Animation, name: str) -> float:
-    """Foot skating of one catalog motion played as recorded (its travel put back)."""
+def _motion_skating(anim: Animation, clip: int) -> float:
+    """Foot skating of one bank clip played as recorded (its travel put back)."""
     bank = anim.bank
-    m = anim.catalog.motions[name]
+    m = bank.motions[clip]
     fps = anim.options.fps
     t = np.arange(max(3, int(m.duration * fps))) / fps
-    rot, height, sway = bank.sample(np.full(t.shape, bank.index[name]), t)
+    rot, height, sway = bank.sample(np.full(t.shape, clip), t)
     sk = anim.catalog.skeleton
     pos = np.broadcast_to(sk.offsets, rot.shape[:-1] + (3,)).copy()
     pos[:, 0] = np.stack([sway[:, 0], height, sway[:, 1] + m.facts.speed * t], axis=-1)

@@ -197,7 +197,8 @@ def _bounds(building, anim: Animation) -> np.ndarray:
     if p.size == 0:
         return np.array([[-5.0, 0.0, -5.0], [5.0, 2.0, 5.0]])
     lo, hi = p.min(axis=0), p.max(axis=0)
-    return np.array([[lo[0], 0.0, -hi[1]], [hi[0], 2.0, -lo[1]]])
+    floor = anim.height[anim.valid]
+    return np.array([[lo[0], floor.min(), -hi[1]], [hi[0], floor.max() + 2.0, -lo[1]]])
 
 
 def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:

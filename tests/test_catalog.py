@@ -61,7 +61,8 @@ def test_gait_loops_start_at_left_contact(cmu):
 def test_tpose_frame_dropped_without_a_range(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
     spec = {"clip_dir": str(clip.parent), "units": 0.056444,
-            "motions": {"walk": {"file": clip.name, "mode": "once", "travel": True}}}
+            "motions": {"walk": {"file": clip.name, "mode": "once", "travel": True},
+                        "stand": {"file": "stand_still_cmu_113_21.bvh", "frames": [1, 200]}}}
     cat = build_catalog(spec, source=tmp_path / "c.toml")
     raw = read_bvh(clip)
     # 344 frames with the T-pose, 343 without, then resampled from ~120 to 60 fps.
@@ -84,6 +85,14 @@ def test_retarget_scales_root_by_leg_length():
     assert abs(expected - 1.0) > 0.01  # subjects 02 and 12 have different legs
     assert np.allclose(moved.positions[:, 0], other.positions[:, 0] * 0.05 * expected)
     assert np.allclose(moved.positions[:, 1:], target.offsets[1:])
+
+
+def test_a_catalog_needs_a_standing_motion(tmp_path):
+    clip = require_mocap("walk_cmu_02_01.bvh")
+    spec = {"clip_dir": str(clip.parent), "units": 0.056444,
+            "motions": {"walk": {"file": clip.name, "travel": True}}}
+    with pytest.raises(SceneError, match="no standing motion: name one with idle"):
+        build_catalog(spec, source=tmp_path / "c.toml")
 
 
 def test_unknown_action_falls_back_with_one_warning(cmu):
@@ -134,7 +143,10 @@ def test_bad_catalogs(tmp_path, text, message):
     ("", "mode = 'once'\nframes = [5, 6]", "", "leave 1 frame\\(s\\) .* need at least 2"),
     ("", "mode = 'once'\nunits = -1", "", "units: expected a positive number, got -1"),
     ("", "", "[aliases]\nwalk = 'stroll'", "alias walk = 'stroll' names no motion; motions: a"),
-    ("gait = ['a']", "", "", "gait motion 'a' must be a travelling motion"),
+    ("gait = ['a']", "", "", "gait motion 'a' must be a travelling loop with a measured "
+     "gait cycle; such motions: none"),
+    ("idle = 'a'", "travel = true", "", "idle = 'a' travels; standing agents need an "
+     "in-place motion"),
     ("fallback = 'dance'", "", "", "fallback = 'dance' is not a motion; motions: a"),
 ])
 def test_bad_catalog_entries(tmp_path, head, entry, tail, message):

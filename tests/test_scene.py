@@ -48,6 +48,8 @@ hurry = "run"
     ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
     ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a number"),
     ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
+    ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
+    ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),
     ("log = [", "not valid TOML"),
 ])
 def test_bad_scenes(tmp_path, text, message):

@@ -142,7 +142,7 @@ def load_catalog(path) -> Catalog:
         spec = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise SceneError(f"{path}: cannot read catalog ({err.strerror})") from err
-    except tomllib.TOMLDecodeError as err:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise SceneError(f"{path.name}: not valid TOML: {err}") from err
     return build_catalog(spec, source=path)
 
@@ -151,6 +151,7 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     """Prepare a catalog from its parsed TOML (``source`` locates relative clip paths)."""
     source = Path(source)
     name = source.name
+    _known_keys(spec, CATALOG_KEYS, name)
     version = spec.get("version", CATALOG_VERSION)
     if version != CATALOG_VERSION:
         raise SceneError(f"{name}: catalog version {version!r} unknown; this reader knows "
@@ -198,6 +199,20 @@ def build_catalog(spec: dict, *, source) -> Catalog:
         raise SceneError(f"{name}: idle = {idle!r} travels; standing agents need an "
                          f"in-place motion")
     return Catalog(skeleton, motions, aliases, gait, idle, fallback, fps, str(source), feet)
+
+
+CATALOG_KEYS = ("version", "clip_dir", "units", "fps", "skeleton", "idle", "fallback", "gait",
+                "motions", "aliases")
+MOTION_KEYS = ("file", "frames", "mode", "travel", "closed", "min_loop", "units", "enter",
+               "exit")
+PART_KEYS = ("file", "frames", "units")
+
+
+def _known_keys(table: dict, known, where: str) -> None:
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise SceneError(f"{where}: unknown key(s) {', '.join(unknown)}; known: "
+                         f"{', '.join(known)}")
 
 
 def _level_feet(motions: dict, level: float) -> dict:
@@ -318,6 +333,7 @@ class _MotionBuilder:
             entry = {"file": entry}
         if not isinstance(entry, dict):
             raise SceneError(f"{where}: expected a table, got {entry!r}")
+        _known_keys(entry, MOTION_KEYS, where)
         mode = entry.get("mode", "loop")
         if mode not in MODES:
             raise SceneError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -331,6 +347,8 @@ class _MotionBuilder:
             return None
         sub = entry[part]
         sub = {"file": sub} if isinstance(sub, str) else sub
+        if isinstance(sub, dict):
+            _known_keys(sub, PART_KEYS, f"{self.name}: motions.{key}.{part}")
         return self._prepare(f"{key}.{part}", sub, "once", False,
                              f"{self.name}: motions.{key}.{part}")
 

@@ -70,6 +70,10 @@ class SceneRenderer:
     def frame_index(self, time: float) -> int:
         """The frame nearest ``time`` (seconds on the log's clock), clamped to the log."""
         anim = self.animation
+        slack = 0.5 / anim.options.fps
+        if not (np.isfinite(time) and anim.times[0] - slack <= time <= anim.times[-1] + slack):
+            raise SceneError(f"time {time:g} s is outside the log, which runs from "
+                             f"{anim.times[0]:g} to {anim.times[-1]:g} s")
         return int(np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0,
                            anim.n_frames - 1))
 
@@ -92,6 +96,12 @@ class SceneRenderer:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
         start = self.options.start if start is None else start
         end = self.options.end if end is None else end
+        times = self.animation.times
+        if start is not None and start > times[-1] or end is not None and end < times[0]:
+            raise SceneError(f"time range {start} .. {end} s lies outside the log "
+                             f"({times[0]:g} .. {times[-1]:g} s)")
+        start = None if start is None else max(start, times[0])
+        end = None if end is None else min(end, times[-1])
         first = 0 if start is None else self.frame_index(start)
         last = self.animation.n_frames - 1 if end is None else self.frame_index(end)
         if last < first:
@@ -288,7 +298,7 @@ def _agent_index(anim: Animation, agent_id) -> int:
     hits = np.flatnonzero(anim.agent_ids == agent_id)
     if agent_id is None or len(hits) == 0:
         ids = ", ".join(str(i) for i in anim.agent_ids[:10])
-        raise SceneError(f"camera: needs agent = <id> of an agent in the log; ids: {ids}"
+        raise SceneError(f"camera: no agent with id {agent_id} in the log; ids: {ids}"
                          f"{' ...' if len(anim.agent_ids) > 10 else ''}")
     return int(hits[0])
 

@@ -12,6 +12,8 @@ import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+import numpy as np
+
 from .animate import Animation, AnimationOptions, animate
 from .catalog import Catalog, load_catalog
 from .errors import SceneError
@@ -37,6 +39,16 @@ class BuildingOptions:
     wall_height: float = 2.5  # metres, for walls built from the log
     obstacle_height: float | None = None  # metres (None: as tall as the walls)
 
+    def __post_init__(self):
+        if self.up not in ("y", "z"):
+            raise ValueError(f"up must be \"y\" or \"z\", got {self.up!r}")
+        for key in ("units", "wall_height"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
+        if self.obstacle_height is not None and not (
+                isinstance(self.obstacle_height, int | float) and self.obstacle_height > 0):
+            raise ValueError(f"obstacle_height must be > 0, got {self.obstacle_height!r}")
+
 
 @dataclass(frozen=True)
 class RenderOptions:
@@ -55,6 +67,20 @@ class RenderOptions:
     skinning: str = "linear"  # or "dual_quaternion"
 
     def __post_init__(self):
+        if not 1 <= self.quality <= 10:
+            raise ValueError(f"quality must be in 1..10, got {self.quality!r}")
+        if not self.antialias >= 1:
+            raise ValueError(f"antialias must be >= 1, got {self.antialias!r}")
+        for key in ("start", "end"):
+            if getattr(self, key) is not None and not np.isfinite(getattr(self, key)):
+                raise ValueError(f"{key} must be a finite number of seconds")
+        if (len(self.background) != 3 or not all(isinstance(c, int | float)
+                                                  and 0 <= c <= 1 for c in self.background)):
+            raise ValueError(f"background must be 3 numbers in 0..1 (RGB), got "
+                             f"{self.background!r}")
+        if self.skinning not in ("linear", "dual_quaternion"):
+            raise ValueError(f"skinning must be linear or dual_quaternion, got "
+                             f"{self.skinning!r}")
         if self.color not in COLORS:
             raise ValueError(f"color must be one of {', '.join(COLORS)}, got {self.color!r}")
         if self.width % 2 or self.height % 2 or self.width < 2 or self.height < 2:
@@ -76,6 +102,19 @@ class CameraOptions:
     orbit_seconds: float = 40.0  # "orbit": one turn
 
     def __post_init__(self):
+        if not 0 < self.yfov < 180:
+            raise ValueError(f"yfov must be in (0, 180) degrees, got {self.yfov!r}")
+        for key in ("distance", "orbit_seconds"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
+        for key in ("eye", "target"):
+            value = getattr(self, key)
+            if value is not None and (not isinstance(value, tuple) or len(value) != 3 or not
+                                      all(isinstance(v, int | float) for v in value)):
+                raise ValueError(f"{key} must be [x, y, z] in metres, got {value!r}")
+        if self.agent is not None and (isinstance(self.agent, bool)
+                                       or not isinstance(self.agent, int)):
+            raise ValueError(f"agent must be an agent id (a whole number), got {self.agent!r}")
         if self.kind not in CAMERAS:
             raise ValueError(f"kind must be one of {', '.join(CAMERAS)}, got {self.kind!r}")
         if self.kind == "fixed" and (self.eye is None or self.target is None):
@@ -122,7 +161,7 @@ def _parse(path: Path) -> Scene:
     name = path.name
     try:
         spec = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise SceneError(f"{name}: not valid TOML: {err}") from err
     unknown = set(spec) - _KEYS
     if unknown:
@@ -131,8 +170,9 @@ def _parse(path: Path) -> Scene:
     if spec.get("version", SCENE_VERSION) != SCENE_VERSION:
         raise SceneError(f"{name}: scene version {spec['version']!r} unknown; this reader "
                          f"knows {SCENE_VERSION}")
-    if "log" not in spec:
-        raise SceneError(f"{name}: expected log = \"path/to/log\", found no log key")
+    if not isinstance(spec.get("log"), str):
+        found = f"{spec['log']!r}" if "log" in spec else "no log key"
+        raise SceneError(f"{name}: expected log = \"path/to/log\", found {found}")
     base = path.parent
     actions = _table(spec, "actions", name)
     for word, target in actions.items():
@@ -157,12 +197,11 @@ def _parse(path: Path) -> Scene:
 
 def _building(values: dict, base: Path, name: str) -> BuildingOptions:
     values = dict(values)
-    if "mesh" in values:
-        if not isinstance(values["mesh"], str):
-            raise SceneError(f"{name}: [building] mesh must be a file path, got "
-                             f"{values['mesh']!r}")
-        values["mesh"] = base / values["mesh"]
-    return _options(BuildingOptions, values, name, "building")
+    mesh = values.pop("mesh", None)
+    if mesh is not None and not isinstance(mesh, str):
+        raise SceneError(f"{name}: [building] mesh must be a file path, got {mesh!r}")
+    options = _options(BuildingOptions, values, name, "building")
+    return options if mesh is None else replace(options, mesh=base / mesh)
 
 
 def _table(spec: dict, key: str, name: str) -> dict:

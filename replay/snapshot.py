@@ -82,9 +82,10 @@ def check(image, golden_path: Path, *, update: bool = False,
         share, mask = compare(image, golden, pixel_threshold=pixel_threshold)
     except RenderError as err:
         return Verdict(name, False, 1.0, f"{name}: {err}")
-    if share <= tolerance:
-        return Verdict(name, True, share, f"{name}: ok ({share:.4%} of pixels differ)")
     diff = golden_path.with_name(golden_path.stem + ".diff.png")
+    if share <= tolerance:
+        diff.unlink(missing_ok=True)  # a diff left by an earlier mismatch is stale now
+        return Verdict(name, True, share, f"{name}: ok ({share:.4%} of pixels differ)")
     overlay = (golden * 0.4).astype(np.uint8)
     overlay[mask] = (255, 0, 0)
     write_png(diff, overlay)

@@ -139,6 +139,8 @@ def test_bad_catalogs(tmp_path, text, message):
 
 @pytest.mark.parametrize(("head", "entry", "tail", "message"), [
     ("", "mode = 'sometimes'", "", "mode must be one of loop, once, got 'sometimes'"),
+    ("", "speed = 3", "", "motions.a: unknown key\\(s\\) speed; known: file, frames"),
+    ("bogus = 3", "", "", "cat.toml: unknown key\\(s\\) bogus; known: version"),
     ("", "frames = [1]", "", "frames must be \\[start, stop\\]"),
     ("", "mode = 'once'\nframes = [5, 6]", "", "leave 1 frame\\(s\\) .* need at least 2"),
     ("", "mode = 'once'\nunits = -1", "", "units: expected a positive number, got -1"),

@@ -108,3 +108,36 @@ def test_cli_output_errors_are_one_line(tmp_path, capsys):
     assert "output folder" in capsys.readouterr().err
     assert main(["render", str(EXAMPLE), "-o", str(tmp_path / "v.avi"), *SMALL]) == 1
     assert "unknown output type '.avi'" in capsys.readouterr().err
+
+
+def test_cli_refuses_to_replace_files_and_checks_times(tmp_path, capsys):
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"not yours")
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(mine), *SMALL]) == 1
+    assert "exists; pass --force" in capsys.readouterr().err
+    assert mine.read_bytes() == b"not yours"
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(mine), "--force",
+                 *SMALL]) == 0
+    assert main(["frame", str(EXAMPLE), "--time", "100", "-o", str(tmp_path / "f.png"),
+                 *SMALL]) == 1
+    assert "outside the log, which runs from 0 to" in capsys.readouterr().err
+    assert main(["frame", str(EXAMPLE), "--time", "nan", "-o", str(tmp_path / "f.png"),
+                 *SMALL]) == 1
+    assert main(["frame", str(EXAMPLE), "--time", "3", "--fps", "0", "-o",
+                 str(tmp_path / "f.png"), *SMALL]) == 1
+    assert "fps must be > 0" in capsys.readouterr().err
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    (frames / "notes.txt").write_text("keep")
+    assert main(["render", str(EXAMPLE), "-o", f"{frames}/", "--end", "0.1", *SMALL]) == 1
+    assert "folder is not empty" in capsys.readouterr().err
+    assert main(["export", str(EXAMPLE), "--agent", "2", "-o", str(mine)]) == 1
+    assert "exists; pass --force" in capsys.readouterr().err
+
+
+def test_snapshot_options_are_checked(tmp_path, capsys):
+    args = ["snapshot", str(EXAMPLE), "--times", "3", *SMALL]
+    assert main([*args, "--golden", str(tmp_path / "g"), "--tolerance", "2"]) == 1
+    assert "--tolerance: expected a share of pixels in 0..1" in capsys.readouterr().err
+    assert main([*args, "--golden", str(tmp_path / "none")]) == 1
+    assert not (tmp_path / "none").exists()  # comparing creates nothing

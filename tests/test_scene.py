@@ -50,11 +50,25 @@ hurry = "run"
     ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
     ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
     ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),
+    ("log = 'a'\n[camera]\nyfov = 0", "\\[camera\\] yfov must be in \\(0, 180\\) degrees"),
+    ("log = 'a'\n[camera]\nkind = 'orbit'\norbit_seconds = 0", "orbit_seconds must be > 0"),
+    ("log = 'a'\n[camera]\neye = [1, 2]\ntarget = [0, 0, 0]\nkind = 'fixed'",
+     "eye must be \\[x, y, z\\] in metres"),
+    ("log = 'a'\n[render]\nbackground = 'white'", "background must be 3 numbers"),
+    ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
+    ("log = 'a'\n[building]\nup = 'x'", "up must be \"y\" or \"z\""),
+    ("log = 5", "expected log = \"path/to/log\", found 5"),
     ("log = [", "not valid TOML"),
 ])
 def test_bad_scenes(tmp_path, text, message):
     with pytest.raises(SceneError, match=message):
         load_scene(write(tmp_path, text))
+
+
+def test_building_mesh_path(tmp_path):
+    path = write(tmp_path, f'log = "{EXAMPLE}"\n[building]\nmesh = "office.glb"\nunits = 0.01\n')
+    scene = load_scene(path)
+    assert scene.building.mesh == tmp_path / "office.glb" and scene.building.units == 0.01
 
 
 def test_unknown_motion_in_actions(tmp_path):

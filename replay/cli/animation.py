@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from ..catalog import CatalogWarning
+from ..errors import SceneError
 from ..export import export_agent, export_all
 from ..metrics import measure
 from ..scene import CATALOGS, load_scene, scene_animation
@@ -37,6 +38,7 @@ def register(subparsers) -> None:
     export.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
                         help="the .bvh file (with --agent) or a folder (with --all)")
     export.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
+    export.add_argument("--force", action="store_true", help="replace existing BVH files")
     export.set_defaults(func=_export)
 
     metrics = subparsers.add_parser(
@@ -73,6 +75,15 @@ def _animation(args):
 
 
 def _export(args) -> int:
+    out = args.output
+    if args.all and out.exists() and not out.is_dir():
+        raise SceneError(f"{out}: is a file; --all writes one BVH per agent into a folder")
+    if not args.all and out.is_dir():
+        raise SceneError(f"{out}: is a folder; expected a .bvh file name (or use --all)")
+    if not args.force and (out.is_file() if not args.all else
+                           out.is_dir() and any(out.glob("agent_*.bvh"))):
+        raise SceneError(f"{out}: {'holds agent BVH files' if args.all else 'exists'}; "
+                         f"pass --force to replace")
     _, _, anim = _animation(args)
     if args.all:
         paths = export_all(anim, args.output)

@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import joins, motion
 from ..bvh import has_tpose_frame, read_bvh, write_bvh
-from ..errors import ReplayError, place
+from ..errors import MotionError, ReplayError, place
 from ..skeleton import Clip
 
 _TPOSE_NOTE = ("A CMU artificial T-pose frame 0 (whole-degree pose added by the converter) "
@@ -172,10 +172,14 @@ def _join(args) -> int:
     lines = []
     pairs = zip(clips, clips[1:], strict=False)
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
-        m = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
-                               sources=pair)
-        lines.append(f"  {label} from {seam.frame / joined.fps:.3f} s: "
-                     + describe_metrics(m, fps=joined.fps))
+        where = f"  {label} from {seam.frame / joined.fps:.3f} s: "
+        try:
+            m = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
+                                   sources=pair)
+        except MotionError as err:  # too few frames around the seam to measure: still join
+            lines.append(where + f"seam figures not measured ({err})")
+            continue
+        lines.append(where + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
         joined = motion.resample(joined, args.fps)
     write_bvh(args.output, joined)

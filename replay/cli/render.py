@@ -7,11 +7,12 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time as clock
 from pathlib import Path
 
-from ..errors import SceneError
+from ..errors import RenderError, SceneError
 from ..scene import CAMERAS, COLORS, load_scene
 from ..snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
 from .animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
@@ -28,6 +29,8 @@ def register(subparsers) -> None:
                         help="renders/NAME.mp4, or DIR/ for PNG frames")
     render.add_argument("--start", type=float, metavar="S", help="first second to render")
     render.add_argument("--end", type=float, metavar="S", help="last second to render")
+    render.add_argument("--force", action="store_true",
+                        help="replace an existing OUT (a video, or a folder's frames)")
     _view_options(render)
     render.set_defaults(func=_render)
 
@@ -37,6 +40,7 @@ def register(subparsers) -> None:
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     frame.add_argument("--time", type=float, required=True, metavar="T")
     frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
+    frame.add_argument("--force", action="store_true", help="replace an existing PNG")
     _view_options(frame)
     frame.set_defaults(func=_frame)
 
@@ -77,16 +81,16 @@ def _scene(args):
     from ..pipeline import with_overrides
 
     scene = load_scene(args.scene, catalog=args.catalog)
-    if args.fps is not None:
-        scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
-    kind = args.camera
     try:
+        if args.fps is not None:
+            scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
         return with_overrides(scene, width=args.width, height=args.height,
                               antialias=args.antialias, backend=args.backend,
-                              color=args.color, kind=kind, agent=args.agent,
+                              color=args.color, kind=args.camera, agent=args.agent,
                               start=getattr(args, "start", None), end=getattr(args, "end", None))
-    except ValueError as err:
-        raise SceneError(f"{args.scene.name}: {err}") from err
+    except ValueError as err:  # the options' own checks; name the command-line spelling
+        text = str(err).replace("agent = <id>", "--agent ID")
+        raise SceneError(f"{args.scene.name}: {text}") from err
 
 
 def _renderer(args):
@@ -96,11 +100,39 @@ def _renderer(args):
         return SceneRenderer(_scene(args))
 
 
+def _check_output(path, *, force: bool, folder: bool) -> None:
+    """Refuse, before any rendering, an output that cannot be written or would replace a
+    user's file without --force."""
+    path = Path(path)
+    parent = path if folder else path.parent
+    if not folder and path.is_dir():
+        raise RenderError(f"{path}: is a folder; expected a file name")
+    if folder and path.exists() and not path.is_dir():
+        raise RenderError(f"{path}: is a file; expected a folder for PNG frames")
+    existing = parent if folder else path.parent
+    while not existing.exists():
+        existing = existing.parent
+    if not os.access(existing, os.W_OK):
+        raise RenderError(f"{path}: cannot write into {existing} (permission denied)")
+    if force:
+        return
+    if not folder and path.exists():
+        raise RenderError(f"{path}: exists; pass --force to replace it")
+    if folder and path.is_dir() and any(path.iterdir()):
+        raise RenderError(f"{path}: folder is not empty; pass --force to write into it")
+
+
 def _render(args) -> int:
     from tqdm import tqdm
 
     from ..video import open_writer
 
+    text = str(args.output)
+    folder = text.endswith(("/", os.sep)) or Path(text).suffix == "" or Path(text).is_dir()
+    _check_output(args.output, force=args.force, folder=folder)
+    if not folder and Path(text).suffix.lower() != ".mp4":
+        raise RenderError(f"{text}: unknown output type {Path(text).suffix!r}; expected a "
+                          f".mp4 file or a folder (ending in /) for PNG frames")
     with _renderer(args) as r:
         frames = r.frames()
         start = clock.perf_counter()
@@ -118,6 +150,9 @@ def _render(args) -> int:
 
 
 def _frame(args) -> int:
+    if args.output.suffix.lower() != ".png":
+        raise RenderError(f"{args.output}: expected a .png file name")
+    _check_output(args.output, force=args.force, folder=False)
     with _renderer(args) as r:
         index = r.frame_index(args.time)
         write_png(args.output, r.frame(index))
@@ -134,7 +169,15 @@ def _snapshot(args) -> int:
             from err
     if not times:
         raise SceneError("--times: expected at least one time")
-    args.golden.mkdir(parents=True, exist_ok=True)
+    if not 0 <= args.tolerance <= 1:
+        raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got "
+                         f"{args.tolerance}")
+    if not 0 <= args.pixel_threshold <= 255:
+        raise SceneError(f"--pixel-threshold: expected 0..255, got {args.pixel_threshold}")
+    if args.golden.exists() and not args.golden.is_dir():
+        raise SceneError(f"--golden {args.golden}: is a file; expected a folder")
+    if args.update:
+        args.golden.mkdir(parents=True, exist_ok=True)
     failed = 0
     with _renderer(args) as r:
         for t in times:

@@ -29,6 +29,10 @@ class LogWarning(UserWarning):
     """A log was read, but something in it looks wrong (teleports, truncation)."""
 
 
+# No building is 10,000 km across: larger coordinates are a units or parsing error.
+MAX_COORDINATE = 1e7
+
+
 def check_structure(tracks: Tracks) -> None:
     """Raise ``LogError`` if the arrays of ``tracks`` disagree in shape or order.
 
@@ -50,6 +54,12 @@ def check_structure(tracks: Tracks) -> None:
             raise LogError(f"{name}: {attr} has shape {found}, expected {shape}")
     if not np.isfinite(tracks.positions[tracks.valid]).all():
         raise LogError(f"{name}: some valid agent-ticks have no finite position")
+    far = np.abs(np.where(tracks.valid[..., None], tracks.positions, 0.0)) > MAX_COORDINATE
+    if far.any():
+        t, a, _ = np.argwhere(far)[0]
+        raise LogError(f"{name}: agent {tracks.agent_ids[a]} at tick {t} is at "
+                       f"{tracks.positions[t, a].tolist()} m; expected coordinates within "
+                       f"+-{MAX_COORDINATE:g} m (wrong units?)")
     if n_ticks > 1 and not np.all(np.diff(tracks.times) > 0):
         bad = int(np.argmin(np.diff(tracks.times) > 0)) + 1
         raise LogError(f"{name}: times must increase; tick {bad} is at "

@@ -61,7 +61,8 @@ def detect_format(path) -> str:
         if _reader(name).sniff(path, head):
             return name
     raise LogError(f"{place(path)}: not a simulation log this version can read; known "
-                   f"formats: {', '.join(READERS)} (force one with --format NAME, or format= in Python)")
+                   f"formats: {', '.join(READERS)} (force one with --format NAME, or "
+                   f"format= in Python)")
 
 
 def read_log(path, *, format: str | None = None,

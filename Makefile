@@ -21,7 +21,7 @@ motion-demo: venv
 	$(BIN)/python -m replay.demo renders
 
 test: sysdeps venv
-	$(BIN)/ruff check replay tests benchmarks
+	$(BIN)/ruff check replay tests benchmarks scenes assets
 	$(BIN)/python -m pytest
 
 # Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
@@ -31,7 +31,7 @@ bench: sysdeps venv
 	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
 lint: venv
-	$(BIN)/ruff check replay tests benchmarks
+	$(BIN)/ruff check replay tests benchmarks scenes assets
 
 venv: $(STAMP)
 

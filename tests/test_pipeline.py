@@ -141,3 +141,17 @@ def test_snapshot_options_are_checked(tmp_path, capsys):
     assert "--tolerance: expected a share of pixels in 0..1" in capsys.readouterr().err
     assert main([*args, "--golden", str(tmp_path / "none")]) == 1
     assert not (tmp_path / "none").exists()  # comparing creates nothing
+
+
+@pytest.mark.parametrize(("color", "skinning"), [("action", "linear"), ("speed", "linear"),
+                                                 ("id", "dual_quaternion")])
+def test_colour_modes_and_dual_quaternion_skinning(color, skinning):
+    base = with_overrides(load_scene(EXAMPLE), width=160, height=90, antialias=1)
+    scene = with_overrides(base, color=color, skinning=skinning)
+    with SceneRenderer(base) as r:
+        plain = r.frame(r.frame_index(5.0))
+    with SceneRenderer(scene) as r:
+        image = r.frame(r.frame_index(5.0))
+    assert image.shape == plain.shape and image.std() > 3
+    if color != "id":  # other shirt colours: the same people, other pixels
+        assert np.abs(image.astype(int) - plain.astype(int)).max() > 40

@@ -13,7 +13,7 @@ export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
 
 # Renders the default scene (scenes/demo.toml) to renders/demo.mp4.
 demo: sysdeps venv
-	$(BIN)/replay render scenes/demo.toml -o renders/demo.mp4
+	$(BIN)/replay render scenes/demo.toml -o renders/demo.mp4 --force
 	@echo "demo video: $(abspath renders/demo.mp4)"
 
 # The motion demo: CMU walk joined to jump (the founding paper's example).

@@ -21,12 +21,12 @@ future. World frame: Y up; a plane point (x, y) on level k is at (x, k * level_h
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from . import motion, quat
+from . import footlock, motion, quat
 from .catalog import Catalog
 from .errors import SceneError
 from .simlog.tracks import Tracks
@@ -51,6 +51,7 @@ class AnimationOptions:
     part_fade: float = 0.15  # cross-fade between a motion's enter, hold and exit parts
     level_height: float = 3.0
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
+    foot_lock: bool = True  # hold planted toes with leg IK (see replay.footlock)
 
     def __post_init__(self):
         if not self.fps > 0:
@@ -122,6 +123,9 @@ class Animation:
     clock_offset: np.ndarray  # (A,) seconds added to in-place loop clocks
     rate: np.ndarray  # (A,) playback-rate factor of in-place loops
     bank: _Bank  # the catalog's motions stacked for sampling
+    # (F, A, feet, 2) horizontal toe offsets (world x, z) that hold planted feet; None: off
+    foot_lock: np.ndarray | None = None
+    foot_planted: np.ndarray | None = None  # (F, A, feet) where a toe is held
 
     @property
     def n_frames(self) -> int:
@@ -170,10 +174,33 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     seg_has_next[seg_prev[seg_prev >= 0]] = True
     clock_offset = _agent_uniform(opt.seed, ids, 1) * 60.0
     rate = 1.0 + opt.variety * (2.0 * _agent_uniform(opt.seed, ids, 2) - 1.0)
-    return Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
+    anim = Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
                      sim_height, height, heading, speed, blend_speed, distance, phase,
                      states, state, segment, seg_start, seg_end, seg_state, seg_prev,
                      seg_has_next, clock_offset, rate, _Bank(catalog))
+    if not opt.foot_lock:
+        return anim
+    offsets, planted = _foot_lock(anim)
+    return replace(anim, foot_lock=offsets, foot_planted=planted)
+
+
+def _foot_lock(anim: Animation, chunk: int = 64):
+    """Toe offsets and contacts of every frame from one pass over the uncorrected poses
+    (only the legs' joints are sampled)."""
+    sk = anim.catalog.skeleton
+    chains = footlock.leg_chains(sk, anim.catalog.feet)
+    joints = np.unique(np.concatenate(chains))  # only the legs' joints: the root first
+    slot = {int(j): i for i, j in enumerate(joints)}
+    agents = np.arange(anim.agent_ids.shape[0])
+    toes = np.zeros(anim.valid.shape + (len(chains), 3), np.float32)  # memory: F x A
+    for begin in range(0, anim.n_frames, chunk):
+        frames = np.arange(begin, min(begin + chunk, anim.n_frames))
+        root, rot = _raw_poses(anim, frames, agents, joints)
+        for k, chain in enumerate(chains):
+            _, gpos = footlock.chain_fk(rot, root, sk.offsets, chain, slot)
+            toes[frames, :, k] = gpos[..., -1, :]
+    floor = anim.height + anim.catalog.foot_level
+    return footlock.lock_offsets(toes, floor, anim.valid, anim.options.fps)
 
 
 def _agent_uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
@@ -374,8 +401,9 @@ class _Bank:
         self.height = np.concatenate([p.root_height for p in parts])
         self.sway = np.concatenate([p.root_sway for p in parts])
 
-    def sample(self, clip, t):
-        """Rotations (..., J, 4), root height (...,) and sway (..., 2) of clips at times t."""
+    def sample(self, clip, t, joints=None):
+        """Rotations (..., J, 4), root height (...,) and sway (..., 2) of clips at times t
+        (only the ``joints`` listed, if given)."""
         n = self.frames[clip]
         u = t * self.fps
         loop = self.loop[clip]
@@ -387,7 +415,10 @@ class _Bank:
         a, b = self.start[clip] + i0, self.start[clip] + i1
         # Neighbouring frames are a few degrees apart at catalog rates, where normalised
         # lerp differs from slerp by well under 0.01 deg and costs no trigonometry.
-        qa, qb = self.rotations[a], self.rotations[b]
+        if joints is None:
+            qa, qb = self.rotations[a], self.rotations[b]
+        else:
+            qa, qb = self.rotations[a[..., None], joints], self.rotations[b[..., None], joints]
         sign = np.where(np.einsum("...i,...i->...", qa, qb) < 0, -1.0, 1.0)[..., None]
         f = frac[..., None, None]
         rot = quat.normalize(qa * (1.0 - f) + (sign * f) * qb)
@@ -526,8 +557,24 @@ def layers(anim: Animation, frames, agents):
 def _poses(anim: Animation, frames: np.ndarray, agents: np.ndarray) -> Poses:
     fr = np.repeat(frames[:, None], len(agents), axis=1)
     ag = np.broadcast_to(agents, fr.shape)
+    root, blended = _raw_poses(anim, frames, agents)
+    sk = anim.catalog.skeleton
+    if anim.foot_lock is not None:
+        yaw = anim.heading[fr, ag]
+        forward = np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], axis=-1)
+        footlock.apply_offsets(blended, root, sk.offsets,
+                               footlock.leg_chains(sk, anim.catalog.feet),
+                               anim.foot_lock[fr, ag].astype(np.float64), forward)
+    return Poses(frames, root, blended, anim.valid[fr, ag], sk.parents, sk.offsets)
+
+
+def _raw_poses(anim: Animation, frames: np.ndarray, agents: np.ndarray, joints=None):
+    """Root positions (n, a, 3) and local rotations (n, a, J, 4) before foot locking
+    (of the ``joints`` listed, if given: the root first)."""
+    fr = np.repeat(frames[:, None], len(agents), axis=1)
+    ag = np.broadcast_to(agents, fr.shape)
     clip, time, weight = layers(anim, frames, agents)
-    blended, h, s = _sample_and_blend(anim.bank, clip, time, weight)
+    blended, h, s = _sample_and_blend(anim.bank, clip, time, weight, joints)
     yaw = anim.heading[fr, ag]
     c, sn = np.cos(yaw), np.sin(yaw)
     plane = anim.plane[fr, ag]
@@ -535,11 +582,10 @@ def _poses(anim: Animation, frames: np.ndarray, agents: np.ndarray) -> Poses:
                      anim.height[fr, ag] + h,
                      -plane[..., 1] - sn * s[..., 0] + c * s[..., 1]], axis=-1)
     blended[..., 0, :] = quat.mul(motion.yaw_rotation(yaw), blended[..., 0, :])
-    sk = anim.catalog.skeleton
-    return Poses(frames, root, blended, anim.valid[fr, ag], sk.parents, sk.offsets)
+    return root, blended
 
 
-def _sample_and_blend(bank: _Bank, clip, time, weight):
+def _sample_and_blend(bank: _Bank, clip, time, weight, joints=None):
     """Sample only the layers that carry weight, then blend per item (frame, agent).
 
     Most items have one active layer (no blend at all); the rest are packed into a
@@ -550,7 +596,7 @@ def _sample_and_blend(bank: _Bank, clip, time, weight):
     active = weight > 1e-6
     item, layer = np.nonzero(active)
     rot, height, sway = bank.sample(clip.reshape(weight.shape)[item, layer],
-                                    time.reshape(weight.shape)[item, layer])
+                                    time.reshape(weight.shape)[item, layer], joints)
     w = weight[item, layer]
     n = weight.shape[0]
     h = np.bincount(item, w * height, minlength=n)

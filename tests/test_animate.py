@@ -6,7 +6,7 @@ import pytest
 from conftest import ROOT, require_mocap
 from jupedsim_runs import run_scenario
 
-from replay import motion, quat
+from replay import footlock, motion, quat
 from replay.animate import AnimationOptions, animate, layers
 from replay.bvh import read_bvh
 from replay.catalog import load_catalog
@@ -65,16 +65,11 @@ def example_metrics(catalog, name):
         return measure(animate(read_log(EXAMPLES / f"{name}.rlog"), catalog))
 
 
-# Foot skating measured above the issue's bound (source + 0.02) on these examples; each
+# Foot skating or seam steps measured above the issue's bounds on these examples; each
 # is asserted to fail, so a fix shows up as an unexpected pass. See docs/animation.md.
 SKATING_MISSES = {
-    ("cmu", "network"): "+0.035: 90-degree turns at nodes at running speed swing the "
-                        "feet about the hips (no turning steps)",
-    ("cmu", "continuous"): "+0.029: turns while blending CMU walk (1.2 m/s) and run "
-                           "(2.7 m/s), whose stance phases differ",
-    ("default", "network"): "+0.027: 90-degree turns at nodes (no turning steps)",
-    ("default", "grid"): "+0.08, and seam steps above the clips': crawlers hop a cell in "
-                         "one tick, then hold two",
+    ("default", "grid"): "seam steps above the clips' (skating is within the bound with "
+                         "foot locking): crawlers hop a cell in one tick, then hold two",
 }
 
 
@@ -245,3 +240,58 @@ def test_an_agent_seen_at_one_tick_between_frames_gets_a_frame(catalog):
 def test_animation_options_are_checked(option, message):
     with pytest.raises(ValueError, match=message):
         AnimationOptions(**option)
+
+
+def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
+    # Walk a circle of radius 1.5 m at 1.2 m/s: the body turns about the hips at 0.8 rad/s,
+    # which without locking swings the planted foot.
+    dt, n = 0.1, 60
+    t = np.arange(n) * dt
+    angle = 1.2 * t / 1.5
+    x, y = 1.5 * np.sin(angle), 1.5 * (1.0 - np.cos(angle))
+    tracks = Tracks(np.array([1]), t, np.stack([x, y], -1)[:, None], np.ones((n, 1), bool),
+                    np.ones((n, 1), np.int16), ("idle", "walk"), source="corner")
+    anim = animate(tracks, catalog)
+    assert anim.foot_lock is not None
+    fr = np.arange(anim.n_frames)
+    _, locked = anim.poses(fr).global_joints()
+    free = animate(tracks, catalog, AnimationOptions(foot_lock=False))
+    assert free.foot_lock is None
+    free_poses = free.poses(fr)
+    _, loose = free_poses.global_joints()
+    feet = list(catalog.feet)
+    # The root is the simulator's: foot locking leaves it alone.
+    assert np.array_equal(anim.poses(fr).root_positions, free_poses.root_positions)
+    turning = np.abs(np.gradient(anim.heading[:, 0])) * anim.options.fps > 0.5  # rad/s
+    assert turning.sum() >= 30
+    # Contact runs of the locked feet: until the correction grows past SLIP_FROM_M (then
+    # the toe may creep, slower than counts as skating), the toe stays within 1 cm of
+    # where it was planted; over whole runs it moves far less than it would unlocked.
+    off = np.linalg.norm(anim.foot_lock[:, 0], axis=-1)  # (F, feet)
+    held_drift, run_drift, free_drift, runs = 0.0, 0.0, 0.0, 0
+    for k, toe in enumerate(feet):
+        for start, end in _runs(anim.foot_planted[:, 0, k] & turning):
+            if end - start < 6:
+                continue
+            runs += 1
+            p = locked[start:end, 0, toe][:, [0, 2]]
+            q = loose[start:end, 0, toe][:, [0, 2]]
+            drift = np.linalg.norm(p - p[0], axis=-1)
+            firm = np.cumsum(off[start:end, k] > footlock.SLIP_FROM_M) == 0
+            held_drift = max(held_drift, drift[firm].max())
+            run_drift = max(run_drift, drift.max())
+            free_drift = max(free_drift, np.linalg.norm(q - q[0], axis=-1).max())
+    assert runs >= 3
+    assert free_drift > 0.05  # the turn would have swung the foot
+    assert held_drift < 0.01
+    assert run_drift < 0.5 * free_drift
+    # No knee snaps: angular-velocity steps stay within the source motions' own, and the
+    # corner no longer skates beyond the clips.
+    m = measure(anim)
+    assert m.inside_step_max <= m.clip_step_max
+    assert m.foot_skating <= m.source_foot_skating
+
+
+def _runs(mask):
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return zip(edges[::2], edges[1::2], strict=True)

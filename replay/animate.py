@@ -47,7 +47,7 @@ class AnimationOptions:
     idle_below: float = 0.05  # pure idle at or below this speed ...
     walk_above: float = 0.25  # ... pure gait at or above this one (a slow shuffle walks)
     blend_smoothing: float = 0.5  # Gaussian sigma of the speed that picks idle/walk/run
-    transition: float = 0.3  # cross-fade between states
+    transition: float = 0.3  # cross-fade between states with alike poses (longer if not)
     part_fade: float = 0.15  # cross-fade between a motion's enter, hold and exit parts
     level_height: float = 3.0
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
@@ -120,6 +120,7 @@ class Animation:
     seg_state: np.ndarray  # (M,)
     seg_previous: np.ndarray  # (M,) the same agent's preceding segment if adjacent, else -1
     seg_has_next: np.ndarray  # (M,) an adjacent segment of the same agent follows
+    seg_transition: np.ndarray  # (M,) seconds this segment fades in from the previous one
     clock_offset: np.ndarray  # (A,) seconds added to in-place loop clocks
     rate: np.ndarray  # (A,) playback-rate factor of in-place loops
     bank: _Bank  # the catalog's motions stacked for sampling
@@ -172,12 +173,14 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     segment, seg_start, seg_end, seg_state, seg_prev = _segments(state)
     seg_has_next = np.zeros(len(seg_state), dtype=bool)
     seg_has_next[seg_prev[seg_prev >= 0]] = True
+    seg_transition = _transitions(catalog, states, opt.transition)[
+        np.where(seg_prev >= 0, seg_state[np.maximum(seg_prev, 0)], 0), seg_state]
     clock_offset = _agent_uniform(opt.seed, ids, 1) * 60.0
     rate = 1.0 + opt.variety * (2.0 * _agent_uniform(opt.seed, ids, 2) - 1.0)
     anim = Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
                      sim_height, height, heading, speed, blend_speed, distance, phase,
                      states, state, segment, seg_start, seg_end, seg_state, seg_prev,
-                     seg_has_next, clock_offset, rate, _Bank(catalog))
+                     seg_has_next, seg_transition, clock_offset, rate, _Bank(catalog))
     if not opt.foot_lock:
         return anim
     offsets, planted = _foot_lock(anim)
@@ -201,6 +204,25 @@ def _foot_lock(anim: Animation, chunk: int = 64):
             toes[frames, :, k] = gpos[..., -1, :]
     floor = anim.height + anim.catalog.foot_level
     return footlock.lock_offsets(toes, floor, anim.valid, anim.options.fps)
+
+
+def _transitions(catalog: Catalog, states, base: float) -> np.ndarray:
+    """Cross-fade seconds between every pair of states, chosen from the motions' poses.
+
+    ``base`` for poses alike; longer the further apart the motions' mean poses are (the
+    largest joint angle between them), up to 3 x ``base`` at 135 degrees and beyond, so a
+    crawl does not snap up to a walk in the time a walk turns into a run."""
+    def mean_pose(name):
+        m = catalog.motions[name]
+        q = quat.unroll(m.rotations, axis=0)
+        return quat.normalize(q.mean(axis=0))
+
+    names = [(catalog.gait[0] if catalog.gait else catalog.idle) if s == LOCOMOTION else s
+             for s in states]
+    poses = np.stack([mean_pose(n) for n in names])  # (S, J, 4)
+    # Joints below the root only: the heading is the simulator's.
+    angle = quat.angle_between(poses[:, None, 1:], poses[None, :, 1:]).max(axis=-1)
+    return base * np.clip(angle / np.radians(45.0), 1.0, 3.0)
 
 
 def _agent_uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
@@ -540,7 +562,8 @@ def layers(anim: Animation, frames, agents):
         segc = np.maximum(seg, 0)
         prev = np.where(seg >= 0, anim.seg_previous[segc], -1)
         tau = (fr - anim.seg_start[segc]) / opt.fps
-        fades.append(np.where(prev >= 0, _smoothstep(tau / max(opt.transition, 1e-9)), 1.0))
+        length = np.maximum(anim.seg_transition[segc], 1e-9)
+        fades.append(np.where(prev >= 0, _smoothstep(tau / length), 1.0))
         chain.append(prev)
     share = [fades[0], (1 - fades[0]) * fades[1], (1 - fades[0]) * (1 - fades[1])]
     sampled = [_state_layers(anim, bank, seg, fr, ag) for seg in chain]

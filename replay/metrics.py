@@ -184,8 +184,9 @@ def _near_seams(anim: Animation) -> np.ndarray:
     """(F, A) frames within a state cross-fade (or a motion's part fades) of a switch."""
     fps = anim.options.fps
     pad = 2
-    width = int(np.ceil((anim.options.transition + anim.options.part_fade) * fps)) + pad
     switch = anim.seg_previous >= 0
+    width = np.ceil((anim.seg_transition[switch] + anim.options.part_fade) * fps).astype(
+        np.int64) + pad
     agents = np.argmax(anim.segment[anim.seg_start[switch]] ==
                        np.flatnonzero(switch)[:, None], axis=1)
     marks = np.zeros((anim.n_frames + 1, anim.agent_ids.shape[0]), dtype=np.int64)

@@ -68,8 +68,9 @@ def example_metrics(catalog, name):
 # Foot skating or seam steps measured above the issue's bounds on these examples; each
 # is asserted to fail, so a fix shows up as an unexpected pass. See docs/animation.md.
 SKATING_MISSES = {
-    ("default", "grid"): "seam steps above the clips' (skating is within the bound with "
-                         "foot locking): crawlers hop a cell in one tick, then hold two",
+    ("default", "grid"): "seam steps 1311 vs the clips' 1102 deg/s per frame, from a "
+                         "crawler's hop (0 to 1.1 m/s in 0.3 s) right after it starts "
+                         "crawling: cell models hop a cell in one tick, then hold two",
 }
 
 

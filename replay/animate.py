@@ -454,9 +454,9 @@ def _smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def _state_layers(anim: Animation, bank: _Bank, seg, frames, agents):
+def _state_layers(anim: Animation, seg, frames, agents):
     """(clip, time, weight) arrays (..., LAYERS) for segment ids ``seg`` at frames."""
-    cat, opt = anim.catalog, anim.options
+    cat, opt, bank = anim.catalog, anim.options, anim.bank
     shape = seg.shape + (LAYERS,)
     clip = np.zeros(shape, dtype=np.int64)
     time = np.zeros(shape)
@@ -553,7 +553,7 @@ def layers(anim: Animation, frames, agents):
     The current state fades in over ``transition`` seconds from the previous one, which
     may itself still be fading in from the one before: three states deep, so a state
     shorter than the fade does not pop."""
-    bank, opt = anim.bank, anim.options
+    opt = anim.options
     fr = np.repeat(np.asarray(frames)[:, None], len(agents), axis=1)
     ag = np.broadcast_to(np.asarray(agents), fr.shape)
     chain, fades = [anim.segment[fr, ag]], []
@@ -566,7 +566,7 @@ def layers(anim: Animation, frames, agents):
         fades.append(np.where(prev >= 0, _smoothstep(tau / length), 1.0))
         chain.append(prev)
     share = [fades[0], (1 - fades[0]) * fades[1], (1 - fades[0]) * (1 - fades[1])]
-    sampled = [_state_layers(anim, bank, seg, fr, ag) for seg in chain]
+    sampled = [_state_layers(anim, seg, fr, ag) for seg in chain]
     clip = np.concatenate([c for c, _, _ in sampled], axis=-1)
     time = np.concatenate([t for _, t, _ in sampled], axis=-1)
     weight = np.concatenate([w * f[..., None] for (_, _, w), f in zip(sampled, share,

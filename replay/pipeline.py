@@ -20,7 +20,7 @@ import numpy as np
 
 from . import motion, quat
 from .animate import Animation, animate
-from .avatar import default_avatar, default_colors
+from .avatar import PART_NAMES, default_avatar, default_colors
 from .building import building_from_geometry, load_building
 from .errors import SceneError
 from .render import Camera, Renderer, look_at, overview, top_down
@@ -54,7 +54,7 @@ class SceneRenderer:
         self.n_agents = anim.agent_ids.shape[0]
         self._part_colors = default_colors(self.avatar)[:, :3] / 255.0
         self._shirt = np.isin(np.asarray(self.avatar.parts),
-                              [i for i, n in enumerate(_part_names()) if n in SHIRT_PARTS])
+                              [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS])
         self.bounds = _bounds(self.building, anim)
         self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
         self._chunk = None
@@ -77,14 +77,20 @@ class SceneRenderer:
         return int(np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0,
                            anim.n_frames - 1))
 
-    def frame(self, index: int) -> np.ndarray:
-        """The image (H, W, 3) uint8 of frame ``index``."""
+    def skinned(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices and normals (A, V, 3) of every agent at frame ``index``; agents not
+        drawn (absent, or the first-person camera's own) are collapsed to ``HIDDEN``."""
         rotations, positions, valid = self._pose(index)
         vertices, normals = self.skinner(rotations, positions)
         hide = ~valid
         if self.camera_options.kind == "first_person":
             hide = hide | (self.animation.agent_ids == self.camera_options.agent)
         vertices[hide] = HIDDEN
+        return vertices, normals
+
+    def frame(self, index: int) -> np.ndarray:
+        """The image (H, W, 3) uint8 of frame ``index``."""
+        vertices, normals = self.skinned(index)
         if self.options.color in ("action", "speed"):
             self.renderer.set_colors(self._colors(index))
         self.renderer.camera = self._camera(index)
@@ -180,12 +186,6 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def _part_names():
-    from .avatar import PART_NAMES
-
-    return PART_NAMES
 
 
 def _building(scene: Scene, tracks):

@@ -8,7 +8,7 @@ import pytest
 from conftest import ROOT
 
 from replay.cli import main
-from replay.pipeline import SceneRenderer, with_overrides
+from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
 from replay.scene import load_scene
 from replay.snapshot import check, golden_name, read_png
 
@@ -38,11 +38,11 @@ def test_frames_show_moving_people(renderer):
 
 def test_absent_agents_are_not_drawn(renderer):
     anim = renderer.animation
-    nobody = np.flatnonzero(~anim.valid.any(axis=1))
-    assert anim.valid[renderer.frame_index(4.0)].any()
-    if len(nobody):  # frames with no agent look like the empty building
-        empty = renderer.frame(int(nobody[0]))
-        assert empty.std() > 0
+    index = int(np.flatnonzero((~anim.valid).any(axis=1) & anim.valid.any(axis=1))[0])
+    vertices, _ = renderer.skinned(index)
+    absent = ~anim.valid[index]
+    assert np.all(vertices[absent] == HIDDEN)  # collapsed to a point below the floor
+    assert np.all(vertices[~absent][..., 1] > HIDDEN[1] + 10)
 
 
 @pytest.mark.parametrize("kind", ["top_down", "orbit", "follow", "first_person"])

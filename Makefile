@@ -1,15 +1,20 @@
 # The two commands a new machine needs: `make demo` and `make test`.
-# Both create .venv, install the project with its extras and the system libraries the
-# headless renderer needs (only when missing), then run.
+# Both create .venv from the lock (requirements.lock: the exact versions the suite passed
+# with, with hashes), install the system libraries the headless renderer needs (only
+# when missing), then run. `make lock` regenerates the lock from pyproject.toml's ranges.
 
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+LOCK   := requirements.lock
+# The resolver `make lock` uses; the lock itself is plain pip requirements with hashes.
+UV_VERSION := 0.13.15
+TOOLS  := .venv-tools
 # Real CMU motion capture, read in place (never copied into the repository).
 export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
 
-.PHONY: demo motion-demo test lint bench sysdeps venv clean
+.PHONY: demo motion-demo test lint bench sysdeps venv lock test-latest test-with clean
 
 # Renders the default scene (scenes/demo.toml) to renders/demo.mp4.
 demo: sysdeps venv
@@ -35,12 +40,47 @@ lint: venv
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# A new venv whenever the lock changes, so nothing outside the lock lingers in it.
+$(STAMP): pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,bench]'
-	$(BIN)/pip check
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
 	touch $@
+
+# Resolve pyproject.toml's ranges (every extra, and the build backend) to the newest
+# releases into requirements.lock. Run `make test` afterwards: the lock is what passed.
+lock:
+	test -x $(TOOLS)/bin/uv || { $(PYTHON) -m venv $(TOOLS) && \
+		$(TOOLS)/bin/python -m pip install --quiet uv==$(UV_VERSION); }
+	echo 'setuptools>=77' | $(TOOLS)/bin/uv pip compile --quiet pyproject.toml - --all-extras \
+		--generate-hashes --universal --python-version 3.11 -o $(LOCK)
+
+# The same suite against the newest releases of everything (not part of CI): the next
+# upstream break shows here before users see it. Result: docs/dependencies.md.
+test-latest: sysdeps
+	$(MAKE) --no-print-directory _suite-in ENV=.venv-latest \
+		INSTALL="--upgrade --upgrade-strategy eager -e .[test,bench]"
+
+# The locked suite with some packages swapped, e.g. make test-with PINS='PyOpenGL==3.1.10'.
+test-with: sysdeps
+	@test -n "$(PINS)" || { echo "usage: make test-with PINS='PyOpenGL==3.1.10'"; exit 2; }
+	$(MAKE) --no-print-directory _suite-in ENV=.venv-with \
+		INSTALL="--require-hashes --no-deps -r $(LOCK)" AFTER="$(PINS)"
+
+_suite-in:
+	rm -rf $(ENV)
+	$(PYTHON) -m venv $(ENV)
+	$(ENV)/bin/python -m pip install --quiet --upgrade pip
+	$(ENV)/bin/python -m pip install --quiet $(INSTALL)
+	if [ -n "$(AFTER)" ]; then $(ENV)/bin/python -m pip install --quiet $(AFTER); fi
+	$(ENV)/bin/python -m pip install --quiet --no-deps -e .
+	$(ENV)/bin/python -m pip check
+	$(ENV)/bin/python -m pip freeze --exclude-editable > $(ENV)/versions.txt
+	@echo "versions: $(ENV)/versions.txt"; grep -i -E '^(pyopengl|pyrender2|numpy|trimesh)==' $(ENV)/versions.txt
+	$(ENV)/bin/ruff check replay tests benchmarks scenes assets
+	$(ENV)/bin/python -m pytest
 
 # Headless GL for pyrender: OSMesa (the default backend) and Mesa EGL (the option).
 # apt-get runs only when a library is missing.
@@ -53,4 +93,4 @@ sysdeps:
 		apt-get install -y -qq --no-install-recommends $$missing; fi
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis .ruff_cache
+	rm -rf $(VENV) .venv-latest .venv-with $(TOOLS) .pytest_cache .hypothesis .ruff_cache

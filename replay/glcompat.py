@@ -11,16 +11,18 @@ OpenGL; :mod:`replay.render` calls it for you. Two backends are supported:
     EGL with a surfaceless context (Debian ``libegl1`` plus a driver, e.g.
     ``libegl-mesa0``); uses a GPU when there is one.
 
-The two patches (both present in pyrender 0.1.45, pyrender2 and pyrender-maintained
-with PyOpenGL 3.1.10):
+Two upstream bugs, each patched only where it exists (docs/rendering.md has the table):
 
-1. OSMesa shader cache. ``OpenGL.contextdata.getContext()`` returns a new ctypes
-   pointer object on every call. Such pointers hash by address but compare by
-   identity, so every dictionary keyed on the context misses: pyrender compiles a
-   new shader program on every draw and memory grows without bound. The patch makes
-   ``getContext`` return the pointer's integer address, which is what the EGL
-   platform returns already.
-2. EGL display teardown. Deleting a pyrender ``OffscreenRenderer`` calls
+1. OSMesa shader cache (PyOpenGL up to 3.1.10; fixed in 4.0). ``OpenGL.contextdata.
+   getContext()`` returns a new ctypes pointer object on every call. In 3.1.x such
+   pointers hash by address but compare by identity, so every dictionary keyed on the
+   context misses: pyrender compiles a new shader program on every draw and memory
+   grows without bound. PyOpenGL 4.0 gives its opaque handles an ``__eq__`` by
+   address, which fixes it. :func:`context_handles_compare_equal` tells which case
+   this process has; only where they do not is ``getContext`` made to return the
+   pointer's integer address (what the EGL platform returns already).
+2. EGL display teardown (pyrender 0.1.45, pyrender2 0.2.2, pyrender-maintained; any
+   PyOpenGL). Deleting a pyrender ``OffscreenRenderer`` calls
    ``eglTerminate`` on the display, which is the one default display every renderer
    in the process shares, so all other renderers fail with ``EGL_BAD_DISPLAY``. The
    patch reference-counts displays and terminates one only when its last context is
@@ -94,7 +96,8 @@ def select_backend(name: str | None = None) -> str:
             raise RenderError(f"{backend} backend ({source}) unavailable: {problem}")
     os.environ["PYOPENGL_PLATFORM"] = backend
     _import_opengl(backend)
-    patch_context_key()
+    if not context_handles_compare_equal():
+        patch_context_key()
     if backend == "egl":
         patch_egl_terminate()
     _selected = backend
@@ -140,17 +143,42 @@ def _loads(lib: str) -> bool:
 
 
 def _check_not_imported(backend: str) -> None:
+    """Refuse when OpenGL is loaded with a platform class other than `backend`'s.
+
+    The class is compared, not the module name: PyOpenGL 3.1 has one class per platform
+    (``OpenGL.platform.egl.EGLPlatform``), while 4.0 serves EGL and GLX with one
+    ``OpenGL.platform.linux.LinuxPlatform`` that picks the API at run time, so an
+    OpenGL imported for 'linux' already speaks EGL there.
+    """
     platform = sys.modules.get("OpenGL.platform")
     current = getattr(platform, "PLATFORM", None)
     if current is None:
         return
-    module = type(current).__module__.rsplit(".", 1)[-1]
-    if module != backend:
-        raise RenderError(
-            f"OpenGL was already imported with platform {module!r}, cannot switch to "
-            f"{backend!r}: select the backend (replay.glcompat.select_backend or "
-            f"PYOPENGL_PLATFORM={backend}) before anything imports pyrender or OpenGL"
-        )
+    loaded = f"{type(current).__module__}.{type(current).__qualname__}"
+    if loaded == _registered_platform(backend):
+        return
+    raise RenderError(
+        f"OpenGL was already imported with platform {_loaded_platform_name(current)!r}, "
+        f"cannot switch to {backend!r}: select the backend (replay.glcompat.select_backend "
+        f"or PYOPENGL_PLATFORM={backend}) before anything imports pyrender or OpenGL"
+    )
+
+
+def _registered_platform(backend: str) -> str | None:
+    """The dotted class PyOpenGL loads for the platform key `backend`."""
+    from OpenGL.plugins import PlatformPlugin
+
+    plugin = PlatformPlugin.by_name(backend)
+    return plugin.import_path if plugin is not None else None
+
+
+def _loaded_platform_name(current) -> str:
+    from OpenGL.plugins import PlatformPlugin
+
+    for plugin in PlatformPlugin.all():
+        if plugin.loaded:
+            return plugin.name
+    return type(current).__module__.rsplit(".", 1)[-1]
 
 
 def _import_opengl(backend: str) -> None:
@@ -169,6 +197,26 @@ def _import_opengl(backend: str) -> None:
             f"PyOpenGL {OpenGL.__version__} is too old for headless rendering "
             f"(needs >= 3.1.9); {_PYPI}"
         )
+
+
+def context_handles_compare_equal(platform=None) -> bool:
+    """Whether two handles to one GL context compare equal on this platform.
+
+    Decided from the type the platform's ``GetCurrentContext`` returns, so no context
+    is needed: plain integers (EGL) compare equal; a ctypes pointer type is tried with
+    two pointers to one address (False on PyOpenGL 3.1's OSMesa, True on 4.0's).
+    `platform` defaults to the loaded ``OpenGL.platform.PLATFORM`` (:func:`select_backend`
+    loads it).
+    """
+    if platform is None:
+        from OpenGL.platform import PLATFORM as platform
+
+    restype = getattr(platform.GetCurrentContext, "restype", None)
+    if not (isinstance(restype, type) and issubclass(restype, ctypes._Pointer)):
+        return True
+    address = ctypes.c_void_p(0x1000)
+    first, second = ctypes.cast(address, restype), ctypes.cast(address, restype)
+    return first == second and hash(first) == hash(second)
 
 
 def patch_context_key() -> None:
@@ -193,6 +241,13 @@ def patch_context_key() -> None:
     getContext._replay_patched = True
     getContext.__doc__ = original.__doc__
     contextdata.getContext = getContext
+
+
+def context_key_patched() -> bool:
+    """Whether :func:`patch_context_key` is in effect in this process."""
+    import OpenGL.contextdata as contextdata
+
+    return bool(getattr(contextdata.getContext, "_replay_patched", False))
 
 
 def patch_egl_terminate() -> None:

@@ -23,12 +23,13 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE_PROBE = """
 import json, os, sys
 fix, frames = sys.argv[1] == "fix", int(sys.argv[2])
+from replay import glcompat
 if fix:
-    from replay import glcompat
     glcompat.select_backend("osmesa")
 else:
     os.environ["PYOPENGL_PLATFORM"] = "osmesa"
 import numpy as np, pyrender, trimesh
+import OpenGL
 
 def rss():
     return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -44,7 +45,9 @@ for _ in range(frames):
     r.render(scene)
     programs.append(len(r._renderer._program_cache._program_cache))
     memory.append(rss())
-print(json.dumps({"programs": programs, "rss": memory}))
+print(json.dumps({"programs": programs, "rss": memory, "pyopengl": OpenGL.__version__,
+                  "handles_equal": glcompat.context_handles_compare_equal(),
+                  "patched": glcompat.context_key_patched()}))
 """
 
 # Renders moving capsules through replay.render.Renderer (the in-place update path).
@@ -139,18 +142,52 @@ def egl_ok() -> None:
 
 
 def test_osmesa_program_cache_hits_with_fix():
+    # Fails when the bug exists and the patch is missing, whichever PyOpenGL this is.
     osmesa_ok()
     out = run_probe(CACHE_PROBE, "fix", "200")
     assert set(out["programs"]) == {out["programs"][0]}, "a shader was compiled per frame"
     assert out["rss"][-1] - out["rss"][10] < 20, f"memory grew: {out['rss'][::40]}"
+    assert out["patched"] == (not out["handles_equal"]), "patched only where the bug exists"
 
 
-def test_osmesa_probe_detects_the_upstream_bug():
-    # Without the patch pyrender compiles a program per frame. If this fails, upstream
-    # fixed getContext and patch_context_key can be retired.
+def test_osmesa_bug_detector_agrees_with_the_unpatched_renderer():
+    # Unpatched, pyrender compiles a program per frame exactly when the detector says
+    # context handles compare unequal (PyOpenGL 3.1.x); with 4.0 it caches them.
     osmesa_ok()
     out = run_probe(CACHE_PROBE, "nofix", "8")
-    assert out["programs"] == list(range(1, 9)), out["programs"]
+    assert not out["patched"]
+    if out["handles_equal"]:
+        assert out["programs"] == [out["programs"][0]] * 8, out
+    else:
+        assert out["programs"] == list(range(1, 9)), out
+
+
+def test_context_handle_detector_on_both_kinds_of_handle():
+    # The two handle types PyOpenGL has shipped: 3.1's compare by identity, 4.0's by
+    # address. Built here from ctypes alone, so both cases run under either version.
+    import ctypes
+
+    class Identity(ctypes.Structure):
+        pass
+
+    class ByAddress(ctypes.Structure):
+        pass
+
+    identity_ptr = type("IdentityPtr", (ctypes.POINTER(Identity),), {"_type_": Identity})
+    by_address_ptr = type("ByAddressPtr", (ctypes.POINTER(ByAddress),), {
+        "_type_": ByAddress,
+        "__eq__": lambda a, b: ctypes.cast(a, ctypes.c_void_p).value
+        == ctypes.cast(b, ctypes.c_void_p).value,
+        "__hash__": lambda a: hash(ctypes.cast(a, ctypes.c_void_p).value),
+    })
+
+    class Platform:
+        def __init__(self, restype):
+            self.GetCurrentContext = type("Fn", (), {"restype": restype})()
+
+    for restype, expected in ((identity_ptr, False), (by_address_ptr, True),
+                              (ctypes.c_void_p, True)):
+        assert glcompat.context_handles_compare_equal(Platform(restype)) is expected
 
 
 def test_renderer_flat_over_200_frames():
@@ -179,14 +216,22 @@ def test_egl_probe_detects_the_upstream_bug():
 
 def test_env_variable_wins_over_setting():
     egl_ok()
-    script = """
+    # OpenGL imported first (as a user's own code may): PyOpenGL 3.1 loads its EGL
+    # class, 4.0 its LinuxPlatform, which serves EGL too; both must be accepted.
+    for imported_first in ("OpenGL.platform", "replay.glcompat"):
+        script = f"""
+import json
+import {imported_first}
 from replay import glcompat
 import OpenGL.platform
-print('{"chosen": "%s", "platform": "%s"}' % (glcompat.select_backend("osmesa"),
-      type(OpenGL.platform.PLATFORM).__module__))
+from OpenGL.plugins import PlatformPlugin
+loaded = type(OpenGL.platform.PLATFORM)
+print(json.dumps({{"chosen": glcompat.select_backend("osmesa"),
+                  "platform": loaded.__module__ + "." + loaded.__qualname__,
+                  "egl": PlatformPlugin.by_name("egl").import_path}}))
 """
-    out = run_probe(script, env_extra={"PYOPENGL_PLATFORM": "egl"})
-    assert out == {"chosen": "egl", "platform": "OpenGL.platform.egl"}
+        out = run_probe(script, env_extra={"PYOPENGL_PLATFORM": "egl"})
+        assert out["chosen"] == "egl" and out["platform"] == out["egl"], out
 
 
 def test_default_is_osmesa_and_repeat_calls_are_idempotent():

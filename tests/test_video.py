@@ -160,13 +160,19 @@ with MP4Writer(sys.argv[1], fps=25) as writer:
 """
 
 
+def default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_in_a_terminal_leaves_no_file(tmp_path):
     # Ctrl-C signals the whole foreground process group: Python and its ffmpeg child.
     out = tmp_path / "demo.mp4"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # As a terminal would start it, whoever started the tests: a shell job that ignores
+    # SIGINT passes SIG_IGN on, and Python then never raises KeyboardInterrupt.
     proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(CTRL_C), str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=default_sigint)
     try:
         assert proc.stdout.readline().strip() == b"writing"
         assert len(list(tmp_path.iterdir())) == 1, "the temporary file exists meanwhile"

@@ -23,7 +23,7 @@ demo: sysdeps venv
 
 # The motion demo: CMU walk joined to jump (the founding paper's example).
 motion-demo: venv
-	$(BIN)/python -m replay.demo renders
+	$(BIN)/python -m replay.motion.demo renders
 
 test: sysdeps venv
 	$(BIN)/ruff check replay tests benchmarks scenes assets

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.animate import animate
-from replay.catalog import load_catalog
+from replay.animation.catalog import load_catalog
+from replay.animation.schedule import animate
 from replay.simlog.tracks import Tracks
 
 CATALOG = Path(__file__).resolve().parents[1] / "assets" / "catalog.toml"

@@ -1,9 +1,9 @@
-"""BVH reading speed: file bytes to joint rotations, replay.bvh beside PyPI peers.
+"""BVH reading speed: file bytes to joint rotations, replay.motion.bvh beside PyPI peers.
 
 Every reader starts from the file path and goes as far towards per-joint rotations as
 it can, side by side in one process on the same CMU clips:
 
-* ``replay``: ``replay.bvh.read_bvh`` -> Clip, quaternions (F, J, 4) and positions.
+* ``replay``: ``replay.motion.bvh.read_bvh`` -> Clip, quaternions (F, J, 4) and positions.
 * ``bvhio``: ``bvhio.readAsBvh`` -> a glm quaternion per joint and frame (Python objects).
 * ``bvhtoolbox``: ``BvhTree`` + ``bvhtransforms.get_quaternions`` per joint (transforms3d
   per frame) -> (F, 4) arrays per joint.
@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from replay import bvh, quat  # noqa: E402
+from replay.motion import bvh, quat  # noqa: E402
 
 MOCAP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
 QUICK = ("walk_cmu_02_01.bvh", "walk_cmu_02_02.bvh", "run_jog_cmu_02_03.bvh")

@@ -26,8 +26,8 @@ import numpy as np
 from bench_animate import wandering
 
 from replay.pipeline import SceneRenderer
+from replay.render.video import MP4Writer
 from replay.scene import RenderOptions, Scene
-from replay.video import MP4Writer
 
 
 def measure(agents: int, width: int, height: int, frames: int, aa: int) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""Forward kinematics: replay.motion against bvhio and a per-joint loop, same clip.
+"""Forward kinematics: replay.motion.kinematics against bvhio and a per-joint loop, same clip.
 
 Run: .venv/bin/python benchmarks/bench_fk.py [--clip PATH] [--repeat 5] [--agents 300]
 
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replay import motion, quat
-from replay.bvh import read_bvh
+from replay.motion import kinematics, quat
+from replay.motion.bvh import read_bvh
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CLIP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap")) \
@@ -78,13 +78,13 @@ def main() -> None:
     pick = rng.integers(0, f, args.agents)  # one pose per agent, as a render tick needs
     agents_rot, agents_pos = rot[pick], pos[pick]
 
-    ours = motion.forward_kinematics(parents, rot, pos)[1]
+    ours = kinematics.forward_kinematics(parents, rot, pos)[1]
     rows = [("replay, whole clip (F, J) at once",
-             lambda: motion.forward_kinematics(parents, rot, pos), f),
+             lambda: kinematics.forward_kinematics(parents, rot, pos), f),
             (f"replay, {args.agents} agents x 1 frame",
-             lambda: motion.forward_kinematics(parents, agents_rot, agents_pos), args.agents),
+             lambda: kinematics.forward_kinematics(parents, agents_rot, agents_pos), args.agents),
             ("replay, one frame per call",
-             lambda: [motion.forward_kinematics(parents, rot[i], pos[i]) for i in range(f)],
+             lambda: [kinematics.forward_kinematics(parents, rot[i], pos[i]) for i in range(f)],
              f),
             ("per-joint, per-frame loop (3x3 matrices)", lambda: loop_fk(parents, rot, pos),
              f)]

@@ -1,4 +1,4 @@
-"""replay.quat against scipy's Rotation, side by side on the same 10^6 rotations.
+"""replay.motion.quat against scipy's Rotation, side by side on the same 10^6 rotations.
 
 Run: .venv/bin/python benchmarks/bench_quat.py [--n 1000000] [--repeat 5]
 
@@ -15,7 +15,7 @@ import timeit
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from replay import quat
+from replay.motion import quat
 
 
 def best_ns(fn, n: int, repeat: int) -> float:

@@ -8,7 +8,7 @@ each stand on a floor and sway every frame; the time per frame covers making the
 vertices, sending them to GL, drawing and reading the image back. The three paths
 take turns frame by frame and the median time per frame is reported:
 
-merged   replay.render.Renderer: one mesh for all avatars, its vertex buffer rewritten
+merged   replay.render.renderer.Renderer: one mesh for all avatars, its vertex buffer rewritten
          in place each frame (glBufferSubData).
 static   the floor: the same Renderer drawing the same buffers again without any
          per-frame vertex work or upload (pyrender drawing static triangles).
@@ -28,8 +28,8 @@ import time
 import numpy as np
 import trimesh
 
-from replay import glcompat
-from replay.render import Renderer, downsample, overview
+from replay.render import glcompat
+from replay.render.renderer import Renderer, downsample, overview
 
 TRIANGLES = 3000
 

@@ -6,7 +6,7 @@ Run: REPLAY_MOCAP_DIR=../shared/mocap .venv/bin/python benchmarks/bench_skinning
 The default avatar of CMU subject 02 (about 3,200 vertices, 31 joints), each agent in a
 different frame of the real walk clip. Side by side, in one process, on the same poses:
 
-* replay linear: :class:`replay.skinning.Skinner` (weights pre-multiplied into the rest
+* replay linear: :class:`replay.render.skinning.Skinner` (weights pre-multiplied into the rest
   vertices, one sparse (V, 4J) @ dense (4J, 3A) product), without and with normals;
 * the same product with K dense (numpy BLAS);
 * dense weights @ matrices: the (V, J) @ (J, 12A) product of blended matrices, then each
@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from replay import motion
-from replay.avatar import default_avatar
-from replay.bvh import read_bvh
-from replay.skinning import Skinner, skinning_transforms
+from replay.motion import kinematics
+from replay.motion.bvh import read_bvh
+from replay.render.avatar import default_avatar
+from replay.render.skinning import Skinner, skinning_transforms
 
 ROOT = Path(__file__).resolve().parents[1]
 MOCAP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
@@ -65,7 +65,7 @@ def main() -> None:
     clip = read_bvh(MOCAP / "walk_cmu_02_01.bvh")
     avatar = default_avatar(clip.skeleton)
     frames = 1 + np.arange(args.agents) % (clip.frames - 1)
-    rot, pos = motion.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
+    rot, pos = kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
                                          clip.positions[frames] * avatar.scale)
     lbs = Skinner(avatar)
     lbs_raw = Skinner(avatar, unit_normals=False)

@@ -1,13 +1,14 @@
 """replay: offline evacuation replay renderer.
 
-Stages, lowest first (a stage never imports a higher one):
+Stages, one folder each, lowest first (a stage never imports a higher one;
+tests/test_layers.py checks it):
 
-* motion core: quat -> skeleton -> bvh (bvh_channels, bvh_write) -> motion -> joins
-* simulation logs: simlog (one module per format)
-* animation: catalog -> animate -> metrics, export; scene (settings)
-* pictures: building, avatar, skinning, camera -> glcompat -> render, video -> pipeline,
-  snapshot
-* cli (one module per command group)
+* ``motion/``: the motion core -- quat, skeleton, kinematics, joins, ``bvh/``
+* ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``)
+* ``animation/``: catalog -> schedule (poses), footlock, metrics, export
+* ``render/``: building, avatar, skinning, camera, glcompat -> renderer, video, snapshot
+* then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
+  per command group); ``errors`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.
 """

@@ -18,15 +18,15 @@ from queue import Queue
 
 import numpy as np
 
-from . import motion, quat
-from .animate import Animation, animate
-from .avatar import PART_NAMES, default_avatar, default_colors
-from .building import building_from_geometry, load_building
-from .errors import SceneError
-from .render import Camera, Renderer, look_at, overview, top_down
-from .scene import CameraOptions, Scene, load_scene_catalog, load_tracks
-from .simlog import Tracks
-from .skinning import Skinner, vertex_major_faces
+from replay.animation.schedule import Animation, animate
+from replay.errors import SceneError
+from replay.motion import kinematics, quat
+from replay.render.avatar import PART_NAMES, default_avatar, default_colors
+from replay.render.building import building_from_geometry, load_building
+from replay.render.renderer import Camera, Renderer, look_at, overview, top_down
+from replay.render.skinning import Skinner, vertex_major_faces
+from replay.scene import CameraOptions, Scene, load_scene_catalog, load_tracks
+from replay.simlog import Tracks
 
 CHUNK = 16  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
@@ -254,7 +254,7 @@ def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) ->
         eye = target - forward * opt.distance + [0.0, opt.height, 0.0]
         return Camera(look_at(eye, target), yfov=yfov)
     head = gpos[agent, _head(anim)]
-    gaze = quat.apply(grot[agent, 0], motion.rest_forward(anim.catalog.skeleton))
+    gaze = quat.apply(grot[agent, 0], kinematics.rest_forward(anim.catalog.skeleton))
     gaze[1] = 0.0
     gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
     return Camera(look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]),
@@ -306,7 +306,7 @@ def _agent_index(anim: Animation, agent_id) -> int:
 def _head(anim: Animation) -> int:
     names = anim.catalog.skeleton.names
     return names.index("Head") if "Head" in names else int(np.argmax(
-        motion.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
+        kinematics.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
 
 
 def with_overrides(scene: Scene, **values) -> Scene:

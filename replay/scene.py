@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .animate import Animation, AnimationOptions, animate
-from .catalog import Catalog, load_catalog
-from .errors import SceneError
-from .simlog import SpeedThresholds, Tracks, read_log
+from replay.animation.catalog import Catalog, load_catalog
+from replay.animation.schedule import Animation, AnimationOptions, animate
+from replay.errors import SceneError
+from replay.simlog import SpeedThresholds, Tracks, read_log
 
 SCENE_VERSION = 1
 # assets/ sits beside the package in the repository (the Makefile installs it editable).

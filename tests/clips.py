@@ -5,9 +5,9 @@ from functools import cache
 import numpy as np
 from conftest import require_mocap
 
-from replay import motion, quat
-from replay.bvh import read_bvh
-from replay.skeleton import Clip, Skeleton
+from replay.motion import kinematics, quat
+from replay.motion.bvh import read_bvh
+from replay.motion.skeleton import Clip, Skeleton
 
 WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"
 RUN, WALK2 = "run_jog_cmu_02_03.bvh", "walk_cmu_02_02.bvh"
@@ -33,7 +33,7 @@ def walker(frames=50, *, fps=30.0, speed=1.0, yaw=0.0, j=4, wobble=0.3, skeleton
     t = np.arange(frames) / fps
     rot = quat.from_euler(np.stack([wobble * np.sin(2 * t + k) for k in range(3)], -1)
                           [:, None, :] * np.ones((1, len(skel), 1)), "ZYX")
-    rot[:, 0] = motion.yaw_rotation(yaw)
+    rot[:, 0] = kinematics.yaw_rotation(yaw)
     pos = np.broadcast_to(skel.offsets, (frames, len(skel), 3)).copy()
     pos[:, 0] = np.stack([np.sin(yaw) * speed * t, np.full_like(t, 10.0),
                           np.cos(yaw) * speed * t], -1)

@@ -8,11 +8,11 @@ from conftest import require_mocap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replay import motion
-from replay.avatar import PART_NAMES, default_avatar, default_colors, vertex_normals
-from replay.bvh import read_bvh
 from replay.errors import MotionError, SceneError
-from replay.skeleton import Skeleton
+from replay.motion import kinematics
+from replay.motion.bvh import read_bvh
+from replay.motion.skeleton import Skeleton
+from replay.render.avatar import PART_NAMES, default_avatar, default_colors, vertex_normals
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK, MAX3DS, SQUAT = ("walk_cmu_02_01.bvh", "walk_start_stop_cmu3dsmax_131_01.bvh",
@@ -129,7 +129,7 @@ def test_cmu_avatars_are_whole_people(name):
     assert 2000 <= avatar.n_vertices <= 4000
     assert {PART_NAMES[p] for p in np.unique(avatar.parts)} == HUMAN
     assert avatar.scale == pytest.approx(2.54 / 45)
-    height = motion.rest_height(avatar.skeleton) * avatar.scale
+    height = kinematics.rest_height(avatar.skeleton) * avatar.scale
     extent = np.ptp(avatar.vertices[:, 1])
     assert 0.95 * height < extent < 1.1 * height
     # Head on top, feet at the bottom, hands at the sides.
@@ -141,7 +141,7 @@ def test_cmu_avatars_are_whole_people(name):
 
 def test_bind_matrices_invert_the_rest_pose():
     avatar = cmu_avatar(WALK)
-    rest = motion.rest_positions(avatar.skeleton)[: len(avatar.skeleton)] * avatar.scale
+    rest = kinematics.rest_positions(avatar.skeleton)[: len(avatar.skeleton)] * avatar.scale
     moved = avatar.bind_matrices[:, :3, :3] @ rest[..., None] + avatar.bind_matrices[:, :3, 3:]
     np.testing.assert_allclose(moved[..., 0], 0.0, atol=1e-12)
     np.testing.assert_array_equal(avatar.bind_matrices[:, 3], np.tile([0, 0, 0, 1], (31, 1)))
@@ -173,7 +173,7 @@ def test_weights_are_smooth_across_the_elbow():
     avatar = cmu_avatar(WALK)
     skel = avatar.skeleton
     upper, fore = skel.index("LeftArm"), skel.index("LeftForeArm")
-    elbow = motion.rest_positions(skel)[fore] * avatar.scale
+    elbow = kinematics.rest_positions(skel)[fore] * avatar.scale
     near = np.linalg.norm(avatar.vertices - elbow, axis=1) < 0.06
     w = avatar.weights[near]
     # Around the joint both bones share the vertices, with intermediate values.
@@ -225,7 +225,7 @@ def test_non_humanoid_gets_a_capsule_along_every_bone():
                                      [(5, [0, 0.2, 0])]), scale=1.0)
     check_invariants(avatar)
     assert set(np.unique(avatar.parts)) == {PART_NAMES.index("bone")}
-    rest = motion.rest_positions(avatar.skeleton)
+    rest = kinematics.rest_positions(avatar.skeleton)
     for node in range(1, len(rest)):  # each bone's midpoint lies inside its capsule
         parent = avatar.skeleton.parents[node] if node < 6 else 5
         mid = 0.5 * (rest[node] + rest[parent])
@@ -298,7 +298,7 @@ def test_any_rig_gets_a_valid_skinned_body(rig):
         avatar = default_avatar(rig, scale=1.0)
     except MotionError as err:  # only a rig with no bone at all may be refused
         assert "same point" in str(err) or "no bone longer than zero" in str(err)
-        assert np.ptp(motion.rest_positions(rig), axis=0).max() < 1e-3
+        assert np.ptp(kinematics.rest_positions(rig), axis=0).max() < 1e-3
         return
     check_invariants(avatar)
 

@@ -4,14 +4,14 @@ import shapely
 import trimesh
 from jupedsim_runs import run_scenario
 
-from replay.building import (
+from replay.errors import SceneError
+from replay.render.building import (
     FLOOR_COLOR,
     FLOOR_THICKNESS,
     WALL_COLOR,
     building_from_geometry,
     load_building,
 )
-from replay.errors import SceneError
 from replay.simlog import jupedsim
 from replay.simlog.tracks import Geometry, Grid, Network
 

@@ -1,4 +1,4 @@
-"""Tests of replay.bvh on the real CMU clips and on small hand-made fixtures."""
+"""Tests of replay.motion.bvh on the real CMU clips and on small hand-made fixtures."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from replay import bvh, quat
 from replay.errors import BVHError
-from replay.skeleton import Clip, Skeleton
+from replay.motion import bvh, quat
+from replay.motion.skeleton import Clip, Skeleton
 
 DATA = Path(__file__).parent / "data"
 # name -> Frames: header, from SOURCES.md in the mocap folder.

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import ROOT, require_mocap
 
-from replay import motion, quat
-from replay.bvh import read_bvh
-from replay.catalog import CatalogWarning, build_catalog, load_catalog, retarget
+from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog, retarget
 from replay.errors import SceneError
+from replay.motion import kinematics, quat
+from replay.motion.bvh import read_bvh
 
 CMU = ROOT / "assets" / "cmu_catalog.toml"
 DEFAULT = ROOT / "assets" / "catalog.toml"
@@ -78,7 +78,7 @@ def test_retarget_scales_root_by_leg_length():
     assert np.allclose(moved.rotations, other.rotations)
 
     def leg(skeleton):  # hips above the lowest joint, standing at rest
-        rest = motion.rest_positions(skeleton)[: len(skeleton)]
+        rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
         return rest[0, 1] - rest[:, 1].min()
 
     expected = leg(target) / (leg(other.skeleton) * 0.05)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import require_mocap
 
-from replay import demo, joins, quat
-from replay.bvh import has_tpose_frame, read_bvh, write_bvh
 from replay.cli import main
-from replay.skeleton import Clip, Skeleton
+from replay.motion import demo, joins, quat
+from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
+from replay.motion.skeleton import Clip, Skeleton
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from conftest import require_mocap
 
-from replay import quat
-from replay.bvh import has_tpose_frame, read_bvh
-from replay.motion import (
+from replay.motion import quat
+from replay.motion.bvh import has_tpose_frame, read_bvh
+from replay.motion.kinematics import (
     UNIT_SCALES,
     forward_kinematics,
     heading,
@@ -26,7 +26,7 @@ from replay.motion import (
     rest_forward,
     rest_height,
 )
-from replay.skeleton import Clip
+from replay.motion.skeleton import Clip
 
 REPO = Path(__file__).resolve().parents[1]
 MOTIONS = REPO / "assets" / "motions"

@@ -1,4 +1,4 @@
-"""The backend choice and the two upstream fixes in replay.glcompat.
+"""The backend choice and the two upstream fixes in replay.render.glcompat.
 
 A GL platform can be chosen once per process, so every GL check runs in a fresh
 subprocess (``sys.executable``), with and without the fix: the unfixed run shows the
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from replay import glcompat
 from replay.errors import RenderError
+from replay.render import glcompat
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CACHE_PROBE = """
 import json, os, sys
 fix, frames = sys.argv[1] == "fix", int(sys.argv[2])
-from replay import glcompat
+from replay.render import glcompat
 if fix:
     glcompat.select_backend("osmesa")
 else:
@@ -50,11 +50,11 @@ print(json.dumps({"programs": programs, "rss": memory, "pyopengl": OpenGL.__vers
                   "patched": glcompat.context_key_patched()}))
 """
 
-# Renders moving capsules through replay.render.Renderer (the in-place update path).
+# Renders moving capsules through replay.render.renderer.Renderer (the in-place update path).
 RENDERER_PROBE = """
 import json, os, sys
 import numpy as np, trimesh
-from replay.render import Renderer, top_down
+from replay.render.renderer import Renderer, top_down
 frames = int(sys.argv[1])
 
 def rss():
@@ -81,7 +81,7 @@ EGL_PROBE = """
 import json, os, sys
 fix = sys.argv[1] == "fix"
 if fix:
-    from replay import glcompat
+    from replay.render import glcompat
     glcompat.select_backend("egl")
 else:
     os.environ["PYOPENGL_PLATFORM"] = "egl"
@@ -218,11 +218,11 @@ def test_env_variable_wins_over_setting():
     egl_ok()
     # OpenGL imported first (as a user's own code may): PyOpenGL 3.1 loads its EGL
     # class, 4.0 its LinuxPlatform, which serves EGL too; both must be accepted.
-    for imported_first in ("OpenGL.platform", "replay.glcompat"):
+    for imported_first in ("OpenGL.platform", "replay.render.glcompat"):
         script = f"""
 import json
 import {imported_first}
-from replay import glcompat
+from replay.render import glcompat
 import OpenGL.platform
 from OpenGL.plugins import PlatformPlugin
 loaded = type(OpenGL.platform.PLATFORM)
@@ -237,7 +237,7 @@ print(json.dumps({{"chosen": glcompat.select_backend("osmesa"),
 def test_default_is_osmesa_and_repeat_calls_are_idempotent():
     osmesa_ok()
     script = """
-from replay import glcompat
+from replay.render import glcompat
 first = glcompat.select_backend()
 print('{"first": "%s", "again": "%s"}' % (first, glcompat.select_backend()))
 """
@@ -251,7 +251,7 @@ import json, os
 os.environ["PYOPENGL_PLATFORM"] = "osmesa"
 import OpenGL.GL
 del os.environ["PYOPENGL_PLATFORM"]
-from replay import glcompat
+from replay.render import glcompat
 from replay.errors import RenderError
 try:
     glcompat.select_backend("egl")

@@ -6,10 +6,10 @@ from clips import JUMP, RUN, WALK, WALK2, chain_skeleton, cmu, walker
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replay import joins, motion, quat
-from replay.bvh import has_tpose_frame
 from replay.errors import MotionError
-from replay.skeleton import Clip
+from replay.motion import joins, kinematics, quat
+from replay.motion.bvh import has_tpose_frame
+from replay.motion.skeleton import Clip
 
 
 def test_loop_keeps_travelling_and_trims_to_duration():
@@ -36,7 +36,7 @@ def test_hard_cut_carries_root_on_with_b_first_delta_and_heading():
     steps = np.diff(out.root_positions, axis=0)
     assert np.allclose(np.linalg.norm(steps[29:], axis=1), 0.1)  # b's own first delta
     assert np.allclose(np.linalg.norm(steps[:29], axis=1), 0.05)
-    assert np.allclose(motion.heading(out), 0.4)  # b turned onto a's heading
+    assert np.allclose(kinematics.heading(out), 0.4)  # b turned onto a's heading
     assert np.allclose(np.arctan2(steps[:, 0], steps[:, 2]), 0.4)  # and travels that way
     assert np.allclose(out.root_positions[:, 1], 10.0)
 
@@ -44,9 +44,9 @@ def test_hard_cut_carries_root_on_with_b_first_delta_and_heading():
 def turned(clip, yaw, shift):
     """The clip turned about +Y through the origin and moved on the ground plane."""
     rot = clip.rotations.copy()
-    rot[:, 0] = quat.mul(motion.yaw_rotation(yaw), rot[:, 0])
+    rot[:, 0] = quat.mul(kinematics.yaw_rotation(yaw), rot[:, 0])
     pos = clip.positions.copy()
-    pos[:, 0] = quat.apply(motion.yaw_rotation(yaw), pos[:, 0]) + [shift[0], 0.0, shift[1]]
+    pos[:, 0] = quat.apply(kinematics.yaw_rotation(yaw), pos[:, 0]) + [shift[0], 0.0, shift[1]]
     return Clip(clip.skeleton, rot, pos, clip.fps)
 
 
@@ -66,7 +66,7 @@ def test_join_three_clips_left_fold_and_other_fps():
     c = walker(25, fps=30.0, speed=2.0)
     out, seams = joins.join_seams(a, b, c, transition=0.2)
     assert out.fps == 30.0
-    b_frames = motion.resample(b, 30.0).frames  # 15
+    b_frames = kinematics.resample(b, 30.0).frames  # 15
     assert [s.frame for s in seams] == [34, 34 + b_frames - 6]
     assert out.frames == 40 + b_frames + 25 - 12
     for seam in seams:
@@ -164,11 +164,11 @@ def test_other_real_joins_are_continuous(names):
 
 
 def test_join_of_clip_at_other_fps_real():
-    jump60 = motion.resample(cmu(JUMP)[1:], 60.0)
+    jump60 = kinematics.resample(cmu(JUMP)[1:], 60.0)
     walk = cmu(WALK)
     out, (seam,) = joins.join_seams(walk, jump60)
     assert out.fps == walk.fps
-    up = motion.resample(jump60, walk.fps)
+    up = kinematics.resample(jump60, walk.fps)
     assert out.frames == walk.frames - 1 + up.frames - seam.transition_frames
     m = joins.measure_join(out, seam.frame, transition_frames=seam.transition_frames,
                            sources=[walk, up])
@@ -211,13 +211,13 @@ def test_blend_halfway_between_two_yaws_and_cut_to_shortest():
     a, b = walker(20, yaw=0.0, wobble=0.0), walker(12, yaw=1.0, wobble=0.0)
     out = joins.blend([a, b], [1.0, 1.0])
     assert out.frames == 12
-    assert np.allclose(motion.heading(out), 0.5)
+    assert np.allclose(kinematics.heading(out), 0.5)
 
 
 def test_blend_per_frame_weights():
     a, b = walker(10, yaw=0.0, wobble=0.0), walker(10, yaw=1.0, wobble=0.0)
     w = np.stack([np.linspace(1, 0, 10), np.linspace(0, 1, 10)], axis=1)
-    assert np.allclose(motion.heading(joins.blend([a, b], w)), np.linspace(0, 1, 10))
+    assert np.allclose(kinematics.heading(joins.blend([a, b], w)), np.linspace(0, 1, 10))
 
 
 @pytest.mark.parametrize("weights, message", [

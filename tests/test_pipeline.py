@@ -9,8 +9,8 @@ from conftest import ROOT
 
 from replay.cli import main
 from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
+from replay.render.snapshot import check, golden_name, read_png
 from replay.scene import load_scene
-from replay.snapshot import check, golden_name, read_png
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
 GOLDEN = ROOT / "tests" / "golden"

@@ -3,7 +3,7 @@ import json
 import pytest
 from conftest import ROOT
 
-from replay.animate import AnimationOptions
+from replay.animation.schedule import AnimationOptions
 from replay.cli import main
 from replay.errors import SceneError
 from replay.scene import ASSETS, load_scene, scene_animation

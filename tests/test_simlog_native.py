@@ -441,7 +441,7 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch
         yield ["tick,agent,col,row,action\n"]
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(native, "_row_blocks", broken_rows)
+    monkeypatch.setattr(native.writer, "_row_blocks", broken_rows)
     with pytest.raises(OSError, match="No space left"):
         write_native(out, tracks)
     assert out.read_text() == "previous contents"

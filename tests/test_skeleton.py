@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from replay import quat
 from replay.errors import MotionError
-from replay.skeleton import Clip, Skeleton
+from replay.motion import quat
+from replay.motion.skeleton import Clip, Skeleton
 
 
 def chain(n=3):

@@ -8,11 +8,11 @@ from conftest import require_mocap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replay import motion, quat
-from replay.avatar import PART_NAMES, default_avatar
-from replay.bvh import read_bvh
 from replay.errors import MotionError
-from replay.skinning import Skinner, skinning_transforms, vertex_major_faces
+from replay.motion import kinematics, quat
+from replay.motion.bvh import read_bvh
+from replay.render.avatar import PART_NAMES, default_avatar
+from replay.render.skinning import Skinner, skinning_transforms, vertex_major_faces
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK = "walk_cmu_02_01.bvh"
@@ -34,13 +34,13 @@ def rest_pose():
     clip, avatar = walk()
     j = len(clip.skeleton)
     offsets = clip.skeleton.offsets * avatar.scale
-    return motion.forward_kinematics(clip.skeleton.parents, quat.identity((j,)), offsets)
+    return kinematics.forward_kinematics(clip.skeleton.parents, quat.identity((j,)), offsets)
 
 
 def walk_poses(frames):
     """Global joint rotations and positions (metres) of CMU walk frames."""
     clip, avatar = walk()
-    return motion.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
+    return kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
                                      clip.positions[frames] * avatar.scale)
 
 
@@ -120,13 +120,13 @@ def twisted_wrist(degrees):
     skel = clip.skeleton
     local = quat.identity((len(skel),)).copy()
     local[skel.index("LeftHand")] = quat.from_euler(np.radians([degrees, 0.0, 0.0]), "XYZ")
-    return motion.forward_kinematics(skel.parents, local, skel.offsets * avatar.scale)
+    return kinematics.forward_kinematics(skel.parents, local, skel.offsets * avatar.scale)
 
 
 def test_dual_quaternions_keep_a_twisted_wrist_from_collapsing():
     # The CMU forearm points along +X in the rest pose; twist the hand 180 deg about it.
     clip, avatar = walk()
-    wrist = motion.rest_positions(clip.skeleton)[clip.skeleton.index("LeftHand")] * avatar.scale
+    wrist = kinematics.rest_positions(clip.skeleton)[clip.skeleton.index("LeftHand")] * avatar.scale
     near = ((avatar.parts == PART_NAMES.index("forearm")) & (avatar.vertices[:, 0] > 0)
             & (np.abs(avatar.vertices[:, 0] - wrist[0]) < 0.03))
     rest_r = np.linalg.norm(avatar.vertices[near, 1:] - wrist[1:], axis=1)

@@ -1,4 +1,4 @@
-"""replay.video: real MP4 and PNG files written, read back, and never left half done."""
+"""replay.render.video: real MP4 and PNG files written, read back, and never left half done."""
 
 import os
 import signal
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from replay.errors import RenderError
-from replay.video import MP4Writer, PNGWriter, open_writer
+from replay.render.video import MP4Writer, PNGWriter, open_writer
 
 ROOT = Path(__file__).resolve().parents[1]
 W, H = 64, 48
@@ -150,7 +150,7 @@ def test_open_writer_picks_by_destination(tmp_path):
 
 CTRL_C = """
 import sys, time, numpy as np
-from replay.video import MP4Writer
+from replay.render.video import MP4Writer
 with MP4Writer(sys.argv[1], fps=25) as writer:
     for i in range(100000):
         writer.write(np.full((48, 64, 3), i % 256, np.uint8))

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from replay import quat
-from replay.bvh import read_bvh
-from replay.motion import forward_kinematics
+from replay.motion import quat
+from replay.motion.bvh import read_bvh
+from replay.motion.kinematics import forward_kinematics
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE.parents[1] / "docs" / "images" / "default_motions.png"

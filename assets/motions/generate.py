@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from replay import quat
-from replay.bvh import format_bvh, write_bvh
-from replay.motion import forward_kinematics
-from replay.skeleton import Clip, Skeleton
+from replay.motion import quat
+from replay.motion.bvh import format_bvh, write_bvh
+from replay.motion.kinematics import forward_kinematics
+from replay.motion.skeleton import Clip, Skeleton
 
 FPS = 60.0
 DECIMALS = 4

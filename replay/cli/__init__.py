@@ -13,8 +13,8 @@ import importlib
 import os
 import sys
 
-from .. import __version__
-from ..errors import ReplayError
+from replay import __version__
+from replay.errors import ReplayError
 
 # Command groups, in the order --help lists them.
 GROUPS = ("bvh", "log", "animation", "render")

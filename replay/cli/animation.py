@@ -14,12 +14,12 @@ import sys
 import warnings
 from pathlib import Path
 
-from ..catalog import CatalogWarning
-from ..errors import SceneError
-from ..export import export_agent, export_all
-from ..metrics import measure
-from ..scene import CATALOGS, load_scene, scene_animation
-from ..simlog.validate import LogWarning
+from replay.animation.catalog import CatalogWarning
+from replay.animation.export import export_agent, export_all
+from replay.animation.metrics import measure
+from replay.errors import SceneError
+from replay.scene import CATALOGS, load_scene, scene_animation
+from replay.simlog.validate import LogWarning
 
 SCENE_HELP = "a scene file (.toml) or a bare simulation log (then the defaults are used)"
 CATALOG_HELP = f"motion catalog: {', '.join(CATALOGS)} or a catalog .toml path"

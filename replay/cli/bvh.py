@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import joins, motion
-from ..bvh import has_tpose_frame, read_bvh, write_bvh
-from ..errors import MotionError, ReplayError, place
-from ..skeleton import Clip
+from replay.errors import MotionError, ReplayError, place
+from replay.motion import joins, kinematics
+from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
+from replay.motion.skeleton import Clip
 
 _TPOSE_NOTE = ("A CMU artificial T-pose frame 0 (whole-degree pose added by the converter) "
                "is dropped from every input, so it never reaches a seam or a blend.")
@@ -36,7 +36,7 @@ def register(subparsers) -> None:
                           description="Summarise a BVH clip. Height is the rest pose's "
                           "vertical extent (joint centres and End Sites, so a little below "
                           "stature), in metres when the units can be told: see "
-                          "docs/motion.md.")
+                          "docs/kinematics.md.")
     info.add_argument("file", type=Path, metavar="FILE")
     info.add_argument("--json", action="store_true", help="print a JSON object instead")
     info.add_argument("--metres-per-unit", type=_positive_float, metavar="M",
@@ -119,9 +119,9 @@ def _weights(text: str) -> list[float]:
 def summary(path: Path, clip: Clip, *, metres_per_unit: float | None = None) -> dict:
     """The facts ``replay bvh info`` reports, as JSON-ready values."""
     skel = clip.skeleton
-    height = motion.rest_height(skel)
+    height = kinematics.rest_height(skel)
     if metres_per_unit is None:
-        found = motion.detect_units(height)
+        found = kinematics.detect_units(height)
         units, scale = found if found else (None, None)
     else:
         units, scale = "given", metres_per_unit
@@ -181,7 +181,7 @@ def _join(args) -> int:
             continue
         lines.append(where + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
-        joined = motion.resample(joined, args.fps)
+        joined = kinematics.resample(joined, args.fps)
     write_bvh(args.output, joined)
     _wrote(args.output, joined)
     print("\n".join(lines))
@@ -214,12 +214,12 @@ def _resample(args) -> int:
     _check_output(args)
     clip = read_bvh(args.file)
     if has_tpose_frame(clip):
-        out = motion.resample(clip[1:], args.fps)
+        out = kinematics.resample(clip[1:], args.fps)
         if not args.drop_tpose:  # keep the file CMU-shaped for tools that skip frame 0
             out = Clip(out.skeleton, np.concatenate([clip.rotations[:1], out.rotations]),
                        np.concatenate([clip.positions[:1], out.positions]), out.fps)
     else:
-        out = motion.resample(clip, args.fps)
+        out = kinematics.resample(clip, args.fps)
     write_bvh(args.output, out)
     _wrote(args.output, out)
     return 0

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError, place
-from ..simlog import READERS, Tracks, read_log, write_native
-from ..simlog.validate import DEFAULT_MAX_SPEED, LogWarning
+from replay.errors import LogError, place
+from replay.simlog import READERS, Tracks, read_log, write_native
+from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning
 
 
 def register(subparsers) -> None:

@@ -12,10 +12,10 @@ import sys
 import time as clock
 from pathlib import Path
 
-from ..errors import RenderError, SceneError
-from ..scene import CAMERAS, COLORS, load_scene
-from ..snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
-from .animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
+from replay.cli.animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
+from replay.errors import RenderError, SceneError
+from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
+from replay.scene import CAMERAS, COLORS, load_scene
 
 
 def register(subparsers) -> None:
@@ -78,7 +78,7 @@ def _view_options(p) -> None:
 def _scene(args):
     from dataclasses import replace
 
-    from ..pipeline import with_overrides
+    from replay.pipeline import with_overrides
 
     scene = load_scene(args.scene, catalog=args.catalog)
     try:
@@ -94,7 +94,7 @@ def _scene(args):
 
 
 def _renderer(args):
-    from ..pipeline import SceneRenderer
+    from replay.pipeline import SceneRenderer
 
     with one_line_warnings():
         return SceneRenderer(_scene(args))
@@ -125,7 +125,7 @@ def _check_output(path, *, force: bool, folder: bool) -> None:
 def _render(args) -> int:
     from tqdm import tqdm
 
-    from ..video import open_writer
+    from replay.render.video import open_writer
 
     text = str(args.output)
     folder = text.endswith(("/", os.sep)) or Path(text).suffix == "" or Path(text).is_dir()

@@ -15,11 +15,11 @@ from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import LogError, place
-from .actions import DERIVED_VOCABULARY, SpeedThresholds, derive_actions
-from .native import write_native
-from .tracks import Geometry, Grid, Network, Tracks
-from .validate import DEFAULT_MAX_SPEED, LogWarning, check_structure, warn_teleports
+from replay.errors import LogError, place
+from replay.simlog.actions import DERIVED_VOCABULARY, SpeedThresholds, derive_actions
+from replay.simlog.native import write_native
+from replay.simlog.tracks import Geometry, Grid, Network, Tracks
+from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning, check_structure, warn_teleports
 
 __all__ = ["READERS", "DERIVED_VOCABULARY", "Geometry", "Grid", "LogWarning", "Network",
            "SpeedThresholds", "Tracks", "detect_format", "read_log", "write_native"]

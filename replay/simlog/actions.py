@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..errors import LogError
+from replay.errors import LogError
 
 #: Codes of the derived vocabulary.
 DERIVED_VOCABULARY = ("idle", "walk", "run")

@@ -43,9 +43,14 @@ import numpy as np
 import shapely
 from shapely import affinity
 
-from ..errors import LogError, place
-from .rows import read_table, require_increasing_ticks, require_unique_rows, tracks_from_rows
-from .tracks import Geometry, Tracks
+from replay.errors import LogError, place
+from replay.simlog.rows import (
+    read_table,
+    require_increasing_ticks,
+    require_unique_rows,
+    tracks_from_rows,
+)
+from replay.simlog.tracks import Geometry, Tracks
 
 NAME = "jpscore"
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from ..errors import LogError, place
-from .rows import tracks_from_rows
-from .tracks import Geometry, Tracks
+from replay.errors import LogError, place
+from replay.simlog.rows import tracks_from_rows
+from replay.simlog.tracks import Geometry, Tracks
 
 NAME = "jupedsim"
 KNOWN_VERSIONS = (1, 2, 3)

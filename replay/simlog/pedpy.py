@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError, place
-from .rows import read_table, tracks_from_rows
-from .tracks import Tracks
+from replay.errors import LogError, place
+from replay.simlog.rows import read_table, tracks_from_rows
+from replay.simlog.tracks import Tracks
 
 NAME = "pedpy"
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}

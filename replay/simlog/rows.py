@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError, place
-from .tracks import Geometry, Tracks
+from replay.errors import LogError, place
+from replay.simlog.tracks import Geometry, Tracks
 
 # Rows of one tick may carry times that differ by float noise (text round-off).
 _TIME_TOLERANCE = 1e-6
@@ -377,7 +377,7 @@ def read_table(path, *, usecols, names, delimiter: str | None = None, skip_lines
         1-based line number of each row.
     """
     # Imported here so rows.py never takes part in an import cycle through validate.
-    from .validate import LogWarning
+    from replay.simlog.validate import LogWarning
 
     path = Path(path)
     usecols, names = tuple(usecols), tuple(names)

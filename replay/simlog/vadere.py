@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from ..errors import LogError, place
-from .rows import read_table, tracks_from_rows
-from .tracks import Geometry, Tracks
+from replay.errors import LogError, place
+from replay.simlog.rows import read_table, tracks_from_rows
+from replay.simlog.tracks import Geometry, Tracks
 
 NAME = "vadere"
 DEFAULT_FPS = 10.0

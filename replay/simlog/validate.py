@@ -14,8 +14,8 @@ import warnings
 
 import numpy as np
 
-from ..errors import LogError, place
-from .tracks import Tracks
+from replay.errors import LogError, place
+from replay.simlog.tracks import Tracks
 
 #: Faster than any person runs (sprinters peak near 12 m/s, evacuees far below); a jump
 #: faster than this between two ticks is almost always a logging or id-reuse bug.

@@ -32,8 +32,8 @@ import shapely
 import trimesh
 from shapely.geometry.base import BaseGeometry
 
-from .errors import SceneError, place
-from .simlog.tracks import Geometry, Grid, Network
+from replay.errors import SceneError, place
+from replay.simlog.tracks import Geometry, Grid, Network
 
 MESH_FORMATS = ("obj", "gltf", "glb", "stl", "ply")
 FLOOR_COLOR = (200, 196, 186, 255)

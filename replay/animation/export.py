@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .animate import Animation
-from .bvh import write_bvh
-from .errors import SceneError
-from .skeleton import Clip
+from replay.animation.schedule import Animation
+from replay.errors import SceneError
+from replay.motion.bvh import write_bvh
+from replay.motion.skeleton import Clip
 
 
 def agent_index(anim: Animation, agent_id: int) -> int:

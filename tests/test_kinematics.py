@@ -5,9 +5,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from replay import motion, quat
 from replay.errors import MotionError
-from replay.skeleton import Clip, Skeleton
+from replay.motion import kinematics, quat
+from replay.motion.skeleton import Clip, Skeleton
 
 
 # ------------------------------------------------------------------ forward kinematics
@@ -35,7 +35,7 @@ def test_fk_matches_per_joint_scipy_loop(seed, j, f):
     parents = random_tree(rng, j)
     rot = quat.normalize(rng.normal(size=(f, j, 4)))
     pos = rng.normal(size=(f, j, 3))
-    grot, gpos = motion.forward_kinematics(parents, rot, pos)
+    grot, gpos = kinematics.forward_kinematics(parents, rot, pos)
     ref_rot, ref_pos = reference_fk(parents, rot, pos)
     assert np.allclose(gpos, ref_pos, atol=1e-10)
     assert np.all(quat.angle_between(grot, ref_rot) < 1e-7)
@@ -46,16 +46,16 @@ def test_fk_batched_equals_per_item_and_broadcasts():
     parents = random_tree(rng, 9)
     rot = quat.normalize(rng.normal(size=(3, 5, 9, 4)))
     pos = rng.normal(size=(9, 3))  # shared offsets broadcast over (agents, frames)
-    grot, gpos = motion.forward_kinematics(parents, rot, pos)
+    grot, gpos = kinematics.forward_kinematics(parents, rot, pos)
     assert grot.shape == (3, 5, 9, 4) and gpos.shape == (3, 5, 9, 3)
     for a in range(3):
-        r, p = motion.forward_kinematics(parents, rot[a], np.broadcast_to(pos, (5, 9, 3)))
+        r, p = kinematics.forward_kinematics(parents, rot[a], np.broadcast_to(pos, (5, 9, 3)))
         assert np.array_equal(r, grot[a]) and np.array_equal(p, gpos[a])
 
 
 def test_fk_real_clip_matches_reference_loop():
     clip = cmu(WALK)[1:6]
-    grot, gpos = motion.forward_kinematics(clip.skeleton.parents, clip.rotations,
+    grot, gpos = kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations,
                                            clip.positions)
     ref_rot, ref_pos = reference_fk(clip.skeleton.parents, clip.rotations, clip.positions)
     assert np.allclose(gpos, ref_pos, atol=1e-9)
@@ -65,15 +65,15 @@ def test_fk_real_clip_matches_reference_loop():
 def test_fk_rejects_mismatched_shapes():
     with pytest.raises(MotionError, match=r"expected rotations \(\.\.\., 3, 4\) and "
                        r"positions \(\.\.\., 3, 3\), got \(2, 4, 4\)"):
-        motion.forward_kinematics([-1, 0, 1], np.zeros((2, 4, 4)), np.zeros((2, 3, 3)))
+        kinematics.forward_kinematics([-1, 0, 1], np.zeros((2, 4, 4)), np.zeros((2, 3, 3)))
 
 
 # ---------------------------------------------------------------- resample, trim, loop
 def test_resample_up_then_down_is_identity():
     clip = walker(40, fps=30.0)
-    up = motion.resample(clip, 120.0)
+    up = kinematics.resample(clip, 120.0)
     assert up.frames == 157 and up.fps == 120.0
-    back = motion.resample(up, 30.0)
+    back = kinematics.resample(up, 30.0)
     assert back.frames == clip.frames
     assert np.all(quat.angle_between(back.rotations, clip.rotations) < 1e-9)
     assert np.allclose(back.positions, clip.positions)
@@ -83,58 +83,58 @@ def test_resample_of_constant_spin_is_exact():
     f, rate = 11, 0.7  # rad per second about Y
     t = np.arange(f) / 10.0
     skel = chain_skeleton(2)
-    rot = np.stack([motion.yaw_rotation(rate * t), quat.identity(f)], axis=1)
+    rot = np.stack([kinematics.yaw_rotation(rate * t), quat.identity(f)], axis=1)
     pos = np.broadcast_to(skel.offsets, (f, 2, 3)).copy()
     pos[:, 0, 0] = 3.0 * t
-    out = motion.resample(Clip(skel, rot, pos, 10.0), 25.0)
+    out = kinematics.resample(Clip(skel, rot, pos, 10.0), 25.0)
     t2 = np.arange(out.frames) / 25.0
     assert out.frames == 26
-    assert np.all(quat.angle_between(out.rotations[:, 0], motion.yaw_rotation(rate * t2))
+    assert np.all(quat.angle_between(out.rotations[:, 0], kinematics.yaw_rotation(rate * t2))
                   < 1e-9)
     assert np.allclose(out.root_positions[:, 0], 3.0 * t2)
 
 
 def test_resample_rejects_bad_fps():
     with pytest.raises(MotionError, match="fps must be a positive number, got -5"):
-        motion.resample(walker(5), -5)
+        kinematics.resample(walker(5), -5)
 
 
 def test_trim_keeps_frames_in_range():
     clip = walker(31, fps=10.0)
-    out = motion.trim(clip, 0.5, 1.5)
+    out = kinematics.trim(clip, 0.5, 1.5)
     assert out.frames == 11
     assert np.array_equal(out.positions, clip.positions[5:16])
-    assert motion.trim(clip, 2.0).frames == 11
+    assert kinematics.trim(clip, 2.0).frames == 11
     with pytest.raises(MotionError, match=r"trim: need 0 <= start <= end <= 3 s .* got "
                        r"start 1 s, end 4 s"):
-        motion.trim(clip, 1.0, 4.0)
+        kinematics.trim(clip, 1.0, 4.0)
 
 
 # ---------------------------------------------------------------- heading and height
 @pytest.mark.parametrize("yaw", [-2.5, -0.3, 0.0, 1.0, 3.0])
 def test_heading_is_root_yaw(yaw):
     clip = walker(5, yaw=yaw)
-    assert np.allclose(motion.heading(clip), yaw)
+    assert np.allclose(kinematics.heading(clip), yaw)
 
 
 def test_rest_forward_from_left_right_names():
     names = ["Hips", "LeftUpLeg", "RightUpLeg"]
     offsets = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, -1]])  # left is +Z: faces -X
     skel = Skeleton(names, [-1, 0, 0], offsets, [("Zrotation",)] * 3)
-    assert np.allclose(motion.rest_forward(skel), [-1.0, 0.0, 0.0])
-    assert np.allclose(motion.rest_forward(chain_skeleton(3)), [0.0, 0.0, 1.0])  # no pairs
-    assert np.allclose(motion.rest_forward(cmu(WALK).skeleton), [0, 0, 1], atol=0.01)
+    assert np.allclose(kinematics.rest_forward(skel), [-1.0, 0.0, 0.0])
+    assert np.allclose(kinematics.rest_forward(chain_skeleton(3)), [0.0, 0.0, 1.0])  # no pairs
+    assert np.allclose(kinematics.rest_forward(cmu(WALK).skeleton), [0, 0, 1], atol=0.01)
 
 
 def test_height_and_units_of_cmu_and_scaled_skeletons():
     skel = cmu(WALK).skeleton
-    height = motion.rest_height(skel)
-    name, scale = motion.detect_units(height)
+    height = kinematics.rest_height(skel)
+    name, scale = kinematics.detect_units(height)
     assert name == "cmu" and 1.3 < height * scale < 1.9
     # the rest-pose height is the standing height of the first real frame, near enough
-    standing = motion.global_positions(cmu(JUMP)[1:2])[0]
-    assert np.ptp(standing[:, 1]) == pytest.approx(motion.rest_height(cmu(JUMP).skeleton),
+    standing = kinematics.global_positions(cmu(JUMP)[1:2])[0]
+    assert np.ptp(standing[:, 1]) == pytest.approx(kinematics.rest_height(cmu(JUMP).skeleton),
                                                    rel=0.15)
     for unit, s in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)]:
-        assert motion.detect_units(1.75 / s) == (unit, s)
-    assert motion.detect_units(0.2) is None and motion.detect_units(0.0) is None
+        assert kinematics.detect_units(1.75 / s) == (unit, s)
+    assert kinematics.detect_units(0.2) is None and kinematics.detect_units(0.0) is None

@@ -1,4 +1,4 @@
-"""BVH motion files: read into :class:`~replay.skeleton.Skeleton` / :class:`Clip`, write back.
+"""BVH motion files: read into :class:`~replay.motion.skeleton.Skeleton` and :class:`Clip`.
 
 Conventions (see docs/bvh.md):
 
@@ -18,9 +18,8 @@ The hierarchy is small and parsed in Python; the MOTION numbers are parsed in on
 number of columns). Only when that fails does a slow Python pass find the exact line
 and token for the error message.
 
-This module is the reader; the clip <-> channel conversion lives in
-:mod:`replay.bvh_channels` and the writer in :mod:`replay.bvh_write`, both re-exported
-here (``from replay.bvh import write_bvh`` keeps working).
+This module is the reader; the clip <-> channel conversion lives in :mod:`.channels`
+and the writer in :mod:`.writer`; :mod:`replay.motion.bvh` re-exports all three.
 """
 
 from __future__ import annotations
@@ -33,13 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh_channels import channels_from_clip, clip_from_channels, has_tpose_frame
-from .bvh_write import format_bvh, write_bvh
-from .errors import BVHError
-from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
-
-__all__ = ["channels_from_clip", "clip_from_channels", "format_bvh", "has_tpose_frame",
-           "parse_bvh", "read_bvh", "read_bvh_channels", "write_bvh"]
+from replay.errors import BVHError
+from replay.motion.bvh.channels import clip_from_channels
+from replay.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
 _CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _KNOWN_CHANNELS = ", ".join(POSITION_CHANNELS + ROTATION_CHANNELS)

@@ -1,10 +1,10 @@
 """BVH channel values to and from clips: Euler angles in degrees <-> quaternions.
 
-The channel layout and angle conventions are those of :mod:`replay.bvh` (docs/bvh.md):
+The channel layout and angle conventions are those of :mod:`replay.motion.bvh` (docs/bvh.md):
 each joint keeps its own channel subset and order, ``"Zrotation Xrotation Yrotation"``
 means R = Rz · Rx · Ry (intrinsic, order ``"ZXY"``), missing rotation channels are 0°
 and missing position axes keep the OFFSET value. Channel arrays are (F, C) in file
-order. :mod:`replay.bvh` (reading) and :mod:`replay.bvh_write` (writing) both use it.
+order. :mod:`replay.motion.bvh` (reading) and :mod:`replay.motion.bvh.writer` (writing) both use it.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import quat
-from .errors import BVHError
-from .skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
+from replay.errors import BVHError
+from replay.motion import quat
+from replay.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
 
 @dataclass(frozen=True)

@@ -26,10 +26,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from . import footlock, motion, quat
-from .catalog import Catalog
-from .errors import SceneError
-from .simlog.tracks import Tracks
+from replay.animation import footlock
+from replay.animation.catalog import Catalog
+from replay.errors import SceneError
+from replay.motion import kinematics, quat
+from replay.simlog.tracks import Tracks
 
 LOCOMOTION = "locomotion"
 LAYERS = 3  # clip samples per state
@@ -51,7 +52,7 @@ class AnimationOptions:
     part_fade: float = 0.15  # cross-fade between a motion's enter, hold and exit parts
     level_height: float = 3.0
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
-    foot_lock: bool = True  # hold planted toes with leg IK (see replay.footlock)
+    foot_lock: bool = True  # hold planted toes with leg IK (see replay.animation.footlock)
 
     def __post_init__(self):
         if not self.fps > 0:
@@ -90,7 +91,7 @@ class Poses:
 
     def global_joints(self) -> tuple[np.ndarray, np.ndarray]:
         """World joint rotations (n, A, J, 4) and positions (n, A, J, 3) by FK."""
-        return motion.forward_kinematics(self.parents, self.rotations, self.local_positions())
+        return kinematics.forward_kinematics(self.parents, self.rotations, self.local_positions())
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,7 +360,7 @@ def _fill_within_spans(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _states(tracks: Tracks, catalog: Catalog, tick, valid):
-    """State per frame and agent: 'locomotion' for idle and the gait, else the motion."""
+    """State per frame and agent: 'locomotion' for idle and the gait, else the kinematics."""
     locomotion = set(catalog.gait) | {catalog.idle}
     others = [m for m in catalog.motions if m not in locomotion]
     states = (LOCOMOTION, *others)
@@ -604,7 +605,7 @@ def _raw_poses(anim: Animation, frames: np.ndarray, agents: np.ndarray, joints=N
     root = np.stack([plane[..., 0] + c * s[..., 0] + sn * s[..., 1],
                      anim.height[fr, ag] + h,
                      -plane[..., 1] - sn * s[..., 0] + c * s[..., 1]], axis=-1)
-    blended[..., 0, :] = quat.mul(motion.yaw_rotation(yaw), blended[..., 0, :])
+    blended[..., 0, :] = quat.mul(kinematics.yaw_rotation(yaw), blended[..., 0, :])
     return root, blended
 
 

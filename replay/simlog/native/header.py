@@ -4,7 +4,7 @@
 returns a checked :class:`_Header`: the space, tick length in seconds, declared actions
 and geometry (grid cells of ``cell`` metres from ``origin``, network nodes in metres,
 WKT shapes). The format is specified in ``docs/log-format.md``; the reader is in
-:mod:`.native`, the data rows in :mod:`.native_rows`, the writer in :mod:`.native_write`.
+:mod:`.reader`, the data rows in :mod:`.rows`, the writer in :mod:`.writer`.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import LogError, place
-from .tracks import Geometry, Grid, Network
+from replay.errors import LogError, place
+from replay.simlog.tracks import Geometry, Grid, Network
 
 MAGIC = "# replay-log"
 #: Versions of the format this reader understands (it writes the last one).

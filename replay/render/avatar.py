@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import motion
-from .errors import MotionError, SceneError
-from .skeleton import Skeleton
+from replay.errors import MotionError, SceneError
+from replay.motion import kinematics
+from replay.motion.skeleton import Skeleton
 
 PART_NAMES = ("torso", "neck", "head", "upper_arm", "forearm", "hand", "thigh", "shin",
               "foot", "bone", "hair", "pelvis")
@@ -90,7 +90,7 @@ def default_avatar(skeleton: Skeleton, *, scale: float | None = None) -> Avatar:
     skeleton : Skeleton
     scale : float, optional, keyword-only
         Metres per skeleton unit; by default detected from the rest height
-        (:func:`replay.motion.detect_units`: CMU files come out at 0.0564).
+        (:func:`replay.motion.kinematics.detect_units`: CMU files come out at 0.0564).
 
     Returns
     -------
@@ -111,9 +111,9 @@ def default_avatar(skeleton: Skeleton, *, scale: float | None = None) -> Avatar:
 def _scale(skeleton: Skeleton, scale) -> float:
     if len(skeleton) == 0:
         raise MotionError("cannot build an avatar for a skeleton without joints")
-    height = motion.rest_height(skeleton)
+    height = kinematics.rest_height(skeleton)
     if scale is None:
-        found = motion.detect_units(height)
+        found = kinematics.detect_units(height)
         if found is None:
             raise SceneError(f"cannot tell the skeleton's units from its rest height "
                              f"{height:.4g}; give the avatar a scale (metres per unit)")
@@ -154,10 +154,10 @@ class _Rig:
     def __init__(self, skeleton: Skeleton, scale: float):
         j = len(skeleton)
         self.n_joints = j
-        self.pos = motion.rest_positions(skeleton) * scale  # (J + E, 3)
+        self.pos = kinematics.rest_positions(skeleton) * scale  # (J + E, 3)
         self.parents = np.concatenate([skeleton.parents,
                                        [p for p, _ in skeleton.end_sites]]).astype(np.int64)
-        self.height = motion.rest_height(skeleton) * scale
+        self.height = kinematics.rest_height(skeleton) * scale
         self.eps = 1e-4 * self.height
         length = np.linalg.norm(self.pos[1:] - self.pos[self.parents[1:]], axis=1)
         nodes = np.flatnonzero(length > self.eps) + 1

@@ -2,7 +2,7 @@
 
 The animator puts the hips on the simulated path and turns the body with the heading, so
 a turn at speed swings the planted foot about the hips. :func:`lock_offsets` runs once per
-log (in :func:`replay.animate.animate`): it evaluates the uncorrected toe positions of
+log (in :func:`replay.animation.schedule.animate`): it evaluates the uncorrected toe positions of
 every agent, finds contacts (toe within ``CONTACT_HEIGHT_M`` of the catalog's foot level
 and slow) and, for each contact run, the horizontal offset that brings the toe back to
 where the run began, capped at ``MAX_OFFSET_M``; after a run the offset fades out over
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import quat
-from .catalog import CONTACT_HEIGHT_M
-from .errors import SceneError
+from replay.animation.catalog import CONTACT_HEIGHT_M
+from replay.errors import SceneError
+from replay.motion import quat
 
 SLIP_M_S = 0.3  # a held toe follows the clip's own foot up to this fast (not skating) ...
 SLIP_FROM_M = 0.05  # ... once the correction exceeds this (ramping up to MAX_OFFSET_M)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import MotionError
+from replay.errors import MotionError
 
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 # Below this |sin| we switch to series expansions (log, exp, slerp).

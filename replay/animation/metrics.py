@@ -27,9 +27,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from . import motion, quat
-from .animate import Animation, layers
-from .catalog import CONTACT_HEIGHT_M, CONTACT_SPEED_M_S
+from replay.animation.catalog import CONTACT_HEIGHT_M, CONTACT_SPEED_M_S
+from replay.animation.schedule import Animation, layers
+from replay.motion import kinematics, quat
 
 HEADING_MIN_SPEED = 0.3
 HEADING_WINDOW_S = 0.25
@@ -60,7 +60,7 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
     """The report for every agent of ``anim`` (see the module docstring)."""
     f_total = anim.n_frames
     fps = anim.options.fps
-    forward = motion.rest_forward(anim.catalog.skeleton)
+    forward = kinematics.rest_forward(anim.catalog.skeleton)
     feet = list(anim.catalog.feet)
     seam = _near_seams(anim)
     # Velocity over at least one simulation tick: a cell model's path is a staircase.
@@ -222,7 +222,7 @@ def _motion_skating(anim: Animation, clip: int) -> float:
     sk = anim.catalog.skeleton
     pos = np.broadcast_to(sk.offsets, rot.shape[:-1] + (3,)).copy()
     pos[:, 0] = np.stack([sway[:, 0], height, sway[:, 1] + m.facts.speed * t], axis=-1)
-    _, gpos = motion.forward_kinematics(sk.parents, rot, pos)
+    _, gpos = kinematics.forward_kinematics(sk.parents, rot, pos)
     acc = {"low": 0, "skate": 0}
     feet = gpos[:, None, list(anim.catalog.feet)]  # one "agent"
     floor = np.full((len(t), 1), anim.catalog.foot_level)

@@ -1,11 +1,11 @@
 """Joining, looping and blending clips, and measuring the seams a join makes.
 
-Built on :mod:`replay.motion`, with the same conventions: pure functions over
-:class:`~replay.skeleton.Clip`, vectorised over frames and joints; quaternions w-x-y-z;
+Built on :mod:`replay.motion.kinematics`, with the same conventions: pure functions over
+:class:`~replay.motion.skeleton.Clip`, vectorised over frames and joints; quaternions w-x-y-z;
 world frame Y up, heading ``atan2(x, z)`` on the X-Z ground plane; lengths in the clip's
 own units.
 
-CMU's artificial T-pose frame 0 (``replay.bvh.has_tpose_frame``) never reaches a seam or
+CMU's artificial T-pose frame 0 (``replay.motion.bvh.has_tpose_frame``) never reaches a seam or
 a blend: :func:`join`, :func:`loop` and :func:`blend` drop it (``drop_tpose=True``), see
 docs/motion.md.
 """
@@ -16,11 +16,19 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from . import quat
-from .bvh import has_tpose_frame
-from .errors import MotionError
-from .motion import _positive, angular_velocity, heading, resample, rest_forward, trim, yaw_rotation
-from .skeleton import POSITION_CHANNELS, Clip, Skeleton
+from replay.errors import MotionError
+from replay.motion import quat
+from replay.motion.bvh import has_tpose_frame
+from replay.motion.kinematics import (
+    _positive,
+    angular_velocity,
+    heading,
+    resample,
+    rest_forward,
+    trim,
+    yaw_rotation,
+)
+from replay.motion.skeleton import POSITION_CHANNELS, Clip, Skeleton
 
 # Default cross-fade between joined clips, seconds: long enough for walking -> standing
 # on the spot to slow down without a visible jolt (measured in docs/motion.md).

@@ -6,12 +6,13 @@ import pytest
 from conftest import ROOT, require_mocap
 from jupedsim_runs import run_scenario
 
-from replay import footlock, motion, quat
-from replay.animate import AnimationOptions, animate, layers
-from replay.bvh import read_bvh
-from replay.catalog import load_catalog
-from replay.export import agent_clip, export_agent
-from replay.metrics import measure
+from replay.animation import footlock
+from replay.animation.catalog import load_catalog
+from replay.animation.export import agent_clip, export_agent
+from replay.animation.metrics import measure
+from replay.animation.schedule import AnimationOptions, animate, layers
+from replay.motion import kinematics, quat
+from replay.motion.bvh import read_bvh
 from replay.simlog import read_log
 from replay.simlog.tracks import Tracks
 
@@ -163,7 +164,7 @@ def test_export_is_world_space_bvh(catalog, jupedsim_logs, tmp_path):
     # The file holds what the animator computed (to the precision written).
     direct = agent_clip(anim, 3)
     assert np.all(quat.angle_between(direct.rotations, clip.rotations) < 1e-4)
-    feet = motion.global_positions(clip)[:, list(catalog.feet), 1]
+    feet = kinematics.global_positions(clip)[:, list(catalog.feet), 1]
     assert feet.min() > -0.05
 
 

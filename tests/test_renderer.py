@@ -1,4 +1,4 @@
-"""replay.render: real headless drawing (OSMesa by default) of a box and capsules."""
+"""replay.render.renderer: real headless drawing (OSMesa by default) of a box and capsules."""
 
 import os
 
@@ -8,9 +8,9 @@ import trimesh
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from replay import glcompat
 from replay.errors import RenderError
-from replay.render import (
+from replay.render import glcompat
+from replay.render.renderer import (
     Camera,
     Lighting,
     Renderer,
@@ -282,7 +282,7 @@ def test_bad_frame_input_is_named(renderer):
         renderer.render(placed((0, 0), (1, 1)), np.zeros(3))
     with pytest.raises(RenderError, match=r"colours must lie in 0..1"):
         renderer.set_colors(COLORS * 255)
-    with pytest.raises(RenderError, match=r"expected a replay.render.Camera, got ndarray"):
+    with pytest.raises(RenderError, match=r"expected a replay.render.renderer.Camera, got ndarray"):
         renderer.camera = np.eye(4)
 
 
@@ -327,7 +327,7 @@ import json, sys
 import numpy as np
 sys.path.insert(0, "tests")
 from test_render import COLORS, FACES, H, W, floor_mesh, placed
-from replay.render import Renderer, top_down
+from replay.render.renderer import Renderer, top_down
 top = top_down(floor_mesh().bounds, aspect=W / H)
 with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1, camera=top,
               backend="egl") as r:

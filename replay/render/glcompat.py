@@ -2,7 +2,7 @@
 
 PyOpenGL fixes its platform (``PYOPENGL_PLATFORM``) the first time ``OpenGL`` is
 imported, so :func:`select_backend` must run before anything imports pyrender or
-OpenGL; :mod:`replay.render` calls it for you. Two backends are supported:
+OpenGL; :mod:`replay.render.renderer` calls it for you. Two backends are supported:
 
 ``osmesa`` (default)
     Mesa's off-screen software renderer (Debian ``libosmesa6``). Faster on CPU-only
@@ -159,7 +159,7 @@ def _check_not_imported(backend: str) -> None:
         return
     raise RenderError(
         f"OpenGL was already imported with platform {_loaded_platform_name(current)!r}, "
-        f"cannot switch to {backend!r}: select the backend (replay.glcompat.select_backend "
+        f"cannot switch to {backend!r}: select the backend (replay.render.glcompat.select_backend "
         f"or PYOPENGL_PLATFORM={backend}) before anything imports pyrender or OpenGL"
     )
 

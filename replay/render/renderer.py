@@ -10,10 +10,10 @@ object is created or deleted after the first frame, which is both the fastest pa
 measured (docs/benchmarks.md: 0.85-0.99 of drawing static triangles, 1.6-2.5x one
 re-created node per avatar) and what keeps memory flat over long renders.
 
-This module and :mod:`replay.glcompat` are the only ones that import pyrender or
-OpenGL; they are imported lazily, after :func:`replay.glcompat.select_backend`.
+This module and :mod:`replay.render.glcompat` are the only ones that import pyrender or
+OpenGL; they are imported lazily, after :func:`replay.render.glcompat.select_backend`.
 Cameras (:class:`Camera`, :func:`look_at`, :func:`top_down`, :func:`overview`) live in
-:mod:`replay.camera`, which needs no GL, and are re-exported here.
+:mod:`replay.render.camera`, which needs no GL, and are re-exported here.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse
 
-from replay import glcompat
-from replay.camera import Camera, look_at, overview, top_down
 from replay.errors import RenderError
+from replay.render import glcompat
+from replay.render.camera import Camera, look_at, overview, top_down
 
 __all__ = ["Camera", "Lighting", "Renderer", "downsample", "look_at", "overview",
            "top_down", "vertex_normals", "vertex_normals_operator"]
@@ -160,7 +160,7 @@ class Renderer:
     width, height : int
         Output image size in pixels.
     backend : {"osmesa", "egl"} or None
-        Headless GL backend; see :func:`replay.glcompat.select_backend`.
+        Headless GL backend; see :func:`replay.render.glcompat.select_backend`.
     antialias : int
         Supersampling factor: render at ``antialias`` times the size in each axis and
         average down (1 = off). Works the same on every backend.
@@ -277,7 +277,7 @@ class Renderer:
     @camera.setter
     def camera(self, camera: Camera) -> None:
         if not isinstance(camera, Camera):
-            raise RenderError(f"camera: expected a replay.render.Camera, got "
+            raise RenderError(f"camera: expected a replay.render.renderer.Camera, got "
                               f"{type(camera).__name__}")
         pr = self._pyrender
         if camera.orthographic:

@@ -1,8 +1,8 @@
-"""BVH writing: a :class:`~replay.skeleton.Clip` as BVH text or an atomically written file.
+"""BVH writing: a :class:`~replay.motion.skeleton.Clip` as BVH text or an atomically written file.
 
-The inverse of :mod:`replay.bvh` (conventions in its docstring and docs/bvh.md): each
+The inverse of :mod:`replay.motion.bvh` (conventions in its docstring and docs/bvh.md): each
 joint's channel layout and order come from its skeleton, angles in degrees chosen to
-stay continuous from frame to frame (:func:`replay.bvh_channels.channels_from_clip`).
+stay continuous from frame to frame (:func:`replay.motion.bvh.channels.channels_from_clip`).
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh_channels import channels_from_clip
-from .errors import BVHError
-from .files import atomic_output
-from .skeleton import Clip, Skeleton
+from replay.errors import BVHError
+from replay.files import atomic_output
+from replay.motion.bvh.channels import channels_from_clip
+from replay.motion.skeleton import Clip, Skeleton
 
 
 def write_bvh(path, clip: Clip, *, decimals: int = 6) -> None:

@@ -12,8 +12,8 @@ so memory grows with the arrays, not with Python objects per line. Positions are
 metres; grid agents stand at the centre of their cell.
 
 This module is the public face (``sniff``, ``read``, ``write_native``) and the reader's
-two passes over the file; the header is parsed in :mod:`.native_header`, the data rows
-in :mod:`.native_rows`, and the written lines come from :mod:`.native_write`.
+two passes over the file; the header is parsed in :mod:`.header`, the data rows in
+:mod:`.rows`; :mod:`.writer` writes the format.
 """
 
 from __future__ import annotations
@@ -24,14 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError, place
-from ..files import atomic_output
-from .native_header import CHUNK_LINES, MAGIC, _Header, _parse_header
-from .native_rows import _check_columns, _data_chunks, _locate, _Words
-from .native_write import _header_lines, _row_blocks, _space, _tick_numbers
-from .rows import require_increasing_ticks
-from .tracks import Tracks
-from .validate import LogWarning
+from replay.errors import LogError, place
+from replay.simlog.native.header import CHUNK_LINES, MAGIC, _Header, _parse_header
+from replay.simlog.native.rows import _check_columns, _data_chunks, _locate, _Words
+from replay.simlog.rows import require_increasing_ticks
+from replay.simlog.tracks import Tracks
+from replay.simlog.validate import LogWarning
 
 NAME = "native"
 
@@ -296,38 +294,3 @@ def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Trac
                   levels=extra.pop("level", None), geometry=header.geometry(), source=source,
                   format=NAME, actions_derived=header.actions_derived and bool(words),
                   metadata=metadata)
-
-
-# Written here, not in native_write, and calling the helpers by this module's
-# names: a test makes _row_blocks fail mid-write to check the atomic replace.
-def write_native(path, tracks: Tracks) -> Path:
-    """Write ``tracks`` as a native log (atomically: temp file, then ``os.replace``).
-
-    Grid tracks whose positions are all cell centres are written in grid space, network
-    tracks read from a native log in network space, anything else in continuous space;
-    geometry, actions (and whether they were derived), levels and ``x-`` header keys are
-    kept. Numbers are written in Python's shortest round-trip form, so reading the file
-    back gives equal arrays.
-
-    Parameters
-    ----------
-    path : str or Path
-        Output file; its folder must exist.
-    tracks : Tracks
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    path = Path(path)
-    if tracks.vocabulary and (tracks.actions[tracks.valid] < 0).any():
-        raise LogError(f"cannot write {path.name}: some valid agent-ticks have no action")
-    space, located = _space(tracks)
-    ticks, step = _tick_numbers(tracks)
-    head = _header_lines(tracks, space, step)
-    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        fh.writelines(head)
-        for block in _row_blocks(tracks, space, located, ticks, step):
-            fh.writelines(block)
-    return path

@@ -4,7 +4,7 @@ Conventions: world frame Y up, metres. A camera pose is a (4, 4) camera-to-world
 matrix in the OpenGL convention (the camera looks along its -Z axis, +Y is screen up).
 
 Plain numpy: no pyrender or OpenGL here, so cameras can be built and tested without a
-GL context; :mod:`replay.render` draws with them.
+GL context; :mod:`replay.render.renderer` draws with them.
 """
 
 from __future__ import annotations

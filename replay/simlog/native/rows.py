@@ -13,9 +13,17 @@ import warnings
 
 import numpy as np
 
-from ..errors import LogError, place
-from .native_header import _FLOAT, _INT, _WORD, _WORDCOL, ALLOWED, COLUMN_TYPES, REQUIRED
-from .validate import LogWarning
+from replay.errors import LogError, place
+from replay.simlog.native.header import (
+    _FLOAT,
+    _INT,
+    _WORD,
+    _WORDCOL,
+    ALLOWED,
+    COLUMN_TYPES,
+    REQUIRED,
+)
+from replay.simlog.validate import LogWarning
 
 # Words are first parsed this wide (most are short); see _data_chunks.
 _NARROW = 16

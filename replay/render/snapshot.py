@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RenderError
-from .files import atomic_output
+from replay.errors import RenderError
+from replay.files import atomic_output
 
 PIXEL_THRESHOLD = 40
 TOLERANCE = 0.001

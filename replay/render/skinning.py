@@ -19,7 +19,7 @@ Outputs are float32 ``(A, V, 3)`` views of a *vertex-major* buffer ``(V, A, 3)``
 :func:`vertex_major_faces` gives the faces that draw it as one mesh of all agents.
 
 Conventions: quaternions w-x-y-z; global joint rotations ``(A, J, 4)`` and positions
-``(A, J, 3)`` as :func:`replay.motion.forward_kinematics` returns them, in the avatar's
+``(A, J, 3)`` as :func:`replay.motion.kinematics.forward_kinematics` returns them, in the avatar's
 units (metres); bind matrices are inverse rest globals ``(J, 4, 4)``.
 """
 
@@ -28,8 +28,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-from . import quat
-from .errors import MotionError
+from replay.errors import MotionError
+from replay.motion import quat
 
 METHODS = ("linear", "dual_quaternion")
 
@@ -68,7 +68,7 @@ class Skinner:
 
     Parameters
     ----------
-    avatar : replay.avatar.Avatar
+    avatar : replay.render.avatar.Avatar
         Anything with ``vertices`` (V, 3), ``normals`` (V, 3), ``weights`` (V, J),
         ``joints``/``joint_weights`` (V, 4) and ``bind_matrices`` (J, 4, 4).
     method : {"linear", "dual_quaternion"}, keyword-only

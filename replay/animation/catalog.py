@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import motion, quat
-from .bvh import has_tpose_frame, read_bvh
-from .errors import ReplayError, SceneError
-from .skeleton import Clip, Skeleton
+from replay.errors import ReplayError, SceneError
+from replay.motion import kinematics, quat
+from replay.motion.bvh import has_tpose_frame, read_bvh
+from replay.motion.skeleton import Clip, Skeleton
 
 CATALOG_VERSION = 1
 DEFAULT_FPS = 60.0
@@ -276,7 +276,7 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
                          f"{path.name}; need at least 2")
     units = entry.get("units", default_units)
     if units == "auto":
-        found = motion.detect_units(motion.rest_height(clip.skeleton))
+        found = kinematics.detect_units(kinematics.rest_height(clip.skeleton))
         if found is None:
             raise SceneError(f"{where}: units = \"auto\" found no unit making {path.name} "
                              f"human-sized; give units (metres per file unit)")
@@ -301,7 +301,7 @@ def _aliases(table, motions, name: str) -> dict[str, str]:
 
 def _feet(skeleton: Skeleton) -> tuple[int, int]:
     """Lowest rest-pose joint on each side (the toes in a CMU rig)."""
-    rest = motion.rest_positions(skeleton)[: len(skeleton)]
+    rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
     sides = []
     for side in ("l", "r"):
         idx = [i for i, n in enumerate(skeleton.names) if _side(n) == side]
@@ -355,7 +355,7 @@ class _MotionBuilder:
     def _prepare(self, key, entry, mode, travel, where, **parts) -> Motion:
         clip, units = _read_entry(entry, self.clip_dir, self.default_units, where)
         clip = retarget(clip, self.skeleton, units=units, where=where)
-        clip = motion.resample(clip, self.fps)
+        clip = kinematics.resample(clip, self.fps)
         loop_range, loop_error, advance = None, 0.0, None
         if mode == "loop" and entry.get("closed", False):
             # An authored loop: frame F would equal frame 0, so nothing is cut.
@@ -401,13 +401,13 @@ def retarget(clip: Clip, skeleton: Skeleton, *, units: float = 1.0, where: str =
 
 def _leg_length(skeleton: Skeleton) -> float:
     """Root height above the lowest joint in the rest pose (a leg length stand-in)."""
-    rest = motion.rest_positions(skeleton)[: len(skeleton)]
+    rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
     return float(max(rest[0, 1] - rest[:, 1].min(), 1e-9))
 
 
 def _pose_features(clip: Clip) -> np.ndarray:
     """Per-frame pose vector: heading-free joint rotations plus their velocities."""
-    yaw = motion.yaw_rotation(-motion.heading(clip))
+    yaw = kinematics.yaw_rotation(-kinematics.heading(clip))
     rot = clip.rotations.copy()
     rot[:, 0] = quat.mul(yaw, rot[:, 0])
     rot = quat.unroll(rot, axis=0)
@@ -466,7 +466,7 @@ def split_root(clip: Clip, *, travel: bool, advance=None):
     # The reference is the mean facing, also for travelling motions: the animator moves
     # the root along the agent's heading, so the body faces where the agent goes. (CMU
     # 02_01 walks 3.4 deg off its facing; its feet then drift sideways by ~7 cm/s.)
-    h = motion.heading(clip)
+    h = kinematics.heading(clip)
     ref = float(np.arctan2(np.mean(np.sin(h)), np.mean(np.cos(h))))
     d = xz - t[:, None] * velocity
     d -= d.mean(axis=0)
@@ -474,14 +474,14 @@ def split_root(clip: Clip, *, travel: bool, advance=None):
     # Express the offset in the motion's own frame (rotate by -ref about +Y).
     sway = np.stack([d[:, 0] * c - d[:, 1] * s, d[:, 0] * s + d[:, 1] * c], axis=-1)
     rotations = clip.rotations.copy()
-    rotations[:, 0] = quat.mul(motion.yaw_rotation(-ref), rotations[:, 0])
+    rotations[:, 0] = quat.mul(kinematics.yaw_rotation(-ref), rotations[:, 0])
     return rotations, root[:, 1].copy(), sway, speed if travel else 0.0
 
 
 def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float,
             looped: bool) -> ClipFacts:
     """Foot contacts, gait cycle, stride and the clip's own foot skating."""
-    pos = motion.global_positions(clip)[:, list(feet)]  # (F, 2, 3)
+    pos = kinematics.global_positions(clip)[:, list(feet)]  # (F, 2, 3)
     ground = pos[..., 1].min()
     velocity = np.gradient(pos[..., [0, 2]], axis=0) * clip.fps
     hspeed = np.linalg.norm(velocity, axis=-1)
@@ -497,7 +497,7 @@ def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float,
     elif len(starts) >= 2 and speed > 0:
         cycle = float(np.median(np.diff(starts))) / clip.fps
     stride = speed * cycle if cycle else None
-    height = float(motion.rest_height(clip.skeleton))
+    height = float(kinematics.rest_height(clip.skeleton))
     return ClipFacts(speed, cycle, stride, contacts, loop, loop_error, height, skating,
                      float(ground))
 

@@ -1,9 +1,9 @@
 """Clip operations: forward kinematics, heading and height, units, resampling, trimming.
 
-Pure functions over :class:`~replay.skeleton.Clip` and plain arrays, vectorised over
+Pure functions over :class:`~replay.motion.skeleton.Clip` and plain arrays, vectorised over
 frames, joints and any leading batch dimensions (no Python loop over frames or joints;
 forward kinematics loops over skeleton depth levels only). Joining, looping, blending
-and join metrics build on these in :mod:`replay.joins`.
+and join metrics build on these in :mod:`replay.motion.joins`.
 
 Conventions: quaternions w-x-y-z ``(..., 4)``; world frame Y up, the ground plane is X-Z;
 the heading (facing) of a pose is the yaw of the root's forward axis projected on X-Z,
@@ -19,9 +19,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import quat
-from .errors import MotionError
-from .skeleton import Clip, Skeleton
+from replay.errors import MotionError
+from replay.motion import quat
+from replay.motion.skeleton import Clip, Skeleton
 
 # Metres per file unit, tried in turn by detect_units; "cmu" is CMU's (1 / 0.45) inch.
 UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048,

@@ -1,7 +1,7 @@
-"""The text of a native ``replay-log`` written from :class:`Tracks`: header and rows.
+"""Writing a native ``replay-log`` from :class:`Tracks`: header and rows, atomically.
 
-:func:`.native.write_native` puts these lines in a file. Numbers are written in Python's
-shortest round-trip form (``repr``), so reading the file back gives equal arrays.
+Numbers are written in Python's shortest round-trip form (``repr``), so reading the file
+back gives equal arrays.
 """
 
 from __future__ import annotations
@@ -10,9 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError
-from .native_header import _WORD, CHUNK_LINES, KNOWN_VERSIONS, MAGIC
-from .tracks import Geometry, Grid, Tracks
+from replay.errors import LogError
+from replay.files import atomic_output
+from replay.simlog.native.header import _WORD, CHUNK_LINES, KNOWN_VERSIONS, MAGIC
+from replay.simlog.tracks import Geometry, Grid, Tracks
 
 
 def _check_word(word: str, what: str) -> str:
@@ -150,3 +151,36 @@ def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK
             names = list(cols)
             yield [",".join(names) + "\n"]
         yield [",".join(map(str, row)) + "\n" for row in zip(*cols.values(), strict=True)]
+
+
+def write_native(path, tracks: Tracks) -> Path:
+    """Write ``tracks`` as a native log (atomically: temp file, then ``os.replace``).
+
+    Grid tracks whose positions are all cell centres are written in grid space, network
+    tracks read from a native log in network space, anything else in continuous space;
+    geometry, actions (and whether they were derived), levels and ``x-`` header keys are
+    kept. Numbers are written in Python's shortest round-trip form, so reading the file
+    back gives equal arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its folder must exist.
+    tracks : Tracks
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    path = Path(path)
+    if tracks.vocabulary and (tracks.actions[tracks.valid] < 0).any():
+        raise LogError(f"cannot write {path.name}: some valid agent-ticks have no action")
+    space, located = _space(tracks)
+    ticks, step = _tick_numbers(tracks)
+    head = _header_lines(tracks, space, step)
+    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.writelines(head)
+        for block in _row_blocks(tracks, space, located, ticks, step):
+            fh.writelines(block)
+    return path

@@ -1,6 +1,6 @@
 """Motion demo: the founding paper's walk -> jump join (its Fig. 2), done right.
 
-    python -m replay.demo OUTDIR
+    python -m replay.motion.demo OUTDIR
 
 Reads CMU clips 02_01 (walk) and 16_01 (jump) from ``$REPLAY_MOCAP_DIR`` (default
 ``../shared/mocap`` next to the repository), joins them with the default cross-fade,
@@ -15,9 +15,9 @@ import os
 import sys
 from pathlib import Path
 
-from . import joins
-from .bvh import read_bvh, write_bvh
-from .errors import ReplayError
+from replay.errors import ReplayError
+from replay.motion import joins
+from replay.motion.bvh import read_bvh, write_bvh
 
 WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"
 OUTPUT = "walk_jump.bvh"
@@ -72,7 +72,7 @@ def table(m: joins.JoinMetrics) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m replay.demo", description=__doc__.split(
+    parser = argparse.ArgumentParser(prog="python -m replay.motion.demo", description=__doc__.split(
         "\n")[0])
     parser.add_argument("outdir", type=Path, nargs="?", default=Path("renders"),
                         help="folder for walk_jump.bvh (default: renders)")
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         run(args.outdir)
     except ReplayError as err:
-        print(f"replay.demo: error: {type(err).__name__}: {err}", file=sys.stderr)
+        print(f"replay.motion.demo: error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
     return 0
 

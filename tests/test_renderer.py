@@ -326,7 +326,7 @@ EGL_SCRIPT = """
 import json, sys
 import numpy as np
 sys.path.insert(0, "tests")
-from test_render import COLORS, FACES, H, W, floor_mesh, placed
+from test_renderer import COLORS, FACES, H, W, floor_mesh, placed
 from replay.render.renderer import Renderer, top_down
 top = top_down(floor_mesh().bounds, aspect=W / H)
 with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1, camera=top,

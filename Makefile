@@ -25,8 +25,7 @@ demo: sysdeps venv
 motion-demo: venv
 	$(BIN)/python -m replay.motion.demo renders
 
-test: sysdeps venv
-	$(BIN)/ruff check replay tests benchmarks scenes assets
+test: sysdeps lint
 	$(BIN)/python -m pytest
 
 # Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
@@ -35,8 +34,10 @@ BENCHES := bench_quat bench_bvh bench_fk bench_logs bench_animate bench_skinning
 bench: sysdeps venv
 	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
+SOURCES := replay tests benchmarks scenes assets
 lint: venv
-	$(BIN)/ruff check replay tests benchmarks scenes assets
+	$(BIN)/ruff check $(SOURCES)
+	$(BIN)/ruff format --check $(SOURCES)
 
 venv: $(STAMP)
 
@@ -79,7 +80,7 @@ _suite-in:
 	$(ENV)/bin/python -m pip check
 	$(ENV)/bin/python -m pip freeze --exclude-editable > $(ENV)/versions.txt
 	@echo "versions: $(ENV)/versions.txt"; grep -i -E '^(pyopengl|pyrender2|numpy|trimesh)==' $(ENV)/versions.txt
-	$(ENV)/bin/ruff check replay tests benchmarks scenes assets
+	$(ENV)/bin/ruff check $(SOURCES)
 	$(ENV)/bin/python -m pytest
 
 # Headless GL for pyrender: OSMesa (the default backend) and Mesa EGL (the option).

@@ -32,11 +32,18 @@ def wandering(agents: int, seconds: float = 60.0, dt: float = 0.1, seed: int = 0
     speed[200:240, : agents // 5] = 0.0  # a fifth crouch for 4 s
     actions = np.where(speed > 2.2, 2, 1).astype(np.int16)
     actions[200:240, : agents // 5] = 3
-    actions[400:410, agents // 5: agents // 3] = 4  # some jump
-    speed[400:410, agents // 5: agents // 3] = 0.0
+    actions[400:410, agents // 5 : agents // 3] = 4  # some jump
+    speed[400:410, agents // 5 : agents // 3] = 0.0
     step = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (speed * dt)[..., None]
-    return Tracks(np.arange(agents), t, np.cumsum(step, axis=0), np.ones((len(t), agents), bool),
-                  actions, ("idle", "walk", "run", "crouch", "jump"), source="bench")
+    return Tracks(
+        np.arange(agents),
+        t,
+        np.cumsum(step, axis=0),
+        np.ones((len(t), agents), bool),
+        actions,
+        ("idle", "walk", "run", "crouch", "jump"),
+        source="bench",
+    )
 
 
 def timed(fn, repeat: int = 3) -> float:
@@ -56,8 +63,10 @@ def main() -> None:
     catalog = load_catalog(CATALOG)
     frames = np.arange(500, 500 + args.frames)  # inside the crouch/jump interludes' span
     print(f"{args.frames} frames, FK included; best of 3")
-    print(f"{'agents':>6s} {'schedule s':>10s} {'batched ms/frame':>17s} "
-          f"{'poses/s':>10s} {'loop ms/frame':>14s} {'loop/batched':>13s}")
+    print(
+        f"{'agents':>6s} {'schedule s':>10s} {'batched ms/frame':>17s} "
+        f"{'poses/s':>10s} {'loop ms/frame':>14s} {'loop/batched':>13s}"
+    )
     for n in args.agents:
         tracks = wandering(n)
         t_schedule = timed(lambda tracks=tracks: animate(tracks, catalog), repeat=1)
@@ -73,8 +82,10 @@ def main() -> None:
         t_batch = timed(batched)
         t_loop = timed(per_agent, repeat=1)
         per_frame = t_batch / len(frames) * 1e3
-        print(f"{n:6d} {t_schedule:10.2f} {per_frame:17.2f} {n * len(frames) / t_batch:10.0f} "
-              f"{t_loop / len(frames) * 1e3:14.1f} {t_loop / t_batch:12.1f}x")
+        print(
+            f"{n:6d} {t_schedule:10.2f} {per_frame:17.2f} {n * len(frames) / t_batch:10.0f} "
+            f"{t_loop / len(frames) * 1e3:14.1f} {t_loop / t_batch:12.1f}x"
+        )
 
 
 if __name__ == "__main__":

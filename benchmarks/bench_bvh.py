@@ -63,26 +63,43 @@ def bvhio_rotations(container) -> np.ndarray:
         for child in joint.Children:
             yield from walk(child)
 
-    return np.stack([[[k.Rotation.w, k.Rotation.x, k.Rotation.y, k.Rotation.z]
-                      for k in joint.Keyframes] for joint in walk(container.Root)], axis=1)
+    return np.stack(
+        [
+            [[k.Rotation.w, k.Rotation.x, k.Rotation.y, k.Rotation.z] for k in joint.Keyframes]
+            for joint in walk(container.Root)
+        ],
+        axis=1,
+    )
 
 
 def read_bvhtoolbox(path: Path):
     from bvhtoolbox import BvhTree, bvhtransforms
 
     tree = BvhTree(path.read_text())
-    return np.stack([bvhtransforms.get_quaternions(
-        tree, name, "r" + rotation_order(tree.joint_channels(name)).lower())
-        for name in tree.get_joints_names()], axis=1)
+    return np.stack(
+        [
+            bvhtransforms.get_quaternions(
+                tree, name, "r" + rotation_order(tree.joint_channels(name)).lower()
+            )
+            for name in tree.get_joints_names()
+        ],
+        axis=1,
+    )
 
 
 def read_bvh_package(path: Path):
     import bvh as bvh_package
 
     tree = bvh_package.Bvh(path.read_text())
-    return [np.array(tree.frames_joint_channels(
-        name, [c for c in tree.joint_channels(name) if c.endswith("rotation")]), dtype=float)
-        for name in tree.get_joints_names()]
+    return [
+        np.array(
+            tree.frames_joint_channels(
+                name, [c for c in tree.joint_channels(name) if c.endswith("rotation")]
+            ),
+            dtype=float,
+        )
+        for name in tree.get_joints_names()
+    ]
 
 
 def motion_block(path: Path) -> bytes:
@@ -108,8 +125,9 @@ def agreement(name: str, result, path: Path) -> float:
         return float(np.abs(result - bvh.read_bvh_channels(path)[1]).max())
     if name == "bvh":
         skel, channels, _ = bvh.read_bvh_channels(path)
-        rot = [i for i, c in enumerate(c for cs in skel.channels for c in cs)
-               if c.endswith("rotation")]
+        rot = [
+            i for i, c in enumerate(c for cs in skel.channels for c in cs) if c.endswith("rotation")
+        ]
         return float(np.abs(np.concatenate(result, axis=1) - channels[:, rot]).max())
     rotations = bvhio_rotations(result) if name == "bvhio" else result
     reference = bvh.read_bvh(path).rotations
@@ -119,11 +137,15 @@ def agreement(name: str, result, path: Path) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs per file, fast readers")
-    parser.add_argument("--peer-repeat", type=int, default=1,
-                        help="runs per file, the pure-Python peers")
+    parser.add_argument(
+        "--peer-repeat", type=int, default=1, help="runs per file, the pure-Python peers"
+    )
     parser.add_argument("--quick", action="store_true", help="only the three S02 clips")
-    parser.add_argument("--readers", default="replay,floor,bvhio,bvhtoolbox,bvh",
-                        help="comma-separated subset of the readers (replay always runs)")
+    parser.add_argument(
+        "--readers",
+        default="replay,floor,bvhio,bvhtoolbox,bvh",
+        help="comma-separated subset of the readers (replay always runs)",
+    )
     args = parser.parse_args()
     files = sorted(MOCAP.glob("*.bvh"))
     if args.quick:
@@ -131,10 +153,13 @@ def main() -> None:
     if not files:
         sys.exit(f"no BVH files in {MOCAP} (set REPLAY_MOCAP_DIR)")
     total = sum(f.stat().st_size for f in files)
-    readers = {"replay": (read_replay, args.repeat), "floor": (read_floor, args.repeat),
-               "bvhio": (read_bvhio, args.peer_repeat),
-               "bvhtoolbox": (read_bvhtoolbox, args.peer_repeat),
-               "bvh": (read_bvh_package, args.peer_repeat)}
+    readers = {
+        "replay": (read_replay, args.repeat),
+        "floor": (read_floor, args.repeat),
+        "bvhio": (read_bvhio, args.peer_repeat),
+        "bvhtoolbox": (read_bvhtoolbox, args.peer_repeat),
+        "bvh": (read_bvh_package, args.peer_repeat),
+    }
     chosen = {"replay", *args.readers.split(",")}
     if unknown := chosen - set(readers):
         sys.exit(f"unknown readers: {', '.join(sorted(unknown))}; known: {', '.join(readers)}")
@@ -156,13 +181,19 @@ def main() -> None:
     mbs = {name: total / s / 1e6 for name, s in seconds.items()}
     print("\n| reader | goes as far as | seconds | MB/s | replay speed / this | agree |")
     print("|---|---|---:|---:|---:|---:|")
-    what = {"replay": "quaternions (F, J, 4)", "floor": "MOTION floats only",
-            "bvhio": "glm quaternions", "bvhtoolbox": "quaternions per joint",
-            "bvh": "Euler angles per joint"}
+    what = {
+        "replay": "quaternions (F, J, 4)",
+        "floor": "MOTION floats only",
+        "bvhio": "glm quaternions",
+        "bvhtoolbox": "quaternions per joint",
+        "bvh": "Euler angles per joint",
+    }
     for name in readers:
         same = "reference" if name == "replay" else f"{agree[name]:.1e}"
-        print(f"| {name} | {what[name]} | {seconds[name]:.3f} | {mbs[name]:.2f} | "
-              f"{mbs['replay'] / mbs[name]:.2f} | {same} |")
+        print(
+            f"| {name} | {what[name]} | {seconds[name]:.3f} | {mbs[name]:.2f} | "
+            f"{mbs['replay'] / mbs[name]:.2f} | {same} |"
+        )
 
 
 if __name__ == "__main__":

@@ -33,11 +33,17 @@ from replay.scene import RenderOptions, Scene
 def measure(agents: int, width: int, height: int, frames: int, aa: int) -> tuple[float, float]:
     """Seconds per frame, end to end and floor: blocks of 5 frames taking turns."""
     tracks = wandering(agents)
-    scene = Scene(source="bench", log=Path("bench"),
-                  render=replace(RenderOptions(), width=width, height=height, antialias=aa))
+    scene = Scene(
+        source="bench",
+        log=Path("bench"),
+        render=replace(RenderOptions(), width=width, height=height, antialias=aa),
+    )
     e2e, floor = [], []
-    with SceneRenderer(scene, tracks=tracks) as r, tempfile.TemporaryDirectory() as tmp, \
-            MP4Writer(Path(tmp) / "bench.mp4", fps=30) as writer:
+    with (
+        SceneRenderer(scene, tracks=tracks) as r,
+        tempfile.TemporaryDirectory() as tmp,
+        MP4Writer(Path(tmp) / "bench.mp4", fps=30) as writer,
+    ):
         r.render_to(writer, range(95, 100))  # warm-up: first upload, encoder start
         for block in range(100, 100 + frames, 5):
             start = time.perf_counter()
@@ -61,11 +67,17 @@ def rss_mib() -> float:
 def memory_run(agents: int, width: int, height: int, frames: int, aa: int) -> None:
     # Long enough a log that every frame is a different one.
     tracks = wandering(agents, seconds=frames / 30 + 2)
-    scene = Scene(source="bench", log=Path("bench"),
-                  render=replace(RenderOptions(), width=width, height=height, antialias=aa))
+    scene = Scene(
+        source="bench",
+        log=Path("bench"),
+        render=replace(RenderOptions(), width=width, height=height, antialias=aa),
+    )
     marks = {10, frames // 2, frames}
-    with SceneRenderer(scene, tracks=tracks) as r, tempfile.TemporaryDirectory() as tmp, \
-            MP4Writer(Path(tmp) / "long.mp4", fps=30) as writer:
+    with (
+        SceneRenderer(scene, tracks=tracks) as r,
+        tempfile.TemporaryDirectory() as tmp,
+        MP4Writer(Path(tmp) / "long.mp4", fps=30) as writer,
+    ):
         for i in range(1, frames + 1):
             writer.write(r.frame(i - 1))
             if i in marks:
@@ -81,8 +93,7 @@ def main() -> None:
     parser.add_argument("--memory-frames", type=int, default=0)
     args = parser.parse_args()
     print(f"median of {args.frames} frames, antialias {args.antialias}")
-    print(f"{'agents':>6s} {'size':>9s} {'end-to-end fps':>15s} {'floor fps':>10s} "
-          f"{'ratio':>6s}")
+    print(f"{'agents':>6s} {'size':>9s} {'end-to-end fps':>15s} {'floor fps':>10s} {'ratio':>6s}")
     for n in args.agents:
         for size in args.sizes:
             w, h = (int(v) for v in size.split("x"))

@@ -23,8 +23,10 @@ from replay.motion import kinematics, quat
 from replay.motion.bvh import read_bvh
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_CLIP = Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap")) \
+DEFAULT_CLIP = (
+    Path(os.environ.get("REPLAY_MOCAP_DIR", ROOT.parent / "shared" / "mocap"))
     / "walk_cmu_02_01.bvh"
+)
 
 
 def best_us(rows, repeat: int) -> list[float]:
@@ -68,8 +70,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clip", type=Path, default=DEFAULT_CLIP)
     parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--agents", type=int, default=300,
-                        help="batch size of the one-frame-per-agent row")
+    parser.add_argument(
+        "--agents", type=int, default=300, help="batch size of the one-frame-per-agent row"
+    )
     args = parser.parse_args()
     clip = read_bvh(args.clip)[1:]
     parents, rot, pos = clip.skeleton.parents, clip.rotations, clip.positions
@@ -79,15 +82,24 @@ def main() -> None:
     agents_rot, agents_pos = rot[pick], pos[pick]
 
     ours = kinematics.forward_kinematics(parents, rot, pos)[1]
-    rows = [("replay, whole clip (F, J) at once",
-             lambda: kinematics.forward_kinematics(parents, rot, pos), f),
-            (f"replay, {args.agents} agents x 1 frame",
-             lambda: kinematics.forward_kinematics(parents, agents_rot, agents_pos), args.agents),
-            ("replay, one frame per call",
-             lambda: [kinematics.forward_kinematics(parents, rot[i], pos[i]) for i in range(f)],
-             f),
-            ("per-joint, per-frame loop (3x3 matrices)", lambda: loop_fk(parents, rot, pos),
-             f)]
+    rows = [
+        (
+            "replay, whole clip (F, J) at once",
+            lambda: kinematics.forward_kinematics(parents, rot, pos),
+            f,
+        ),
+        (
+            f"replay, {args.agents} agents x 1 frame",
+            lambda: kinematics.forward_kinematics(parents, agents_rot, agents_pos),
+            args.agents,
+        ),
+        (
+            "replay, one frame per call",
+            lambda: [kinematics.forward_kinematics(parents, rot[i], pos[i]) for i in range(f)],
+            f,
+        ),
+        ("per-joint, per-frame loop (3x3 matrices)", lambda: loop_fk(parents, rot, pos), f),
+    ]
     checks = [("per-joint loop", loop_fk(parents, rot, pos))]
     try:
         import bvhio
@@ -97,8 +109,7 @@ def main() -> None:
         root = bvhio.readAsHierarchy(str(args.clip))
         joints = [entry[0] for entry in root.layout()]
         assert [x.Name for x in joints] == list(clip.skeleton.names)
-        rows.append(("bvhio 1.5 loadPose + PositionWorld",
-                     lambda: bvhio_fk(root, joints, f), f))
+        rows.append(("bvhio 1.5 loadPose + PositionWorld", lambda: bvhio_fk(root, joints, f), f))
         checks.append(("bvhio", bvhio_fk(root, joints, f)))
 
     print(f"{args.clip.name}: {f} frames, {j} joints; best of {args.repeat}")

@@ -49,11 +49,19 @@ def main() -> None:
 
     rows = [
         ("mul", lambda: quat.mul(a, b), lambda: ra * rb, n),
-        ("from_euler ZXY", lambda: quat.from_euler(angles, "ZXY"),
-         lambda: Rotation.from_euler("ZXY", angles), n),
+        (
+            "from_euler ZXY",
+            lambda: quat.from_euler(angles, "ZXY"),
+            lambda: Rotation.from_euler("ZXY", angles),
+            n,
+        ),
         ("slerp", lambda: quat.slerp(a, b, t), lambda: scipy_slerp(ra, rb, t), n),
-        ("log_blend, groups of 4 (per input)", lambda: quat.log_blend(groups, weights),
-         lambda: rgroups.mean(weights=weights, axis=1), n),
+        (
+            "log_blend, groups of 4 (per input)",
+            lambda: quat.log_blend(groups, weights),
+            lambda: rgroups.mean(weights=weights, axis=1),
+            n,
+        ),
     ]
     print(f"{n:,} rotations, best of {rep}; ns per rotation")
     print(f"{'operation':38s} {'replay':>9s} {'scipy':>9s} {'scipy/replay':>13s}")

@@ -88,8 +88,10 @@ class Naive:
         self.scene = pyrender.Scene(bg_color=(1, 1, 1, 1), ambient_light=(0.35,) * 3)
         self.scene.add(pyrender.Mesh.from_trimesh(crowd.floor, smooth=False))
         self.scene.add(pyrender.DirectionalLight(intensity=3.0), pose=camera.pose)
-        self.scene.add(pyrender.PerspectiveCamera(yfov=camera.yfov, znear=camera.znear,
-                                                  zfar=camera.zfar), pose=camera.pose)
+        self.scene.add(
+            pyrender.PerspectiveCamera(yfov=camera.yfov, znear=camera.znear, zfar=camera.zfar),
+            pose=camera.pose,
+        )
         self.gl = pyrender.OffscreenRenderer(width * aa, height * aa)
         self.aa = aa
         self.rgba = np.c_[crowd.colors[: crowd.nv], np.ones(crowd.nv)]
@@ -101,9 +103,21 @@ class Naive:
             self.scene.remove_node(node)
         verts = c.vertices(frame).reshape(c.n, c.nv, 3)
         # The loop over avatars is the point of this baseline.
-        self.nodes = [self.scene.add(self.pr.Mesh([self.pr.Primitive(
-            positions=verts[a], normals=c.normals[: c.nv], color_0=self.rgba,
-            indices=c.mesh.faces)])) for a in range(c.n)]
+        self.nodes = [
+            self.scene.add(
+                self.pr.Mesh(
+                    [
+                        self.pr.Primitive(
+                            positions=verts[a],
+                            normals=c.normals[: c.nv],
+                            color_0=self.rgba,
+                            indices=c.mesh.faces,
+                        )
+                    ]
+                )
+            )
+            for a in range(c.n)
+        ]
         return downsample(self.gl.render(self.scene)[0], self.aa)
 
 
@@ -116,8 +130,15 @@ def measure(crowd: Crowd, width: int, height: int, frames: int, aa: int) -> dict
     camera = overview(crowd.bounds(), aspect=width / height)
     naive = Naive(crowd, camera, width, height, aa)
     times = {"merged": [], "static": [], "naive": []}
-    with Renderer(crowd.floor, crowd.faces, crowd.colors, width=width, height=height,
-                  antialias=aa, camera=camera) as r:
+    with Renderer(
+        crowd.floor,
+        crowd.faces,
+        crowd.colors,
+        width=width,
+        height=height,
+        antialias=aa,
+        camera=camera,
+    ) as r:
         steps = {
             "merged": lambda f: r.render(crowd.vertices(f), crowd.normals),
             # No vertices: the same buffers drawn again, nothing sent to GL.
@@ -141,8 +162,15 @@ def rss_mib() -> float:
 
 def memory_run(crowd: Crowd, width: int, height: int, frames: int, aa: int) -> None:
     camera = overview(crowd.bounds(), aspect=width / height)
-    with Renderer(crowd.floor, crowd.faces, crowd.colors, width=width, height=height,
-                  antialias=aa, camera=camera) as r:
+    with Renderer(
+        crowd.floor,
+        crowd.faces,
+        crowd.colors,
+        width=width,
+        height=height,
+        antialias=aa,
+        camera=camera,
+    ) as r:
         marks = {}
         start = time.perf_counter()
         for f in range(frames):
@@ -151,8 +179,10 @@ def memory_run(crowd: Crowd, width: int, height: int, frames: int, aa: int) -> N
             if f in (9, frames // 2, frames - 1):
                 marks[f + 1] = rss_mib()
         elapsed = time.perf_counter() - start
-    print(f"\nmemory, merged path, {crowd.n} avatars {width}x{height}, {frames} frames "
-          f"({frames / elapsed:.1f} fps, normals computed per frame):")
+    print(
+        f"\nmemory, merged path, {crowd.n} avatars {width}x{height}, {frames} frames "
+        f"({frames / elapsed:.1f} fps, normals computed per frame):"
+    )
     for f, mib in marks.items():
         print(f"  after frame {f:5d}: RSS {mib:7.1f} MiB")
 
@@ -169,20 +199,27 @@ def main() -> None:
     backend = glcompat.select_backend(args.backend)
     aa = args.antialias
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    print(f"backend {backend}, antialias {aa}, median of {args.frames} interleaved frames, "
-          f"{len(avatar().faces)} triangles per avatar, {os.cpu_count()} CPUs, "
-          f"load average {load}")
-    print(f"{'agents':>6} {'size':>9} {'merged':>8} {'static':>8} {'naive':>8} "
-          f"{'merged/static':>13} {'merged/naive':>12}   (fps)")
+    print(
+        f"backend {backend}, antialias {aa}, median of {args.frames} interleaved frames, "
+        f"{len(avatar().faces)} triangles per avatar, {os.cpu_count()} CPUs, "
+        f"load average {load}"
+    )
+    print(
+        f"{'agents':>6} {'size':>9} {'merged':>8} {'static':>8} {'naive':>8} "
+        f"{'merged/static':>13} {'merged/naive':>12}   (fps)"
+    )
     for n in args.agents:
         crowd = Crowd(n)
         for size in args.sizes:
             w, h = (int(s) for s in size.split("x"))
             t = measure(crowd, w, h, args.frames, aa)
             fps = {k: 1 / v for k, v in t.items()}
-            print(f"{n:>6} {size:>9} {fps['merged']:8.2f} {fps['static']:8.2f} "
-                  f"{fps['naive']:8.2f} {fps['merged'] / fps['static']:13.2f} "
-                  f"{fps['merged'] / fps['naive']:12.2f}", flush=True)
+            print(
+                f"{n:>6} {size:>9} {fps['merged']:8.2f} {fps['static']:8.2f} "
+                f"{fps['naive']:8.2f} {fps['merged'] / fps['static']:13.2f} "
+                f"{fps['merged'] / fps['naive']:12.2f}",
+                flush=True,
+            )
     if args.memory_frames:
         w, h = (int(s) for s in args.sizes[0].split("x"))
         memory_run(Crowd(args.agents[0]), w, h, args.memory_frames, aa)

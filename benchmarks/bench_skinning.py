@@ -47,7 +47,8 @@ def dense_blended_matrices(weights, vertices, transforms):
     """(V, J) @ (J, 12A): a blended 3x4 matrix per (vertex, agent), then applied."""
     a, j = transforms.shape[:2]
     blended = (weights @ transforms.transpose(1, 0, 2, 3).reshape(j, -1)).reshape(
-        len(vertices), a, 3, 4)
+        len(vertices), a, 3, 4
+    )
     out = blended[..., 3] + np.einsum("vaij,vj->vai", blended[..., :3], vertices)
     return out.swapaxes(0, 1)
 
@@ -65,8 +66,9 @@ def main() -> None:
     clip = read_bvh(MOCAP / "walk_cmu_02_01.bvh")
     avatar = default_avatar(clip.skeleton)
     frames = 1 + np.arange(args.agents) % (clip.frames - 1)
-    rot, pos = kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
-                                         clip.positions[frames] * avatar.scale)
+    rot, pos = kinematics.forward_kinematics(
+        clip.skeleton.parents, clip.rotations[frames], clip.positions[frames] * avatar.scale
+    )
     lbs = Skinner(avatar)
     lbs_raw = Skinner(avatar, unit_normals=False)
     dqs = Skinner(avatar, method="dual_quaternion")
@@ -89,16 +91,22 @@ def main() -> None:
         ("replay linear, + unit normals", lambda: lbs(rot, pos)[0]),
         ("same product, dense K (BLAS)", dense_k),
         ("dense weights @ matrices", lambda: dense_blended_matrices(w32, v32, transforms())),
-        ("gather einsum, 4 influences", lambda: gather_einsum(
-            avatar.joints, avatar.joint_weights, h32, transforms())),
-        ("per-agent loop (replay, 1 agent)", lambda: np.stack(
-            [lbs(rot[a], pos[a], normals=False)[0] for a in range(len(rot))])),
+        (
+            "gather einsum, 4 influences",
+            lambda: gather_einsum(avatar.joints, avatar.joint_weights, h32, transforms()),
+        ),
+        (
+            "per-agent loop (replay, 1 agent)",
+            lambda: np.stack([lbs(rot[a], pos[a], normals=False)[0] for a in range(len(rot))]),
+        ),
         ("replay dual quaternion, positions", lambda: dqs(rot, pos, normals=False)[0]),
         ("replay dual quaternion, + normals", lambda: dqs(rot, pos)[0]),
     ]
     reference = rows[0][1]()
-    print(f"{args.agents} agents x {avatar.n_vertices} vertices, {len(clip.skeleton)} joints; "
-          f"best of {args.repeat}, ms per frame")
+    print(
+        f"{args.agents} agents x {avatar.n_vertices} vertices, {len(clip.skeleton)} joints; "
+        f"best of {args.repeat}, ms per frame"
+    )
     print(f"{'method':38s} {'ms':>9s} {'x replay':>9s} {'max diff (m)':>13s}")
     base = None
     for name, fn in rows:

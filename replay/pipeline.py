@@ -31,9 +31,14 @@ from replay.simlog import Tracks
 CHUNK = 16  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
 SHIRT_PARTS = ("torso", "upper_arm", "bone")
-ACTION_PALETTE = {"idle": (0.55, 0.55, 0.6), "walk": (0.2, 0.45, 0.8),
-                  "run": (0.85, 0.3, 0.15), "crouch": (0.9, 0.7, 0.1),
-                  "crawl": (0.6, 0.25, 0.7), "jump": (0.2, 0.7, 0.35)}
+ACTION_PALETTE = {
+    "idle": (0.55, 0.55, 0.6),
+    "walk": (0.2, 0.45, 0.8),
+    "run": (0.85, 0.3, 0.15),
+    "crouch": (0.9, 0.7, 0.1),
+    "crawl": (0.6, 0.25, 0.7),
+    "jump": (0.2, 0.7, 0.35),
+}
 
 
 class SceneRenderer:
@@ -53,18 +58,26 @@ class SceneRenderer:
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.n_agents = anim.agent_ids.shape[0]
         self._part_colors = default_colors(self.avatar)[:, :3] / 255.0
-        self._shirt = np.isin(np.asarray(self.avatar.parts),
-                              [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS])
+        self._shirt = np.isin(
+            np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
+        )
         self.bounds = _bounds(self.building, anim)
         self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
         self._chunk = None
         self._static_camera = None
         o = self.options
         self.renderer = Renderer(
-            self.building, vertex_major_faces(self.avatar.faces, self.n_agents),
-            self._colors(0), width=o.width, height=o.height, backend=o.backend,
-            antialias=o.antialias, shadows=o.shadows, background=o.background,
-            camera=self._camera(0))
+            self.building,
+            vertex_major_faces(self.avatar.faces, self.n_agents),
+            self._colors(0),
+            width=o.width,
+            height=o.height,
+            backend=o.backend,
+            antialias=o.antialias,
+            shadows=o.shadows,
+            background=o.background,
+            camera=self._camera(0),
+        )
 
     # ------------------------------------------------------------------ frames
     def frame_index(self, time: float) -> int:
@@ -72,10 +85,13 @@ class SceneRenderer:
         anim = self.animation
         slack = 0.5 / anim.options.fps
         if not (np.isfinite(time) and anim.times[0] - slack <= time <= anim.times[-1] + slack):
-            raise SceneError(f"time {time:g} s is outside the log, which runs from "
-                             f"{anim.times[0]:g} to {anim.times[-1]:g} s")
-        return int(np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0,
-                           anim.n_frames - 1))
+            raise SceneError(
+                f"time {time:g} s is outside the log, which runs from "
+                f"{anim.times[0]:g} to {anim.times[-1]:g} s"
+            )
+        return int(
+            np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0, anim.n_frames - 1)
+        )
 
     def skinned(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """Vertices and normals (A, V, 3) of every agent at frame ``index``; agents not
@@ -95,8 +111,9 @@ class SceneRenderer:
             self.renderer.set_colors(self._colors(index))
         self.renderer.camera = self._camera(index)
         # (A, V, 3) views of the vertex-major buffer the merged mesh draws.
-        return self.renderer.render(vertices.swapaxes(0, 1).reshape(-1, 3),
-                                    normals.swapaxes(0, 1).reshape(-1, 3))
+        return self.renderer.render(
+            vertices.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3)
+        )
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
@@ -104,15 +121,19 @@ class SceneRenderer:
         end = self.options.end if end is None else end
         times = self.animation.times
         if start is not None and start > times[-1] or end is not None and end < times[0]:
-            raise SceneError(f"time range {start} .. {end} s lies outside the log "
-                             f"({times[0]:g} .. {times[-1]:g} s)")
+            raise SceneError(
+                f"time range {start} .. {end} s lies outside the log "
+                f"({times[0]:g} .. {times[-1]:g} s)"
+            )
         start = None if start is None else max(start, times[0])
         end = None if end is None else min(end, times[-1])
         first = 0 if start is None else self.frame_index(start)
         last = self.animation.n_frames - 1 if end is None else self.frame_index(end)
         if last < first:
-            raise SceneError(f"time range {start} .. {end} s holds no frame of the log "
-                             f"({self.animation.times[0]:g} .. {self.animation.times[-1]:g} s)")
+            raise SceneError(
+                f"time range {start} .. {end} s holds no frame of the log "
+                f"({self.animation.times[0]:g} .. {self.animation.times[-1]:g} s)"
+            )
         return range(first, last + 1)
 
     def render_to(self, writer, frames, *, progress=None) -> int:
@@ -164,8 +185,9 @@ class SceneRenderer:
     def _colors(self, index: int) -> np.ndarray:
         """Per-vertex colours of the merged mesh, vertex-major (V * A, 3)."""
         agent = _agent_colors(self.animation, self.options.color, index)  # (A, 3)
-        colors = np.broadcast_to(self._part_colors[:, None, :],
-                                 (self._part_colors.shape[0], self.n_agents, 3)).copy()
+        colors = np.broadcast_to(
+            self._part_colors[:, None, :], (self._part_colors.shape[0], self.n_agents, 3)
+        ).copy()
         colors[self._shirt] = agent
         return colors.reshape(-1, 3)
 
@@ -173,8 +195,14 @@ class SceneRenderer:
         static = self.camera_options.kind in ("overview", "top_down", "fixed")
         if static and self._static_camera is not None:
             return self._static_camera  # fitting the overview is a 30-step search
-        camera = _camera(self.camera_options, self.animation, self.bounds, index,
-                         self.options.width / self.options.height, self._pose)
+        camera = _camera(
+            self.camera_options,
+            self.animation,
+            self.bounds,
+            index,
+            self.options.width / self.options.height,
+            self._pose,
+        )
         self._static_camera = camera if static else None
         return camera
 
@@ -193,9 +221,12 @@ def _building(scene: Scene, tracks):
     if b.mesh is not None:
         return load_building(b.mesh, units=b.units, up=b.up)
     if tracks.geometry is not None:
-        return building_from_geometry(tracks.geometry, wall_height=b.wall_height,
-                                      obstacle_height=b.obstacle_height,
-                                      source=tracks.source)
+        return building_from_geometry(
+            tracks.geometry,
+            wall_height=b.wall_height,
+            obstacle_height=b.obstacle_height,
+            source=tracks.source,
+        )
     return None  # the renderer draws no building; agents stand in the void
 
 
@@ -225,8 +256,9 @@ def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
     if anim.states[0] in names:  # locomotion: by speed, idle / walk / run
         fast = anim.speed[index] > 2.0
         slow = anim.speed[index] < 0.3
-        names = np.where(names == anim.states[0],
-                         np.where(fast, "run", np.where(slow, "idle", "walk")), names)
+        names = np.where(
+            names == anim.states[0], np.where(fast, "run", np.where(slow, "idle", "walk")), names
+        )
     grey = (0.5, 0.5, 0.5)
     return np.array([ACTION_PALETTE.get(n, grey) for n in names]).reshape(a, 3)
 
@@ -257,19 +289,28 @@ def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) ->
     gaze = quat.apply(grot[agent, 0], kinematics.rest_forward(anim.catalog.skeleton))
     gaze[1] = 0.0
     gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
-    return Camera(look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]),
-                  yfov=yfov, znear=0.05)
+    return Camera(
+        look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]), yfov=yfov, znear=0.05
+    )
 
 
-def _fitted_overview(bounds, aspect: float, yfov: float, *, elevation: float = 0.95,
-                     azimuth: float = 0.3, margin: float = 0.95) -> Camera:
+def _fitted_overview(
+    bounds,
+    aspect: float,
+    yfov: float,
+    *,
+    elevation: float = 0.95,
+    azimuth: float = 0.3,
+    margin: float = 0.95,
+) -> Camera:
     """``render.overview``'s view direction, moved in until the box's corners touch the
     image border: the bounding sphere it starts from leaves a building small in frame."""
     wide = overview(bounds, aspect=aspect, yfov=yfov, elevation=elevation, azimuth=azimuth)
     lo, hi = bounds
     centre = (lo + hi) / 2
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     direction = wide.pose[:3, 3] - centre
     far = np.linalg.norm(direction)
     direction /= far
@@ -281,8 +322,10 @@ def _fitted_overview(bounds, aspect: float, yfov: float, *, elevation: float = 0
         depth = -local[:, 2]
         if np.any(depth <= 0.05):
             return False
-        return bool(np.all(np.abs(local[:, 0] / depth) <= margin * tan_y * aspect)
-                    and np.all(np.abs(local[:, 1] / depth) <= margin * tan_y))
+        return bool(
+            np.all(np.abs(local[:, 0] / depth) <= margin * tan_y * aspect)
+            and np.all(np.abs(local[:, 1] / depth) <= margin * tan_y)
+        )
 
     near = 0.0
     for _ in range(30):  # bisection between a distance that fits and one that does not
@@ -290,29 +333,42 @@ def _fitted_overview(bounds, aspect: float, yfov: float, *, elevation: float = 0
         near, far = (near, mid) if fits(mid) else (mid, far)
     eye = centre + far * direction
     radius = np.linalg.norm(hi - lo) / 2
-    return Camera(look_at(eye, centre), yfov=yfov, znear=max(far - radius, 0.05) * 0.5,
-                  zfar=(far + radius) * 2)
+    return Camera(
+        look_at(eye, centre),
+        yfov=yfov,
+        znear=max(far - radius, 0.05) * 0.5,
+        zfar=(far + radius) * 2,
+    )
 
 
 def _agent_index(anim: Animation, agent_id) -> int:
     hits = np.flatnonzero(anim.agent_ids == agent_id)
     if agent_id is None or len(hits) == 0:
         ids = ", ".join(str(i) for i in anim.agent_ids[:10])
-        raise SceneError(f"camera: no agent with id {agent_id} in the log; ids: {ids}"
-                         f"{' ...' if len(anim.agent_ids) > 10 else ''}")
+        raise SceneError(
+            f"camera: no agent with id {agent_id} in the log; ids: {ids}"
+            f"{' ...' if len(anim.agent_ids) > 10 else ''}"
+        )
     return int(hits[0])
 
 
 def _head(anim: Animation) -> int:
     names = anim.catalog.skeleton.names
-    return names.index("Head") if "Head" in names else int(np.argmax(
-        kinematics.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
+    return (
+        names.index("Head")
+        if "Head" in names
+        else int(np.argmax(kinematics.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
+    )
 
 
 def with_overrides(scene: Scene, **values) -> Scene:
     """The scene with render/camera settings replaced where a value is not None."""
     render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {k: v for k, v in values.items() if v is not None and hasattr(scene.camera, k)
-              and k not in render}
-    return replace(scene, render=replace(scene.render, **render),
-                   camera=replace(scene.camera, **camera))
+    camera = {
+        k: v
+        for k, v in values.items()
+        if v is not None and hasattr(scene.camera, k) and k not in render
+    }
+    return replace(
+        scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
+    )

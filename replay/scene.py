@@ -23,8 +23,19 @@ SCENE_VERSION = 1
 # assets/ sits beside the package in the repository (the Makefile installs it editable).
 ASSETS = Path(os.environ.get("REPLAY_ASSETS", Path(__file__).resolve().parents[1] / "assets"))
 CATALOGS = {"default": "catalog.toml", "cmu": "cmu_catalog.toml"}
-_KEYS = {"version", "log", "log_format", "log_options", "catalog", "thresholds",
-         "animation", "actions", "building", "render", "camera"}
+_KEYS = {
+    "version",
+    "log",
+    "log_format",
+    "log_options",
+    "catalog",
+    "thresholds",
+    "animation",
+    "actions",
+    "building",
+    "render",
+    "camera",
+}
 CAMERAS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
 COLORS = ("id", "action", "speed")
 
@@ -41,12 +52,13 @@ class BuildingOptions:
 
     def __post_init__(self):
         if self.up not in ("y", "z"):
-            raise ValueError(f"up must be \"y\" or \"z\", got {self.up!r}")
+            raise ValueError(f'up must be "y" or "z", got {self.up!r}')
         for key in ("units", "wall_height"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
         if self.obstacle_height is not None and not (
-                isinstance(self.obstacle_height, int | float) and self.obstacle_height > 0):
+            isinstance(self.obstacle_height, int | float) and self.obstacle_height > 0
+        ):
             raise ValueError(f"obstacle_height must be > 0, got {self.obstacle_height!r}")
 
 
@@ -74,18 +86,19 @@ class RenderOptions:
         for key in ("start", "end"):
             if getattr(self, key) is not None and not np.isfinite(getattr(self, key)):
                 raise ValueError(f"{key} must be a finite number of seconds")
-        if (len(self.background) != 3 or not all(isinstance(c, int | float)
-                                                  and 0 <= c <= 1 for c in self.background)):
-            raise ValueError(f"background must be 3 numbers in 0..1 (RGB), got "
-                             f"{self.background!r}")
+        if len(self.background) != 3 or not all(
+            isinstance(c, int | float) and 0 <= c <= 1 for c in self.background
+        ):
+            raise ValueError(f"background must be 3 numbers in 0..1 (RGB), got {self.background!r}")
         if self.skinning not in ("linear", "dual_quaternion"):
-            raise ValueError(f"skinning must be linear or dual_quaternion, got "
-                             f"{self.skinning!r}")
+            raise ValueError(f"skinning must be linear or dual_quaternion, got {self.skinning!r}")
         if self.color not in COLORS:
             raise ValueError(f"color must be one of {', '.join(COLORS)}, got {self.color!r}")
         if self.width % 2 or self.height % 2 or self.width < 2 or self.height < 2:
-            raise ValueError(f"width and height must be even and positive (MP4 needs it), "
-                             f"got {self.width}x{self.height}")
+            raise ValueError(
+                f"width and height must be even and positive (MP4 needs it), "
+                f"got {self.width}x{self.height}"
+            )
 
 
 @dataclass(frozen=True)
@@ -109,11 +122,15 @@ class CameraOptions:
                 raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
         for key in ("eye", "target"):
             value = getattr(self, key)
-            if value is not None and (not isinstance(value, tuple) or len(value) != 3 or not
-                                      all(isinstance(v, int | float) for v in value)):
+            if value is not None and (
+                not isinstance(value, tuple)
+                or len(value) != 3
+                or not all(isinstance(v, int | float) for v in value)
+            ):
                 raise ValueError(f"{key} must be [x, y, z] in metres, got {value!r}")
-        if self.agent is not None and (isinstance(self.agent, bool)
-                                       or not isinstance(self.agent, int)):
+        if self.agent is not None and (
+            isinstance(self.agent, bool) or not isinstance(self.agent, int)
+        ):
             raise ValueError(f"agent must be an agent id (a whole number), got {self.agent!r}")
         if self.kind not in CAMERAS:
             raise ValueError(f"kind must be one of {', '.join(CAMERAS)}, got {self.kind!r}")
@@ -165,14 +182,17 @@ def _parse(path: Path) -> Scene:
         raise SceneError(f"{name}: not valid TOML: {err}") from err
     unknown = set(spec) - _KEYS
     if unknown:
-        raise SceneError(f"{name}: unknown key(s) {', '.join(sorted(unknown))}; known: "
-                         f"{', '.join(sorted(_KEYS))}")
+        raise SceneError(
+            f"{name}: unknown key(s) {', '.join(sorted(unknown))}; known: "
+            f"{', '.join(sorted(_KEYS))}"
+        )
     if spec.get("version", SCENE_VERSION) != SCENE_VERSION:
-        raise SceneError(f"{name}: scene version {spec['version']!r} unknown; this reader "
-                         f"knows {SCENE_VERSION}")
+        raise SceneError(
+            f"{name}: scene version {spec['version']!r} unknown; this reader knows {SCENE_VERSION}"
+        )
     if not isinstance(spec.get("log"), str):
         found = f"{spec['log']!r}" if "log" in spec else "no log key"
-        raise SceneError(f"{name}: expected log = \"path/to/log\", found {found}")
+        raise SceneError(f'{name}: expected log = "path/to/log", found {found}')
     base = path.parent
     actions = _table(spec, "actions", name)
     for word, target in actions.items():
@@ -184,10 +204,8 @@ def _parse(path: Path) -> Scene:
         log_format=spec.get("log_format"),
         log_options=_table(spec, "log_options", name),
         catalog=_catalog_path(spec.get("catalog", "default"), base, name),
-        thresholds=_options(SpeedThresholds, _table(spec, "thresholds", name), name,
-                            "thresholds"),
-        animation=_options(AnimationOptions, _table(spec, "animation", name), name,
-                           "animation"),
+        thresholds=_options(SpeedThresholds, _table(spec, "thresholds", name), name, "thresholds"),
+        animation=_options(AnimationOptions, _table(spec, "animation", name), name, "animation"),
         actions=actions,
         building=_building(_table(spec, "building", name), base, name),
         render=_options(RenderOptions, _table(spec, "render", name), name, "render"),
@@ -216,11 +234,11 @@ def _options(cls, values: dict, name: str, section: str):
     known = {f.name: f for f in fields(cls)}
     for key, value in values.items():
         if key not in known:
-            raise SceneError(f"{name}: [{section}] unknown key {key!r}; known: "
-                             f"{', '.join(known)}")
+            raise SceneError(f"{name}: [{section}] unknown key {key!r}; known: {', '.join(known)}")
         if not _fits(value, known[key].default):
-            raise SceneError(f"{name}: [{section}] {key} must be {_kind(known[key].default)}, "
-                             f"got {value!r}")
+            raise SceneError(
+                f"{name}: [{section}] {key} must be {_kind(known[key].default)}, got {value!r}"
+            )
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     try:
         return cls(**values)
@@ -233,13 +251,18 @@ def _fits(value, default) -> bool:
     if isinstance(default, bool):
         return isinstance(value, bool)
     if isinstance(default, int | float):
-        return number and (not isinstance(default, int) or isinstance(value, int)
-                           or float(value).is_integer())
+        return number and (
+            not isinstance(default, int) or isinstance(value, int) or float(value).is_integer()
+        )
     if isinstance(default, str):
         return isinstance(value, str)
     if isinstance(default, tuple) or default is None:
-        return value is None or number or isinstance(value, str) or (
-            isinstance(value, list) and all(isinstance(v, int | float) for v in value))
+        return (
+            value is None
+            or number
+            or isinstance(value, str)
+            or (isinstance(value, list) and all(isinstance(v, int | float) for v in value))
+        )
     return isinstance(value, type(default))
 
 
@@ -255,24 +278,28 @@ def _kind(default) -> str:
 
 def _catalog_path(value, base: Path, name: str) -> Path:
     if not isinstance(value, str):
-        raise SceneError(f"{name}: catalog must be a name ({', '.join(CATALOGS)}) or a "
-                         f"path, got {value!r}")
+        raise SceneError(
+            f"{name}: catalog must be a name ({', '.join(CATALOGS)}) or a path, got {value!r}"
+        )
     if value in CATALOGS:
         return ASSETS / CATALOGS[value]
     return base / value
 
 
 def load_tracks(scene: Scene) -> Tracks:
-    return read_log(scene.log, format=scene.log_format, thresholds=scene.thresholds,
-                    **scene.log_options)
+    return read_log(
+        scene.log, format=scene.log_format, thresholds=scene.thresholds, **scene.log_options
+    )
 
 
 def load_scene_catalog(scene: Scene) -> Catalog:
     catalog = load_catalog(scene.catalog)
     for word, target in scene.actions.items():
         if target not in catalog.motions:
-            raise SceneError(f"{Path(scene.source).name}: [actions] {word} = {target!r} "
-                             f"names no motion; motions: {', '.join(catalog.motions)}")
+            raise SceneError(
+                f"{Path(scene.source).name}: [actions] {word} = {target!r} "
+                f"names no motion; motions: {', '.join(catalog.motions)}"
+            )
     return replace(catalog, aliases={**catalog.aliases, **scene.actions}, _warned=set())
 
 

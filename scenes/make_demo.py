@@ -34,8 +34,10 @@ DT = 0.1  # s per tick
 MAX_TICKS = 400  # the run must be over well before 40 s; main() refuses otherwise
 
 # The wall at x = 16 is 0.2 m thick, so the door is a gap in the polygon, not a slit.
-WALKABLE = ("POLYGON ((0 0, 16 0, 16 4.4, 16.2 4.4, 16.2 3.4, 18.5 3.4, 18.5 6.6, "
-            "16.2 6.6, 16.2 5.6, 16 5.6, 16 10, 0 10, 0 0))")
+WALKABLE = (
+    "POLYGON ((0 0, 16 0, 16 4.4, 16.2 4.4, 16.2 3.4, 18.5 3.4, 18.5 6.6, "
+    "16.2 6.6, 16.2 5.6, 16 5.6, 16 10, 0 10, 0 0))"
+)
 DESKS = [(x, y, x + 1.6, y + 0.8) for y in (2.2, 6.8) for x in (2.0, 5.0, 8.0)]
 PILLAR = (12.0, 7.0, 12.5, 7.5)
 SMOKE = (0.0, 6.2, 6.0, 10.0)
@@ -61,7 +63,7 @@ OBSTACLES = [_box(*b) for b in DESKS + [PILLAR]]
 def _shift(a, dr, dc):
     """``a`` moved by (dr, dc) cells, inf-padded: out[r, c] = a[r - dr, c - dc]."""
     p = np.pad(a, 1, constant_values=np.inf)
-    return p[1 - dr:p.shape[0] - 1 - dr, 1 - dc:p.shape[1] - 1 - dc]
+    return p[1 - dr : p.shape[0] - 1 - dr, 1 - dc : p.shape[1] - 1 - dc]
 
 
 def _fields(free):
@@ -77,8 +79,9 @@ def _fields(free):
     inside = shapely.contains_xy(free, cx, cy)
     clear = shapely.contains_xy(free.buffer(-0.25), cx, cy)
     dist = np.where(clear & (cx >= EXIT_X), 0.0, np.inf)
-    steps = [(dr, dc, GRID * np.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1)
-             if dr or dc]
+    steps = [
+        (dr, dc, GRID * np.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc
+    ]
     while True:  # Bellman-Ford sweeps, whole grid at once; ~250 sweeps for this floor
         best = np.minimum.reduce([_shift(dist, dr, dc) + cost for dr, dc, cost in steps])
         new = np.where(clear, np.minimum(dist, best), np.inf)
@@ -107,9 +110,11 @@ def _cell(field, pos):
 
 def _agents(rng, free):
     """Start positions (N, 2), kinds (N,) of WALK/CROUCH/RUN/CRAWL, preferred speeds (N,)."""
-    fixed = {RUN: [(0.5, 0.5), (1.1, 0.5), (0.5, 1.1)],  # the far corner from the door
-             CRAWL: [(0.7, 9.3), (2.6, 9.2)],  # deep in the smoke
-             CROUCH: [(2.8, 3.4), (5.8, 6.4), (9.0, 3.4)]}  # beside desks, 0.4 m off
+    fixed = {
+        RUN: [(0.5, 0.5), (1.1, 0.5), (0.5, 1.1)],  # the far corner from the door
+        CRAWL: [(0.7, 9.3), (2.6, 9.2)],  # deep in the smoke
+        CROUCH: [(2.8, 3.4), (5.8, 6.4), (9.0, 3.4)],
+    }  # beside desks, 0.4 m off
     pos = [p for ps in fixed.values() for p in ps]
     kind = [k for k, ps in fixed.items() for _ in ps]
     # Walkers anywhere clear of walls and smoke, 0.9 m from everyone (rejection sampling),
@@ -118,8 +123,11 @@ def _agents(rng, free):
     for x, y in rng.uniform([0.5, 2.0], [14.5, 9.5], (400, 2)):
         if len(pos) == 30:
             break
-        if shapely.contains_xy(roomy, x, y) and not shapely.contains_xy(smoke, x, y) \
-                and np.hypot(*(np.array(pos) - (x, y)).T).min() >= 0.9:
+        if (
+            shapely.contains_xy(roomy, x, y)
+            and not shapely.contains_xy(smoke, x, y)
+            and np.hypot(*(np.array(pos) - (x, y)).T).min() >= 0.9
+        ):
             pos.append((x, y))
             kind.append(WALK)
     kind = np.array(kind)
@@ -237,15 +245,21 @@ def simulate(rng):
 def main(path: Path = HERE / "demo.rlog") -> Path:
     """Write the demo log to ``path`` (atomically: a temporary file, then a rename)."""
     rows = simulate(np.random.default_rng(2024))
-    lines = ["# replay-log 1",
-             "## demo: a 16 m x 10 m office evacuating through one door (scenes/make_demo.py)",
-             "# space: continuous", "# tick: 0.1", f"# actions: {' '.join(ACTIONS)}",
-             f"# walkable: {WALKABLE}"]
+    lines = [
+        "# replay-log 1",
+        "## demo: a 16 m x 10 m office evacuating through one door (scenes/make_demo.py)",
+        "# space: continuous",
+        "# tick: 0.1",
+        f"# actions: {' '.join(ACTIONS)}",
+        f"# walkable: {WALKABLE}",
+    ]
     lines += [f"# obstacle: {wkt}" for wkt in OBSTACLES]
     lines += [f"# x-smoke: {_box(*SMOKE)}", "tick,agent,x,y,action"]
     for tick, agents, xy, codes in rows:
-        lines += [f"{tick},{i + 1},{x:.3f},{y:.3f},{ACTIONS[a]}"
-                  for i, (x, y), a in zip(agents, xy, codes, strict=True)]
+        lines += [
+            f"{tick},{i + 1},{x:.3f},{y:.3f},{ACTIONS[a]}"
+            for i, (x, y), a in zip(agents, xy, codes, strict=True)
+        ]
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_bytes(("\n".join(lines) + "\n").encode())

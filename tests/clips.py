@@ -22,8 +22,9 @@ def cmu(name: str) -> Clip:
 def chain_skeleton(j=4, *, names=None, offsets=None):
     parents = np.arange(-1, j - 1)
     offsets = np.tile([0.0, 1.0, 0.0], (j, 1)) if offsets is None else offsets
-    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
-                 "Xrotation")] + [("Zrotation", "Yrotation", "Xrotation")] * (j - 1)
+    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")] + [
+        ("Zrotation", "Yrotation", "Xrotation")
+    ] * (j - 1)
     return Skeleton(names or [f"j{i}" for i in range(j)], parents, offsets, channels)
 
 
@@ -31,12 +32,16 @@ def walker(frames=50, *, fps=30.0, speed=1.0, yaw=0.0, j=4, wobble=0.3, skeleton
     """A chain that walks straight along its heading ``yaw`` at ``speed`` units/s."""
     skel = skeleton or chain_skeleton(j)
     t = np.arange(frames) / fps
-    rot = quat.from_euler(np.stack([wobble * np.sin(2 * t + k) for k in range(3)], -1)
-                          [:, None, :] * np.ones((1, len(skel), 1)), "ZYX")
+    rot = quat.from_euler(
+        np.stack([wobble * np.sin(2 * t + k) for k in range(3)], -1)[:, None, :]
+        * np.ones((1, len(skel), 1)),
+        "ZYX",
+    )
     rot[:, 0] = kinematics.yaw_rotation(yaw)
     pos = np.broadcast_to(skel.offsets, (frames, len(skel), 3)).copy()
-    pos[:, 0] = np.stack([np.sin(yaw) * speed * t, np.full_like(t, 10.0),
-                          np.cos(yaw) * speed * t], -1)
+    pos[:, 0] = np.stack(
+        [np.sin(yaw) * speed * t, np.full_like(t, 10.0), np.cos(yaw) * speed * t], -1
+    )
     return Clip(skel, rot, pos, fps)
 
 

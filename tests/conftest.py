@@ -19,8 +19,10 @@ def require_mocap(name: str = "") -> Path:
     """Path of a CMU clip (or the folder); fail in CI, skip elsewhere, when missing."""
     path = MOCAP / name
     if not path.exists():
-        message = (f"CMU motion capture {path} not found: set REPLAY_MOCAP_DIR to the "
-                   f"folder with the clips (../shared/mocap from the repository root)")
+        message = (
+            f"CMU motion capture {path} not found: set REPLAY_MOCAP_DIR to the "
+            f"folder with the clips (../shared/mocap from the repository root)"
+        )
         if os.environ.get("CI"):
             pytest.fail(message)
         pytest.skip(message)

@@ -21,11 +21,13 @@ import shapely
 
 ROOM = shapely.Polygon([(0, 0), (8, 0), (8, 6), (0, 6)])
 # A 10 m corridor, 4 m wide, narrowing at x = 6 to a 0.8 m door, then a 2 m exit hall.
-BOTTLENECK = shapely.union_all([
-    shapely.box(0, 0, 6, 4),
-    shapely.box(6, 1.6, 6.4, 2.4),
-    shapely.box(6.4, 0, 9, 4),
-])
+BOTTLENECK = shapely.union_all(
+    [
+        shapely.box(0, 0, 6, 4),
+        shapely.box(6, 1.6, 6.4, 2.4),
+        shapely.box(6.4, 0, 9, 4),
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -39,16 +41,24 @@ class Run:
 
 def _simulate(path: Path, area, exit_box, spawn, n_agents, *, seconds, every_nth, seed):
     writer = jps.SqliteTrajectoryWriter(output_file=path, every_nth_frame=every_nth)
-    sim = jps.Simulation(model=jps.CollisionFreeSpeedModel(), geometry=area, dt=0.01,
-                         trajectory_writer=writer)
+    sim = jps.Simulation(
+        model=jps.CollisionFreeSpeedModel(), geometry=area, dt=0.01, trajectory_writer=writer
+    )
     exit_id = sim.add_exit_stage(list(shapely.box(*exit_box).exterior.coords)[:-1])
     journey = sim.add_journey(jps.JourneyDescription([exit_id]))
-    positions = jps.distribute_by_number(polygon=spawn, number_of_agents=n_agents,
-                                         distance_to_agents=0.5, distance_to_polygon=0.25,
-                                         seed=seed)
+    positions = jps.distribute_by_number(
+        polygon=spawn,
+        number_of_agents=n_agents,
+        distance_to_agents=0.5,
+        distance_to_polygon=0.25,
+        seed=seed,
+    )
     for pos in positions:
-        sim.add_agent(jps.CollisionFreeSpeedModelAgentParameters(
-            journey_id=journey, stage_id=exit_id, position=pos))
+        sim.add_agent(
+            jps.CollisionFreeSpeedModelAgentParameters(
+                journey_id=journey, stage_id=exit_id, position=pos
+            )
+        )
     try:
         while sim.agent_count() > 0 and sim.iteration_count() < seconds * 100:
             sim.iterate()
@@ -63,9 +73,25 @@ def run_scenario(name: str, folder: Path) -> Run:
     """Simulate scenario ``name`` ('room' or 'bottleneck') into ``folder/name.sqlite``."""
     path = Path(folder) / f"{name}.sqlite"
     if name == "room":
-        return _simulate(path, ROOM, (7.6, 2.5, 8.0, 3.5), shapely.box(0.5, 0.5, 4, 5.5), 30,
-                         seconds=4, every_nth=10, seed=7)
+        return _simulate(
+            path,
+            ROOM,
+            (7.6, 2.5, 8.0, 3.5),
+            shapely.box(0.5, 0.5, 4, 5.5),
+            30,
+            seconds=4,
+            every_nth=10,
+            seed=7,
+        )
     if name == "bottleneck":
-        return _simulate(path, BOTTLENECK, (8.6, 0.2, 9.0, 3.8), shapely.box(0.3, 0.3, 5, 3.7),
-                         40, seconds=6, every_nth=10, seed=11)
+        return _simulate(
+            path,
+            BOTTLENECK,
+            (8.6, 0.2, 9.0, 3.8),
+            shapely.box(0.3, 0.3, 5, 3.7),
+            40,
+            seconds=6,
+            every_nth=10,
+            seed=11,
+        )
     raise ValueError(f"unknown scenario {name!r}")

@@ -15,10 +15,24 @@ from replay.motion.skeleton import Skeleton
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors, vertex_normals
 
 ROOT = Path(__file__).resolve().parents[1]
-WALK, MAX3DS, SQUAT = ("walk_cmu_02_01.bvh", "walk_start_stop_cmu3dsmax_131_01.bvh",
-                       "squat_bend_jumpingjacks_cmu_13_29.bvh")
-HUMAN = {"torso", "neck", "head", "upper_arm", "forearm", "hand", "thigh", "shin", "foot",
-         "hair", "pelvis"}
+WALK, MAX3DS, SQUAT = (
+    "walk_cmu_02_01.bvh",
+    "walk_start_stop_cmu3dsmax_131_01.bvh",
+    "squat_bend_jumpingjacks_cmu_13_29.bvh",
+)
+HUMAN = {
+    "torso",
+    "neck",
+    "head",
+    "upper_arm",
+    "forearm",
+    "hand",
+    "thigh",
+    "shin",
+    "foot",
+    "hair",
+    "pelvis",
+}
 
 
 @cache
@@ -32,10 +46,16 @@ def cmu_avatar(name: str):
 
 
 def skeleton(names, parents, offsets, end_sites=()):
-    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation",
-                 "Yrotation")] + [("Zrotation", "Xrotation", "Yrotation")] * (len(names) - 1)
-    return Skeleton(names, parents, np.asarray(offsets, float), channels,
-                    tuple((p, np.asarray(o, float)) for p, o in end_sites))
+    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")] + [
+        ("Zrotation", "Xrotation", "Yrotation")
+    ] * (len(names) - 1)
+    return Skeleton(
+        names,
+        parents,
+        np.asarray(offsets, float),
+        channels,
+        tuple((p, np.asarray(o, float)) for p, o in end_sites),
+    )
 
 
 # The eye capsules' inner ends fade into the bone before the Head joint's (the neck).
@@ -66,8 +86,7 @@ def mixamo_like():
         add(f"{side}ForeArm", f"{side}Arm", [28 * x, 0, 0])
         add(f"{side}Hand", f"{side}ForeArm", [25 * x, 0, 0])
         for finger, z in (("Thumb", 3), ("Index", 2), ("Middle", 0), ("Ring", -2)):
-            add(f"{side}Hand{finger}1", f"{side}Hand", [(3 if finger == "Thumb" else 9) * x,
-                                                       0, z])
+            add(f"{side}Hand{finger}1", f"{side}Hand", [(3 if finger == "Thumb" else 9) * x, 0, z])
             add(f"{side}Hand{finger}2", f"{side}Hand{finger}1", [3.5 * x, 0, 0])
             add(f"{side}Hand{finger}3", f"{side}Hand{finger}2", [3 * x, 0, 0])
         add(f"{side}UpLeg", "Hips", [9 * x, -6, 0])
@@ -117,9 +136,17 @@ def share(avatar, names, joints):
     return np.isin(heaviest, [avatar.skeleton.index(j) for j in joints]).mean()
 
 
-ALL_CMU = (WALK, MAX3DS, SQUAT, "walk_cmu_02_02.bvh", "run_jog_cmu_02_03.bvh",
-           "walk_straight_cmu_12_01.bvh", "jump_cmu_16_01.bvh",
-           "idle_weight_shift_cmu_140_07.bvh", "stand_still_cmu_113_21.bvh")
+ALL_CMU = (
+    WALK,
+    MAX3DS,
+    SQUAT,
+    "walk_cmu_02_02.bvh",
+    "run_jog_cmu_02_03.bvh",
+    "walk_straight_cmu_12_01.bvh",
+    "jump_cmu_16_01.bvh",
+    "idle_weight_shift_cmu_140_07.bvh",
+    "stand_still_cmu_113_21.bvh",
+)
 
 
 @pytest.mark.parametrize("name", ALL_CMU)
@@ -153,15 +180,35 @@ def test_parts_follow_their_own_joints_on_cmu():
     assert dominant_names(avatar, "head") == {"Head", "Neck1", "Neck"}
     assert share(avatar, ("head", "hair"), {"Head"}) > 0.75
     # The wrist end of the hand fades into the forearm; the rest is the hand's own.
-    assert dominant_names(avatar, "hand") == {"LeftHand", "RightHand", "LeftForeArm",
-                                              "RightForeArm"}
+    assert dominant_names(avatar, "hand") == {
+        "LeftHand",
+        "RightHand",
+        "LeftForeArm",
+        "RightForeArm",
+    }
     assert share(avatar, ("hand",), {"LeftHand", "RightHand"}) > 0.85
-    assert dominant_names(avatar, "forearm") <= {"LeftForeArm", "RightForeArm", "LeftArm",
-                                                 "RightArm", "LeftHand", "RightHand"}
-    assert dominant_names(avatar, "thigh") <= {"LeftUpLeg", "RightUpLeg", "LHipJoint",
-                                               "RHipJoint", "LeftLeg", "RightLeg"}
-    assert dominant_names(avatar, "foot") <= {"LeftFoot", "RightFoot", "LeftToeBase",
-                                              "RightToeBase"}
+    assert dominant_names(avatar, "forearm") <= {
+        "LeftForeArm",
+        "RightForeArm",
+        "LeftArm",
+        "RightArm",
+        "LeftHand",
+        "RightHand",
+    }
+    assert dominant_names(avatar, "thigh") <= {
+        "LeftUpLeg",
+        "RightUpLeg",
+        "LHipJoint",
+        "RHipJoint",
+        "LeftLeg",
+        "RightLeg",
+    }
+    assert dominant_names(avatar, "foot") <= {
+        "LeftFoot",
+        "RightFoot",
+        "LeftToeBase",
+        "RightToeBase",
+    }
     assert "Hips" in dominant_names(avatar, "pelvis")
     assert dominant_names(avatar, "torso") <= {"LowerBack", "Spine", "Hips"}
     # Left is +X in the CMU rest pose: left-hand vertices are on that side.
@@ -213,16 +260,26 @@ def test_extra_bones_of_a_humanoid_get_capsules():
     bones = avatar.parts == PART_NAMES.index("bone")
     assert bones.any()
     assert {avatar.skeleton.names[j] for j in avatar.joints[bones, 0]} <= EYES | {
-        "mixamorig:Hips", "Tail1", "Tail2"}
+        "mixamorig:Hips",
+        "Tail1",
+        "Tail2",
+    }
 
 
 def test_non_humanoid_gets_a_capsule_along_every_bone():
     # A four-legged table-like rig: nothing like two legs and two arms.
     names = ["root", "a", "b", "c", "d", "top"]
-    offsets = [[0, 0.5, 0], [0.4, -0.5, 0.3], [-0.4, -0.5, 0.3], [0.4, -0.5, -0.3],
-               [-0.4, -0.5, -0.3], [0, 0.6, 0]]
-    avatar = default_avatar(skeleton(names, [-1, 0, 0, 0, 0, 0], offsets,
-                                     [(5, [0, 0.2, 0])]), scale=1.0)
+    offsets = [
+        [0, 0.5, 0],
+        [0.4, -0.5, 0.3],
+        [-0.4, -0.5, 0.3],
+        [0.4, -0.5, -0.3],
+        [-0.4, -0.5, -0.3],
+        [0, 0.6, 0],
+    ]
+    avatar = default_avatar(
+        skeleton(names, [-1, 0, 0, 0, 0, 0], offsets, [(5, [0, 0.2, 0])]), scale=1.0
+    )
     check_invariants(avatar)
     assert set(np.unique(avatar.parts)) == {PART_NAMES.index("bone")}
     rest = kinematics.rest_positions(avatar.skeleton)
@@ -242,10 +299,14 @@ def test_bad_scales_and_skeletons_are_reported():
     skel = cmu_skeleton(WALK)
     with pytest.raises(SceneError, match="avatar scale must be a positive number.*got -1"):
         default_avatar(skel, scale=-1)
-    tiny = replace(skel, offsets=skel.offsets * 1e-6,
-                   end_sites=tuple((p, o * 1e-6) for p, o in skel.end_sites))
-    with pytest.raises(SceneError, match=r"cannot tell the skeleton's units from its rest "
-                                         r"height 2\.\d+e-05; give the avatar a scale"):
+    tiny = replace(
+        skel, offsets=skel.offsets * 1e-6, end_sites=tuple((p, o * 1e-6) for p, o in skel.end_sites)
+    )
+    with pytest.raises(
+        SceneError,
+        match=r"cannot tell the skeleton's units from its rest "
+        r"height 2\.\d+e-05; give the avatar a scale",
+    ):
         default_avatar(tiny)
     flat = skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 0, 0]])
     with pytest.raises(MotionError, match="every joint of the rest pose is at the same"):
@@ -269,8 +330,11 @@ def test_z_up_rest_pose_falls_back_to_capsules():
     # The humanoid rules assume a Y-up rest pose; a Z-up one still gets a body.
     skel = cmu_skeleton(WALK)
     turn = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
-    z_up = replace(skel, offsets=skel.offsets @ turn.T,
-                   end_sites=tuple((p, o @ turn.T) for p, o in skel.end_sites))
+    z_up = replace(
+        skel,
+        offsets=skel.offsets @ turn.T,
+        end_sites=tuple((p, o @ turn.T) for p, o in skel.end_sites),
+    )
     avatar = default_avatar(z_up)
     check_invariants(avatar)
     assert set(np.unique(avatar.parts)) == {PART_NAMES.index("bone")}
@@ -285,7 +349,8 @@ def random_rigs(draw):
     coords = st.floats(-1.0, 1.0, allow_nan=False).map(lambda x: round(x, 2))
     offsets = [[0.0, 0.0, 0.0]] + [
         [0.0, 0.0, 0.0] if draw(st.booleans()) and i > 1 else [draw(coords) for _ in range(3)]
-        for i in range(1, j)]
+        for i in range(1, j)
+    ]
     leaves = [i for i in range(j) if i not in parents]
     ends = [(i, [draw(coords) for _ in range(3)]) for i in leaves if draw(st.booleans())]
     return skeleton([f"j{i}" for i in range(j)], parents, offsets, ends)
@@ -304,8 +369,10 @@ def test_any_rig_gets_a_valid_skinned_body(rig):
 
 
 @settings(max_examples=25, deadline=None)
-@given(stretch=st.lists(st.floats(0.7, 1.4), min_size=31, max_size=31),
-       name=st.sampled_from([WALK, MAX3DS]))
+@given(
+    stretch=st.lists(st.floats(0.7, 1.4), min_size=31, max_size=31),
+    name=st.sampled_from([WALK, MAX3DS]),
+)
 def test_other_body_proportions_still_make_a_person(stretch, name):
     # Every bone of a real rig lengthened or shortened on its own, as other subjects are.
     skel = cmu_skeleton(name)

@@ -41,8 +41,9 @@ def two_boxes_scene():
     b.apply_translation([5.0, 0.0, 0.0])
     scene = trimesh.Scene()
     scene.add_geometry(a, node_name="a")
-    scene.add_geometry(b, node_name="b", transform=trimesh.transformations.translation_matrix(
-        [0.0, 10.0, 0.0]))
+    scene.add_geometry(
+        b, node_name="b", transform=trimesh.transformations.translation_matrix([0.0, 10.0, 0.0])
+    )
     return scene
 
 
@@ -90,13 +91,19 @@ def test_missing_broken_and_unknown_files_are_reported(tmp_path):
         load_building(bad)
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing here\n")
-    with pytest.raises(SceneError, match=r"empty\.obj: expected a triangle mesh, found no "
-                                         r"triangles"):
+    with pytest.raises(
+        SceneError,
+        match=r"empty\.obj: expected a triangle mesh, found no "
+        r"triangles",
+    ):
         load_building(empty)
     other = tmp_path / "plan.dxf"
     other.write_text("0\nEOF\n")
-    with pytest.raises(SceneError, match=r"plan\.dxf: building mesh must be one of obj, gltf, "
-                                         r"glb, stl, ply, got '\.dxf'"):
+    with pytest.raises(
+        SceneError,
+        match=r"plan\.dxf: building mesh must be one of obj, gltf, "
+        r"glb, stl, ply, got '\.dxf'",
+    ):
         load_building(other)
     with pytest.raises(SceneError, match=r"up axis must be 'y' or 'z', got 'x'"):
         load_building(empty, up="x")
@@ -129,7 +136,7 @@ def test_walkable_area_gets_floor_walls_outside_and_solid_pillars():
     # Colours mark the parts.
     start, end = mesh.metadata["parts"]["walls"]
     assert np.all(mesh.visual.face_colors[start:end] == WALL_COLOR)
-    assert np.all(mesh.visual.face_colors[:mesh.metadata["parts"]["floor"][1]] == FLOOR_COLOR)
+    assert np.all(mesh.visual.face_colors[: mesh.metadata["parts"]["floor"][1]] == FLOOR_COLOR)
 
 
 def test_openings_leave_a_door_as_wide_as_the_exit():
@@ -138,8 +145,9 @@ def test_openings_leave_a_door_as_wide_as_the_exit():
     walls = part(mesh, "walls")
     assert walls.is_watertight
     # 1.2 m of wall is missing, give or take the 1 mm touching tolerance at each end.
-    np.testing.assert_allclose(walls.volume, (8.4 * 6.4 - 48.0 - 1.2 * 0.2) * 2.5,
-                               atol=2 * 1e-3 * 0.2 * 2.5)
+    np.testing.assert_allclose(
+        walls.volume, (8.4 * 6.4 - 48.0 - 1.2 * 0.2) * 2.5, atol=2 * 1e-3 * 0.2 * 2.5
+    )
     # In the wall's line, the door's stretch is open and beside it is wall.
     probes = [shapely.Point(8.1, y) for y in (2.51, 3.1, 3.69, 2.45, 3.75)]
     assert [footprint(walls).contains(p) for p in probes] == [False] * 3 + [True] * 2
@@ -148,8 +156,7 @@ def test_openings_leave_a_door_as_wide_as_the_exit():
 def test_multi_room_walkable_and_line_obstacles():
     rooms = shapely.MultiPolygon([shapely.box(0, 0, 4, 4), shapely.box(6, 0, 10, 4)])
     wall = shapely.LineString([(1, 1), (3, 1)])
-    mesh = building_from_geometry(Geometry(walkable=rooms, obstacles=(wall,)),
-                                  wall_thickness=0.1)
+    mesh = building_from_geometry(Geometry(walkable=rooms, obstacles=(wall,)), wall_thickness=0.1)
     np.testing.assert_allclose(part(mesh, "obstacles").volume, 2.0 * 0.1 * 2.5)
     assert part(mesh, "walls").body_count == 2
 
@@ -181,8 +188,7 @@ def grid_room():
     blocked[[0, -1], :] = True
     blocked[:, [0, -1]] = True
     blocked[2, 3:6] = True
-    return Grid(cell_size=0.5, origin=(10.0, 20.0), shape=(8, 5), blocked=blocked,
-                exits=((7, 2),))
+    return Grid(cell_size=0.5, origin=(10.0, 20.0), shape=(8, 5), blocked=blocked, exits=((7, 2),))
 
 
 def test_grid_blocked_cells_merge_into_few_solids_with_exits_open():
@@ -199,35 +205,48 @@ def test_grid_blocked_cells_merge_into_few_solids_with_exits_open():
     plan = footprint(walls)
     assert not plan.contains(shapely.Point(13.75, 21.25))
     assert plan.contains(shapely.Point(13.75, 20.75))
-    np.testing.assert_allclose(part(mesh, "floor").bounds,
-                               [[10, -FLOOR_THICKNESS, -22.5], [14, 0, -20]])
+    np.testing.assert_allclose(
+        part(mesh, "floor").bounds, [[10, -FLOOR_THICKNESS, -22.5], [14, 0, -20]]
+    )
 
 
 def test_grid_without_blocked_cells_is_a_floor_and_network_gets_one_too():
     grid = Grid(cell_size=1.0, origin=(0.0, 0.0), shape=(3, 2))
     mesh = building_from_geometry(Geometry(grid=grid))
     assert set(mesh.metadata["parts"]) == {"floor"}
-    net = Network(node_ids=("a", "b"), coordinates=np.array([[0.0, 0.0], [4.0, 2.0]]),
-                  levels=np.zeros(2, int), edges=np.array([[0, 1]]))
+    net = Network(
+        node_ids=("a", "b"),
+        coordinates=np.array([[0.0, 0.0], [4.0, 2.0]]),
+        levels=np.zeros(2, int),
+        edges=np.array([[0, 1]]),
+    )
     floor = building_from_geometry(Geometry(network=net))
     np.testing.assert_allclose(floor.bounds, [[-1, -FLOOR_THICKNESS, -3], [5, 0, 1]])
 
 
 def test_bad_geometry_is_reported():
-    with pytest.raises(SceneError, match=r"run\.sqlite: the log has no walkable area, "
-                                         r"obstacles, grid or network"):
+    with pytest.raises(
+        SceneError,
+        match=r"run\.sqlite: the log has no walkable area, "
+        r"obstacles, grid or network",
+    ):
         building_from_geometry(Geometry(), source="/data/run.sqlite")
-    with pytest.raises(SceneError, match=r"geometry: walkable area: expected a polygon with "
-                                         r"area, got LineString"):
+    with pytest.raises(
+        SceneError,
+        match=r"geometry: walkable area: expected a polygon with "
+        r"area, got LineString",
+    ):
         building_from_geometry(Geometry(walkable=shapely.LineString([(0, 0), (1, 1)])))
-    with pytest.raises(SceneError, match="wall_height must be a positive number of metres, "
-                                         "got -1"):
+    with pytest.raises(SceneError, match="wall_height must be a positive number of metres, got -1"):
         building_from_geometry(Geometry(walkable=ROOM), wall_height=-1)
     with pytest.raises(SceneError, match=r"opening 0 must be a shapely geometry, got tuple"):
         building_from_geometry(Geometry(walkable=ROOM), openings=[(1, 2)])
     bad = Grid(cell_size=0.5, origin=(0, 0), shape=(4, 3), blocked=np.zeros((4, 3), bool))
-    with pytest.raises(SceneError, match=r"grid blocked mask must have shape \(rows, columns\) "
-                                         r"= \(3, 4\), got \(4, 3\)"):
+    with pytest.raises(
+        SceneError,
+        match=r"grid blocked mask must have shape \(rows, columns\) "
+        r"= \(3, 4\), got \(4, 3\)",
+    ):
         building_from_geometry(Geometry(grid=bad))
 
 
@@ -237,8 +256,7 @@ def test_real_jupedsim_bottleneck_builds_a_closed_corridor_with_its_exit_open(tm
     run = run_scenario("bottleneck", tmp_path)
     tracks = jupedsim.read(run.path)
     exit_stage = shapely.box(8.6, 0.2, 9.0, 3.8)
-    mesh = building_from_geometry(tracks.geometry, openings=[exit_stage],
-                                  source=str(run.path))
+    mesh = building_from_geometry(tracks.geometry, openings=[exit_stage], source=str(run.path))
     walls = part(mesh, "walls")
     assert walls.is_watertight
     plan = footprint(walls)
@@ -251,6 +269,5 @@ def test_real_jupedsim_bottleneck_builds_a_closed_corridor_with_its_exit_open(tm
 def test_missing_triangulator_is_named(monkeypatch):
     # trimesh picks the first installed engine; with none it cannot fill a polygon.
     monkeypatch.setattr(trimesh.creation, "_engines", [("earcut", False)])
-    with pytest.raises(SceneError, match="needs a polygon triangulator: pip install "
-                                         "mapbox-earcut"):
+    with pytest.raises(SceneError, match="needs a polygon triangulator: pip install mapbox-earcut"):
         building_from_geometry(Geometry(walkable=ROOM))

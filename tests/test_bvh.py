@@ -31,8 +31,20 @@ CMU_FRAMES = {
     "walk_start_stop_cmu3dsmax_131_01.bvh": 994,
 }
 MAX_FILE = "walk_start_stop_cmu3dsmax_131_01.bvh"
-ARM_ZXY = {"LeftShoulder", "LeftElbow", "LeftWrist", "lhand", "LFingers", "LThumb",
-           "RightShoulder", "RightElbow", "RightWrist", "rhand", "RFingers", "RThumb"}
+ARM_ZXY = {
+    "LeftShoulder",
+    "LeftElbow",
+    "LeftWrist",
+    "lhand",
+    "LFingers",
+    "LThumb",
+    "RightShoulder",
+    "RightElbow",
+    "RightWrist",
+    "rhand",
+    "RFingers",
+    "RThumb",
+}
 
 
 def mocap(name: str) -> Path:
@@ -86,15 +98,22 @@ def test_reads_cmu_clip(clips, name):
     assert clip.frames == CMU_FRAMES[name]
     assert len(skel) == 31 and len(skel.end_sites) == 7
     assert clip.fps == pytest.approx(1 / 0.0083333)
-    assert skel.channels[0] == ("Xposition", "Yposition", "Zposition",
-                                "Zrotation", "Yrotation", "Xrotation")
+    assert skel.channels[0] == (
+        "Xposition",
+        "Yposition",
+        "Zposition",
+        "Zrotation",
+        "Yrotation",
+        "Xrotation",
+    )
     for joint, chans in zip(skel.names[1:], skel.channels[1:], strict=True):
         expected = "ZXY" if name == MAX_FILE and joint in ARM_ZXY else "ZYX"
         assert "".join(c[0] for c in chans) == expected, joint
     np.testing.assert_allclose(np.linalg.norm(clip.rotations, axis=-1), 1.0, atol=1e-12)
     # Joints without position channels sit at their OFFSET in every frame.
-    np.testing.assert_array_equal(clip.positions[:, 1:], np.broadcast_to(
-        skel.offsets[1:], clip.positions[:, 1:].shape))
+    np.testing.assert_array_equal(
+        clip.positions[:, 1:], np.broadcast_to(skel.offsets[1:], clip.positions[:, 1:].shape)
+    )
 
 
 @pytest.mark.parametrize("name", ["walk_cmu_02_01.bvh", MAX_FILE])
@@ -160,13 +179,25 @@ def test_crlf_and_lf_copies_read_alike(clips):
 def test_odd_names_and_layouts():
     clip = bvh.read_bvh(DATA / "odd_names_and_layouts.bvh")
     skel = clip.skeleton
-    assert skel.names == ("Pelvis", "Left Arm", "Lower Arm", "Slider", "Fixed", "NoChannels",
-                          "Twist")
+    assert skel.names == (
+        "Pelvis",
+        "Left Arm",
+        "Lower Arm",
+        "Slider",
+        "Fixed",
+        "NoChannels",
+        "Twist",
+    )
     np.testing.assert_array_equal(skel.parents, [-1, 0, 1, 0, 3, 4, 5])
     assert skel.channels == (
         ("Yrotation", "Xrotation", "Zrotation"),
         ("Zrotation", "Xposition", "Yrotation", "Yposition", "Xrotation", "Zposition"),
-        ("Xrotation", "Yrotation"), ("Yposition",), (), (), ("Zrotation",))
+        ("Xrotation", "Yrotation"),
+        ("Yposition",),
+        (),
+        (),
+        ("Zrotation",),
+    )
     assert [(p, o.tolist()) for p, o in skel.end_sites] == [(2, [0, -2, 0]), (6, [0, 0.1, 0])]
     assert clip.frames == 3  # blank data lines are not frames
     assert clip.fps == pytest.approx(1 / 0.0083333)
@@ -175,8 +206,9 @@ def test_odd_names_and_layouts():
     np.testing.assert_array_equal(clip.positions[:, 0], [[1, 2.5, 0]] * 3)
     np.testing.assert_array_equal(clip.positions[:, 1], [[1, 2, 3], [0, 0, 0], [-10, 0.5, -3.25]])
     np.testing.assert_array_equal(clip.positions[:, 3], [[0, 1.5, 0], [0, 0, 0], [0, -7, 0]])
-    np.testing.assert_array_equal(clip.positions[:, 4:], np.broadcast_to(skel.offsets[4:],
-                                                                         (3, 3, 3)))
+    np.testing.assert_array_equal(
+        clip.positions[:, 4:], np.broadcast_to(skel.offsets[4:], (3, 3, 3))
+    )
     _, channels, _ = bvh.read_bvh_channels(DATA / "odd_names_and_layouts.bvh")
     assert max_angle_deg(clip.rotations, scipy_rotations(skel, channels)) < 1e-9
     np.testing.assert_array_equal(clip.rotations[:, 4:6], quat.identity((3, 2)))
@@ -226,14 +258,14 @@ def test_line_numbers_count_every_line_ending(newline):
 ERRORS = {
     "bad_binary": r"^bad_binary\.bvh: expected a BVH text file, got binary data",
     "bad_no_hierarchy": r"^bad_no_hierarchy\.bvh:1: expected 'HIERARCHY' at the start of a "
-                        r"BVH file, got 'HIERACHY'",
+    r"BVH file, got 'HIERACHY'",
     "bad_no_root": r":2: expected 'ROOT' after HIERARCHY, got 'JOINT'",
     "bad_joint_no_name": r":6: expected a joint name after JOINT, got end of line",
     "bad_missing_open_brace": r":7: expected '\{' after JOINT Spine, got 'OFFSET'",
     "bad_unclosed_brace": r":15: unbalanced braces: expected '\}' to close ROOT 'Hips' "
-                          r"\(opened at line 2\), got 'MOTION'",
+    r"\(opened at line 2\), got 'MOTION'",
     "bad_extra_brace": r":16: unbalanced braces: expected 'MOTION' after the ROOT block, got "
-                       r"an extra '\}'",
+    r"an extra '\}'",
     "bad_two_offsets": r":9: expected one OFFSET in JOINT 'Spine', got a second one",
     "bad_two_channels": r":10: expected one CHANNELS line in JOINT 'Spine', got a second one",
     "bad_missing_offset": r":13: expected OFFSET in JOINT 'Spine' \(opened at line 6\), got '\}'",
@@ -241,27 +273,27 @@ ERRORS = {
     "bad_offset_number": r":8: expected a finite number after OFFSET, got 'five'",
     "bad_channel_count": r":9: expected a channel count after CHANNELS, got 'three'",
     "bad_channel_names_count": r":9: expected 3 channel names after CHANNELS 3, got 2 "
-                               r"\('Zrotation Xrotation'\)",
+    r"\('Zrotation Xrotation'\)",
     "bad_unknown_channel": r":9: expected a channel name \(Xposition, .*Zrotation\), got "
-                           r"'Wrotation'",
+    r"'Wrotation'",
     "bad_duplicate_channel": r":9: expected each channel once per joint, got Zrotation twice",
     "bad_unknown_keyword": r":9: expected OFFSET, CHANNELS, JOINT, End Site or '\}' in JOINT "
-                           r"'Spine', got 'SCALE'",
+    r"'Spine', got 'SCALE'",
     "bad_end_site_channels": r":13: expected OFFSET or '\}' in End Site of 'Spine', "
-                             r"got 'CHANNELS'",
+    r"got 'CHANNELS'",
     "bad_end_no_site": r":10: expected 'End Site', got 'End Effector'",
     "bad_duplicate_joint": r":6: expected unique joint names, got 'Hips' twice",
     "bad_no_channels": r":2: expected CHANNELS on at least one joint, got none",
     "bad_no_motion": r":15: expected 'MOTION' after the hierarchy, got end of file",
     "bad_motion_trailing": r":16: expected nothing after MOTION on its line, got 'Frames: 2'",
     "bad_no_frames_line": r":17: expected 'Frames: <count>' after MOTION, got 'Frame Time: "
-                          r"0.0333333'",
+    r"0.0333333'",
     "bad_frames_value": r":17: expected a whole number of frames after 'Frames:', got 'two'",
     "bad_no_frame_time": r":18: expected 'Frame Time: <seconds>' after 'Frames:', got '1.0 17.0",
     "bad_frame_time_value": r":18: expected a number of seconds after 'Frame Time:', got 'fast'",
     "bad_frame_time_zero": r":18: expected a Frame Time > 0 seconds, got '0.0'",
     "bad_empty_motion": r":18: expected frame data after 'Frame Time:', got no frames "
-                        r"\(empty MOTION section\)",
+    r"\(empty MOTION section\)",
     "bad_frames_mismatch": r":17: expected 3 frames as 'Frames:' says, got 2 data lines",
     "bad_frames_huge": r":17: expected 999999999 frames as 'Frames:' says, got 2 data lines",
     "bad_frame_short": r":20: expected 9 numbers on frame line 2 \(one per channel\), got 8",
@@ -300,8 +332,11 @@ def test_missing_file():
 
 def test_non_ascii_bytes_in_frames_are_a_bvh_error():
     data = (DATA / "bad_frame_token.bvh").read_bytes().replace(b"2l.0", b"2\xe9.0")
-    with pytest.raises(BVHError, match=r"^u\.bvh:20: expected a number on frame line 2, "
-                                       r"got '2\xe9.0'"):
+    with pytest.raises(
+        BVHError,
+        match=r"^u\.bvh:20: expected a number on frame line 2, "
+        r"got '2\xe9.0'",
+    ):
         bvh.parse_bvh(data, source="u.bvh")
 
 
@@ -318,10 +353,14 @@ def test_write_failure_leaves_target_and_folder_untouched(tmp_path):
     with pytest.raises(BVHError, match="expected decimals as a whole number 0-17, got -1"):
         bvh.write_bvh(target, small_clip(), decimals=-1)
     clip = small_clip()
-    bad = Skeleton(("Hips", "Sp{ne"), clip.skeleton.parents, clip.skeleton.offsets,
-                   clip.skeleton.channels)
-    with pytest.raises(BVHError, match=r"expected joint names that read back the same .*"
-                                       r"'Sp\{ne'"):
+    bad = Skeleton(
+        ("Hips", "Sp{ne"), clip.skeleton.parents, clip.skeleton.offsets, clip.skeleton.channels
+    )
+    with pytest.raises(
+        BVHError,
+        match=r"expected joint names that read back the same .*"
+        r"'Sp\{ne'",
+    ):
         bvh.write_bvh(target, Clip(bad, clip.rotations, clip.positions, clip.fps))
     assert target.read_text() == "precious"
     assert [p.name for p in tmp_path.iterdir()] == ["keep.bvh"]
@@ -336,8 +375,7 @@ def test_write_needs_frames_channels_and_finite_values(tmp_path):
     clip = small_clip()
     with pytest.raises(BVHError, match="expected a clip with at least one frame, got none"):
         bvh.write_bvh(tmp_path / "x.bvh", clip[0:0])
-    still = Skeleton(clip.skeleton.names, clip.skeleton.parents, clip.skeleton.offsets,
-                     ((), ()))
+    still = Skeleton(clip.skeleton.names, clip.skeleton.parents, clip.skeleton.offsets, ((), ()))
     with pytest.raises(BVHError, match="expected a skeleton with at least one channel"):
         bvh.write_bvh(tmp_path / "x.bvh", Clip(still, clip.rotations, clip.positions, 30.0))
     rotations = clip.rotations.copy()
@@ -357,9 +395,12 @@ def test_euler_written_continuously_through_the_middle_limit():
     in the other two angles; the writer keeps every step small and is stable."""
     n = 200
     angles = np.stack([np.full(n, 30.0), np.linspace(60, 130, n), np.full(n, -40.0)], axis=1)
-    clip = Clip(Skeleton(("a",), [-1], [[0, 0, 0]], [("Zrotation", "Xrotation", "Yrotation")]),
-                quat.from_euler(angles, "ZXY", degrees=True)[:, None],
-                np.zeros((n, 1, 3)), 30.0)
+    clip = Clip(
+        Skeleton(("a",), [-1], [[0, 0, 0]], [("Zrotation", "Xrotation", "Yrotation")]),
+        quat.from_euler(angles, "ZXY", degrees=True)[:, None],
+        np.zeros((n, 1, 3)),
+        30.0,
+    )
     written = bvh.channels_from_clip(clip)
     assert np.abs(np.diff(written, axis=0)).max() < 1.0
     np.testing.assert_allclose(wrapped(written - angles), 0, atol=1e-9)
@@ -367,20 +408,31 @@ def test_euler_written_continuously_through_the_middle_limit():
     assert bvh.format_bvh(again) == bvh.format_bvh(clip)
 
 
-LAYOUT = st.lists(st.sampled_from(["Xrotation", "Yrotation", "Zrotation", "Xposition",
-                                   "Yposition", "Zposition"]), unique=True, max_size=6)
+LAYOUT = st.lists(
+    st.sampled_from(["Xrotation", "Yrotation", "Zrotation", "Xposition", "Yposition", "Zposition"]),
+    unique=True,
+    max_size=6,
+)
 
 
 @settings(max_examples=60, deadline=None)
-@given(layouts=st.lists(LAYOUT, min_size=1, max_size=4),
-       seed=st.integers(0, 2**32 - 1), frames=st.integers(1, 5))
+@given(
+    layouts=st.lists(LAYOUT, min_size=1, max_size=4),
+    seed=st.integers(0, 2**32 - 1),
+    frames=st.integers(1, 5),
+)
 def test_random_layouts_round_trip(layouts, seed, frames):
     if not any(layouts):
         layouts = [["Yrotation"]] + layouts[1:]
     n = len(layouts)
     rng = np.random.default_rng(seed)
-    skel = Skeleton([f"j {i}" for i in range(n)], [-1] + list(range(n - 1)),
-                    rng.normal(size=(n, 3)).round(3), layouts, ((n - 1, np.ones(3)),))
+    skel = Skeleton(
+        [f"j {i}" for i in range(n)],
+        [-1] + list(range(n - 1)),
+        rng.normal(size=(n, 3)).round(3),
+        layouts,
+        ((n - 1, np.ones(3)),),
+    )
     channels = rng.uniform(-400, 400, size=(frames, sum(map(len, layouts)))).round(4)
     clip = bvh.clip_from_channels(skel, channels, 24.0)
     assert max_angle_deg(clip.rotations, scipy_rotations(skel, channels)) < 1e-9
@@ -392,8 +444,11 @@ def test_random_layouts_round_trip(layouts, seed, frames):
     assert bvh.format_bvh(again) == bvh.format_bvh(clip)
     # Positions, and angles of joints with fewer than 3 rotation channels, come back as
     # given (mod 360); 3-angle joints may come back on the other Euler branch.
-    exact = [name.endswith("position") or sum(c.endswith("rotation") for c in chans) < 3
-             for chans in layouts for name in chans]
+    exact = [
+        name.endswith("position") or sum(c.endswith("rotation") for c in chans) < 3
+        for chans in layouts
+        for name in chans
+    ]
     written = bvh.channels_from_clip(again)
     assert np.abs(wrapped(written - channels)[:, exact]).max(initial=0) < 1e-6
 
@@ -408,8 +463,12 @@ def test_bom_and_header_spellings():
 
 
 def test_tpose_needs_whole_degrees_and_a_jump():
-    skel = Skeleton(("a", "b"), [-1, 0], np.zeros((2, 3)),
-                    [("Zrotation", "Xrotation", "Yrotation"), ("Xrotation",)])
+    skel = Skeleton(
+        ("a", "b"),
+        [-1, 0],
+        np.zeros((2, 3)),
+        [("Zrotation", "Xrotation", "Yrotation"), ("Xrotation",)],
+    )
     rest_then_motion = np.array([[0, 0, 0, 0], [40.25, -3.5, 2.75, 1.5], [40.5, -3.25, 3, 1.5]])
     assert bvh.has_tpose_frame(bvh.clip_from_channels(skel, rest_then_motion, 30.0))
     smooth = rest_then_motion.copy()
@@ -421,9 +480,15 @@ def test_tpose_needs_whole_degrees_and_a_jump():
     assert not bvh.has_tpose_frame(bvh.clip_from_channels(skel, rest_then_motion[:1], 30.0))
 
 
-@pytest.mark.parametrize(("token", "kind"), [
-    ("1e999", "a finite number"), ("-inf", "a finite number"), ("1_0", "a number"),
-    ("0x1A", "a number")])
+@pytest.mark.parametrize(
+    ("token", "kind"),
+    [
+        ("1e999", "a finite number"),
+        ("-inf", "a finite number"),
+        ("1_0", "a number"),
+        ("0x1A", "a number"),
+    ],
+)
 def test_frame_token_kinds(token, kind):
     data = (DATA / "bad_frame_token.bvh").read_bytes().replace(b"2l.0", token.encode())
     with pytest.raises(BVHError, match=rf":20: expected {kind} on frame line 2, got '{token}'"):

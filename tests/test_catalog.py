@@ -60,9 +60,14 @@ def test_gait_loops_start_at_left_contact(cmu):
 
 def test_tpose_frame_dropped_without_a_range(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
-    spec = {"clip_dir": str(clip.parent), "units": 0.056444,
-            "motions": {"walk": {"file": clip.name, "mode": "once", "travel": True},
-                        "stand": {"file": "stand_still_cmu_113_21.bvh", "frames": [1, 200]}}}
+    spec = {
+        "clip_dir": str(clip.parent),
+        "units": 0.056444,
+        "motions": {
+            "walk": {"file": clip.name, "mode": "once", "travel": True},
+            "stand": {"file": "stand_still_cmu_113_21.bvh", "frames": [1, 200]},
+        },
+    }
     cat = build_catalog(spec, source=tmp_path / "c.toml")
     raw = read_bvh(clip)
     # 344 frames with the T-pose, 343 without, then resampled from ~120 to 60 fps.
@@ -89,8 +94,11 @@ def test_retarget_scales_root_by_leg_length():
 
 def test_a_catalog_needs_a_standing_motion(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
-    spec = {"clip_dir": str(clip.parent), "units": 0.056444,
-            "motions": {"walk": {"file": clip.name, "travel": True}}}
+    spec = {
+        "clip_dir": str(clip.parent),
+        "units": 0.056444,
+        "motions": {"walk": {"file": clip.name, "travel": True}},
+    }
     with pytest.raises(SceneError, match="no standing motion: name one with idle"):
         build_catalog(spec, source=tmp_path / "c.toml")
 
@@ -98,10 +106,14 @@ def test_a_catalog_needs_a_standing_motion(tmp_path):
 def test_unknown_action_falls_back_with_one_warning(cmu):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        cat = build_catalog({"clip_dir": str(require_mocap()), "units": 0.056444,
-                             "motions": {"idle": {"file": "stand_still_cmu_113_21.bvh",
-                                                  "frames": [1, 200]}}},
-                            source=Path("x.toml"))
+        cat = build_catalog(
+            {
+                "clip_dir": str(require_mocap()),
+                "units": 0.056444,
+                "motions": {"idle": {"file": "stand_still_cmu_113_21.bvh", "frames": [1, 200]}},
+            },
+            source=Path("x.toml"),
+        )
         assert cat.resolve("dance") == "idle"
         assert cat.resolve("dance") == "idle"
         assert cat.resolve("idle") == "idle"
@@ -124,36 +136,58 @@ def write(tmp_path, text):
     return path
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("version = 7\n[motions.a]\nfile='a.bvh'", "catalog version 7 unknown; this reader knows 1"),
-    ("version = 1", "expected a \\[motions.<name>\\] table per motion, found none"),
-    ("[motions.a]\nfile = 'missing.bvh'", "motions.a: clip file .*missing.bvh not found"),
-    ("motions = [", "not valid TOML"),
-    ("clip_dir = '${REPLAY_NO_SUCH_VAR}'\n[motions.a]\nfile='a.bvh'",
-     "clip_dir uses \\$REPLAY_NO_SUCH_VAR, which is not set"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "version = 7\n[motions.a]\nfile='a.bvh'",
+            "catalog version 7 unknown; this reader knows 1",
+        ),
+        ("version = 1", "expected a \\[motions.<name>\\] table per motion, found none"),
+        ("[motions.a]\nfile = 'missing.bvh'", "motions.a: clip file .*missing.bvh not found"),
+        ("motions = [", "not valid TOML"),
+        (
+            "clip_dir = '${REPLAY_NO_SUCH_VAR}'\n[motions.a]\nfile='a.bvh'",
+            "clip_dir uses \\$REPLAY_NO_SUCH_VAR, which is not set",
+        ),
+    ],
+)
 def test_bad_catalogs(tmp_path, text, message):
     with pytest.raises(SceneError, match=message):
         load_catalog(write(tmp_path, text))
 
 
-@pytest.mark.parametrize(("head", "entry", "tail", "message"), [
-    ("", "mode = 'sometimes'", "", "mode must be one of loop, once, got 'sometimes'"),
-    ("", "speed = 3", "", "motions.a: unknown key\\(s\\) speed; known: file, frames"),
-    ("bogus = 3", "", "", "cat.toml: unknown key\\(s\\) bogus; known: version"),
-    ("", "frames = [1]", "", "frames must be \\[start, stop\\]"),
-    ("", "mode = 'once'\nframes = [5, 6]", "", "leave 1 frame\\(s\\) .* need at least 2"),
-    ("", "mode = 'once'\nunits = -1", "", "units: expected a positive number, got -1"),
-    ("", "", "[aliases]\nwalk = 'stroll'", "alias walk = 'stroll' names no motion; motions: a"),
-    ("gait = ['a']", "", "", "gait motion 'a' must be a travelling loop with a measured "
-     "gait cycle; such motions: none"),
-    ("idle = 'a'", "travel = true", "", "idle = 'a' travels; standing agents need an "
-     "in-place motion"),
-    ("fallback = 'dance'", "", "", "fallback = 'dance' is not a motion; motions: a"),
-])
+@pytest.mark.parametrize(
+    ("head", "entry", "tail", "message"),
+    [
+        ("", "mode = 'sometimes'", "", "mode must be one of loop, once, got 'sometimes'"),
+        ("", "speed = 3", "", "motions.a: unknown key\\(s\\) speed; known: file, frames"),
+        ("bogus = 3", "", "", "cat.toml: unknown key\\(s\\) bogus; known: version"),
+        ("", "frames = [1]", "", "frames must be \\[start, stop\\]"),
+        ("", "mode = 'once'\nframes = [5, 6]", "", "leave 1 frame\\(s\\) .* need at least 2"),
+        ("", "mode = 'once'\nunits = -1", "", "units: expected a positive number, got -1"),
+        ("", "", "[aliases]\nwalk = 'stroll'", "alias walk = 'stroll' names no motion; motions: a"),
+        (
+            "gait = ['a']",
+            "",
+            "",
+            "gait motion 'a' must be a travelling loop with a measured "
+            "gait cycle; such motions: none",
+        ),
+        (
+            "idle = 'a'",
+            "travel = true",
+            "",
+            "idle = 'a' travels; standing agents need an in-place motion",
+        ),
+        ("fallback = 'dance'", "", "", "fallback = 'dance' is not a motion; motions: a"),
+    ],
+)
 def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
     clip = require_mocap("stand_still_cmu_113_21.bvh")
-    text = (f"clip_dir = '{clip.parent}'\nunits = 0.056444\n{head}\n"
-            f"[motions.a]\nfile = '{clip.name}'\n{entry}\n{tail}\n")
+    text = (
+        f"clip_dir = '{clip.parent}'\nunits = 0.056444\n{head}\n"
+        f"[motions.a]\nfile = '{clip.name}'\n{entry}\n{tail}\n"
+    )
     with pytest.raises(SceneError, match=message):
         load_catalog(write(tmp_path, text))

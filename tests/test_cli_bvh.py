@@ -33,14 +33,24 @@ def metre_clip(frames=20) -> Clip:
     """A 1.75 m stick figure in metres: hips, spine, head; legs either side."""
     names = ["Hips", "Spine", "Head", "LeftLeg", "RightLeg"]
     offsets = [[0, 0, 0], [0, 0.3, 0], [0, 0.45, 0], [0.1, -0.5, 0], [-0.1, -0.5, 0]]
-    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation",
-                 "Yrotation")] + [("Zrotation", "Xrotation", "Yrotation")] * 4
-    skel = Skeleton(names, [-1, 0, 1, 0, 0], offsets, channels,
-                    end_sites=((2, np.array([0, 0.2, 0.0])), (3, np.array([0, -0.3, 0.0])),
-                               (4, np.array([0, -0.3, 0.0]))))
+    channels = [("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")] + [
+        ("Zrotation", "Xrotation", "Yrotation")
+    ] * 4
+    skel = Skeleton(
+        names,
+        [-1, 0, 1, 0, 0],
+        offsets,
+        channels,
+        end_sites=(
+            (2, np.array([0, 0.2, 0.0])),
+            (3, np.array([0, -0.3, 0.0])),
+            (4, np.array([0, -0.3, 0.0])),
+        ),
+    )
     t = np.arange(frames) / 30.0
-    rot = quat.from_euler(np.stack([0.2 * np.sin(3 * t)] * 3, -1)[:, None] * np.ones((1, 5, 1)),
-                          "ZXY")
+    rot = quat.from_euler(
+        np.stack([0.2 * np.sin(3 * t)] * 3, -1)[:, None] * np.ones((1, 5, 1)), "ZXY"
+    )
     pos = np.broadcast_to(skel.offsets, (frames, 5, 3)).copy()
     pos[:, 0] = np.stack([0 * t, 0.8 + 0 * t, 1.2 * t], -1)
     return Clip(skel, rot, pos, 30.0)
@@ -73,8 +83,7 @@ def test_info_detects_metres_and_accepts_a_given_scale(tmp_path, capsys):
     facts = json.loads(run(capsys, "bvh", "info", path, "--json")[1])
     assert facts["units"] == "m" and facts["height_m"] == pytest.approx(1.75)
     assert facts["has_tpose_frame"] is False
-    given = json.loads(run(capsys, "bvh", "info", path, "--json",
-                           "--metres-per-unit", "2")[1])
+    given = json.loads(run(capsys, "bvh", "info", path, "--json", "--metres-per-unit", "2")[1])
     assert given["units"] == "given" and given["height_m"] == pytest.approx(3.5)
 
 
@@ -98,8 +107,20 @@ def test_join_walk_jump_writes_a_clip_that_reads_back(tmp_path, capsys):
 
 def test_join_three_clips_with_fps_and_transition(tmp_path, capsys):
     out_path = tmp_path / "wrw.bvh"
-    code, out, _ = run(capsys, "bvh", "join", cmu(WALK), cmu(RUN), cmu(WALK2), "-o",
-                       out_path, "--fps", "30", "--transition", "0.5")
+    code, out, _ = run(
+        capsys,
+        "bvh",
+        "join",
+        cmu(WALK),
+        cmu(RUN),
+        cmu(WALK2),
+        "-o",
+        out_path,
+        "--fps",
+        "30",
+        "--transition",
+        "0.5",
+    )
     assert code == 0 and out.count(" from ") == 2
     back = read_bvh(out_path)
     assert back.fps == pytest.approx(30.0)
@@ -108,15 +129,27 @@ def test_join_three_clips_with_fps_and_transition(tmp_path, capsys):
 
 def test_join_hard_cut(tmp_path, capsys):
     out_path = tmp_path / "cut.bvh"
-    assert run(capsys, "bvh", "join", cmu(WALK), cmu(JUMP), "-o", out_path,
-               "--transition", "0")[0] == 0
+    assert (
+        run(capsys, "bvh", "join", cmu(WALK), cmu(JUMP), "-o", out_path, "--transition", "0")[0]
+        == 0
+    )
     assert read_bvh(out_path).frames == 343 + 322
 
 
 def test_blend_writes_shortest_length(tmp_path, capsys):
     out_path = tmp_path / "blend.bvh"
-    code, out, _ = run(capsys, "bvh", "blend", cmu(WALK), cmu(WALK2), cmu(RUN),
-                       "--weights", "0.5,0.3,0.2", "-o", out_path)
+    code, out, _ = run(
+        capsys,
+        "bvh",
+        "blend",
+        cmu(WALK),
+        cmu(WALK2),
+        cmu(RUN),
+        "--weights",
+        "0.5,0.3,0.2",
+        "-o",
+        out_path,
+    )
     assert code == 0
     back = read_bvh(out_path)
     assert back.frames == 173 and not has_tpose_frame(back)
@@ -126,8 +159,10 @@ def test_blend_writes_shortest_length(tmp_path, capsys):
 def test_resample_keeps_or_drops_the_tpose(tmp_path, capsys):
     kept, dropped = tmp_path / "kept.bvh", tmp_path / "dropped.bvh"
     assert run(capsys, "bvh", "resample", cmu(WALK), "--fps", "30", "-o", kept)[0] == 0
-    assert run(capsys, "bvh", "resample", cmu(WALK), "--fps", "30", "-o", dropped,
-               "--drop-tpose")[0] == 0
+    assert (
+        run(capsys, "bvh", "resample", cmu(WALK), "--fps", "30", "-o", dropped, "--drop-tpose")[0]
+        == 0
+    )
     a, b = read_bvh(kept), read_bvh(dropped)
     assert a.fps == pytest.approx(30.0) and b.frames == 86 and a.frames == 87
     assert has_tpose_frame(a) and not has_tpose_frame(b)
@@ -137,13 +172,14 @@ def test_resample_keeps_or_drops_the_tpose(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- errors
 def test_join_other_topology_is_one_line_exit_1(tmp_path, capsys):
-    code, out, err = run(capsys, "bvh", "join", cmu(WALK), cmu(MAX3DS), "-o",
-                         tmp_path / "x.bvh")
+    code, out, err = run(capsys, "bvh", "join", cmu(WALK), cmu(MAX3DS), "-o", tmp_path / "x.bvh")
     assert code == 1 and out == ""
     assert err.count("\n") == 1
-    assert err.startswith("replay: error: MotionError: walk_start_stop_cmu3dsmax_131_01.bvh "
-                          "has a different skeleton from walk_cmu_02_01.bvh: joints differ: "
-                          "'LeftUpLeg' vs 'LeftHip'")
+    assert err.startswith(
+        "replay: error: MotionError: walk_start_stop_cmu3dsmax_131_01.bvh "
+        "has a different skeleton from walk_cmu_02_01.bvh: joints differ: "
+        "'LeftUpLeg' vs 'LeftHip'"
+    )
     assert not (tmp_path / "x.bvh").exists()
 
 
@@ -157,8 +193,16 @@ def test_bad_bvh_names_file_and_line(tmp_path, capsys):
 def test_missing_input_and_missing_output_folder(tmp_path, capsys):
     code, _, err = run(capsys, "bvh", "info", tmp_path / "nope.bvh")
     assert code == 1 and "nope.bvh: cannot read" in err
-    code, _, err = run(capsys, "bvh", "resample", cmu(WALK), "--fps", "30", "-o",
-                       tmp_path / "no" / "such" / "dir.bvh")
+    code, _, err = run(
+        capsys,
+        "bvh",
+        "resample",
+        cmu(WALK),
+        "--fps",
+        "30",
+        "-o",
+        tmp_path / "no" / "such" / "dir.bvh",
+    )
     assert code == 1 and "BVHError: dir.bvh: cannot write" in err
 
 
@@ -178,15 +222,17 @@ def test_never_overwrites_input_or_existing_output(tmp_path, capsys):
     assert read_bvh(out).fps == pytest.approx(30.0)
 
 
-@pytest.mark.parametrize("weights, code, message", [
-    ("0.5,x", 2, "expected comma-separated numbers such as 0.5,0.5, got '0.5,x'"),
-    ("0.5", 1, "--weights gives 1 numbers for 2 clips; give one per clip"),
-    ("1,-1", 1, "MotionError: blend: weights must be >= 0, got -1"),
-    ("0,0", 1, "MotionError: blend: weights must not all be zero"),
-])
+@pytest.mark.parametrize(
+    "weights, code, message",
+    [
+        ("0.5,x", 2, "expected comma-separated numbers such as 0.5,0.5, got '0.5,x'"),
+        ("0.5", 1, "--weights gives 1 numbers for 2 clips; give one per clip"),
+        ("1,-1", 1, "MotionError: blend: weights must be >= 0, got -1"),
+        ("0,0", 1, "MotionError: blend: weights must not all be zero"),
+    ],
+)
 def test_blend_weight_errors(tmp_path, capsys, weights, code, message):
-    args = ["bvh", "blend", cmu(WALK), cmu(WALK2), "--weights", weights, "-o",
-            tmp_path / "b.bvh"]
+    args = ["bvh", "blend", cmu(WALK), cmu(WALK2), "--weights", weights, "-o", tmp_path / "b.bvh"]
     if code == 2:
         with pytest.raises(SystemExit) as exit_info:
             main([str(a) for a in args])
@@ -198,10 +244,13 @@ def test_blend_weight_errors(tmp_path, capsys, weights, code, message):
     assert message in err
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--transition", "-1"], "expected seconds >= 0, got '-1'"),
-    (["--fps", "0"], "expected a positive number, got '0'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--transition", "-1"], "expected seconds >= 0, got '-1'"),
+        (["--fps", "0"], "expected a positive number, got '0'"),
+    ],
+)
 def test_join_usage_errors_exit_2(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
         main(["bvh", "join", cmu(WALK), cmu(JUMP), "-o", str(tmp_path / "o.bvh"), *argv])
@@ -220,15 +269,27 @@ def test_console_script_info_json():
         found = shutil.which("replay")
         assert found, "the replay console script is not installed (pip install -e .)"
         script = Path(found)
-    result = subprocess.run([str(script), "bvh", "info", "--json", cmu(WALK)],
-                            capture_output=True, text=True, timeout=60, check=False)
+    result = subprocess.run(
+        [str(script), "bvh", "info", "--json", cmu(WALK)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["frames"] == 344
-    bad = subprocess.run([str(script), "bvh", "info", "/no/such/file.bvh"],
-                         capture_output=True, text=True, timeout=60, check=False)
+    bad = subprocess.run(
+        [str(script), "bvh", "info", "/no/such/file.bvh"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert bad.returncode == 1 and "Traceback" not in bad.stderr
-    assert bad.stderr.strip() == "replay: error: BVHError: file.bvh: cannot read: " \
-                                 "No such file or directory"
+    assert (
+        bad.stderr.strip() == "replay: error: BVHError: file.bvh: cannot read: "
+        "No such file or directory"
+    )
 
 
 # ------------------------------------------------------------------------ the demo
@@ -237,8 +298,7 @@ def test_demo_writes_walk_jump_and_prints_metrics(tmp_path, capsys, monkeypatch)
     assert demo.main([str(tmp_path / "renders")]) == 0
     out = capsys.readouterr().out
     back = read_bvh(tmp_path / "renders" / "walk_jump.bvh")
-    assert f"walk_jump.bvh: walk_cmu_02_01.bvh then jump_cmu_16_01.bvh, {back.frames} " \
-           f"frames" in out
+    assert f"walk_jump.bvh: walk_cmu_02_01.bvh then jump_cmu_16_01.bvh, {back.frames} frames" in out
     assert "ground speed change (% of walk speed)" in out and "facing step" in out
 
 
@@ -246,6 +306,8 @@ def test_demo_names_a_missing_mocap_folder(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("REPLAY_MOCAP_DIR", str(tmp_path / "nowhere"))
     assert demo.main([str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err
-    assert f"motion capture folder {tmp_path / 'nowhere'}: folder not found; set " \
-           f"REPLAY_MOCAP_DIR" in err
+    assert (
+        f"motion capture folder {tmp_path / 'nowhere'}: folder not found; set "
+        f"REPLAY_MOCAP_DIR" in err
+    )
     assert not (tmp_path / "out").exists()

@@ -16,8 +16,15 @@ from replay.simlog import read_log
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "scenes" / "examples"
 DATA = ROOT / "tests" / "data" / "logs"
-REQUIRED_KEYS = {"format", "agents", "ticks", "tick_seconds", "duration_seconds", "bounds",
-                 "actions"}
+REQUIRED_KEYS = {
+    "format",
+    "agents",
+    "ticks",
+    "tick_seconds",
+    "duration_seconds",
+    "bounds",
+    "actions",
+}
 
 
 def _info_json(capsys, path, *extra) -> dict:
@@ -117,13 +124,23 @@ def test_format_override(capsys):
 def test_installed_console_script(tmp_path):
     script = Path(sys.executable).parent / "replay"
     assert script.exists(), f"console script missing at {script}: run `pip install -e .`"
-    done = subprocess.run([str(script), "log", "info", "--json", str(EXAMPLES / "network.rlog")],
-                          capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run(
+        [str(script), "log", "info", "--json", str(EXAMPLES / "network.rlog")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     info = json.loads(done.stdout)
     assert info["agents"] == 3 and info["levels"] == [0, 1]
-    done = subprocess.run([str(script), "log", "info", str(tmp_path / "nope.rlog")],
-                          capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run(
+        [str(script), "log", "info", str(tmp_path / "nope.rlog")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert done.returncode == 1 and "nope.rlog: no such file" in done.stderr
 
 

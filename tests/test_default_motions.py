@@ -35,11 +35,37 @@ LOOPS = ("idle", "walk", "run", "crouch_hold", "crawl")
 # Speeds (m/s) stated in assets/motions/README.md.
 TRAVEL = {"walk": 1.28, "run": 3.01, "crawl": 0.40}
 CMU_NAMES = (
-    "Hips", "LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RHipJoint",
-    "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase", "LowerBack", "Spine", "Spine1",
-    "Neck", "Neck1", "Head", "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
-    "LeftFingerBase", "LeftHandIndex1", "LThumb", "RightShoulder", "RightArm",
-    "RightForeArm", "RightHand", "RightFingerBase", "RightHandIndex1", "RThumb",
+    "Hips",
+    "LHipJoint",
+    "LeftUpLeg",
+    "LeftLeg",
+    "LeftFoot",
+    "LeftToeBase",
+    "RHipJoint",
+    "RightUpLeg",
+    "RightLeg",
+    "RightFoot",
+    "RightToeBase",
+    "LowerBack",
+    "Spine",
+    "Spine1",
+    "Neck",
+    "Neck1",
+    "Head",
+    "LeftShoulder",
+    "LeftArm",
+    "LeftForeArm",
+    "LeftHand",
+    "LeftFingerBase",
+    "LeftHandIndex1",
+    "LThumb",
+    "RightShoulder",
+    "RightArm",
+    "RightForeArm",
+    "RightHand",
+    "RightFingerBase",
+    "RightHandIndex1",
+    "RThumb",
 )
 
 
@@ -50,8 +76,9 @@ def clips():
 
 @pytest.fixture(scope="module")
 def generator():
-    spec = importlib.util.spec_from_file_location("default_motions_generate",
-                                                  MOTIONS / "generate.py")
+    spec = importlib.util.spec_from_file_location(
+        "default_motions_generate", MOTIONS / "generate.py"
+    )
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up while building
     try:
@@ -76,16 +103,16 @@ def stride(clip) -> np.ndarray:
 def world(clip):
     """Global rotations and positions (F, J, ...) and End Site positions (F, E, 3)."""
     grot, gpos = forward_kinematics(clip.skeleton.parents, clip.rotations, clip.positions)
-    ends = np.stack([gpos[:, p] + quat.apply(grot[:, p], off)
-                     for p, off in clip.skeleton.end_sites], axis=1)
+    ends = np.stack(
+        [gpos[:, p] + quat.apply(grot[:, p], off) for p, off in clip.skeleton.end_sites], axis=1
+    )
     return grot, gpos, ends
 
 
 def horizontal_speed(clip, gpos, *, loop: bool) -> np.ndarray:
     """Speed (F, J) from frame t to t+1 on the ground plane; a loop's last frame goes on
     to frame 0 moved by the stride."""
-    nxt = np.concatenate([gpos[1:], gpos[:1] + stride(clip)] if loop else
-                         [gpos[1:], gpos[-1:]])
+    nxt = np.concatenate([gpos[1:], gpos[:1] + stride(clip)] if loop else [gpos[1:], gpos[-1:]])
     return np.linalg.norm((nxt - gpos)[..., [0, 2]], axis=-1) * clip.fps
 
 
@@ -102,8 +129,14 @@ def test_file_reads_as_a_60_fps_clip_without_a_tpose_frame(clips, name):
 def test_skeleton_follows_cmu_names_and_channel_layout(clips):
     skel = clips["walk"].skeleton
     assert skel.names == CMU_NAMES
-    assert skel.channels[0] == ("Xposition", "Yposition", "Zposition", "Zrotation",
-                                "Yrotation", "Xrotation")
+    assert skel.channels[0] == (
+        "Xposition",
+        "Yposition",
+        "Zposition",
+        "Zrotation",
+        "Yrotation",
+        "Xrotation",
+    )
     assert set(skel.channels[1:]) == {("Zrotation", "Yrotation", "Xrotation")}
     assert len(skel.end_sites) == 7
     for clip in clips.values():
@@ -117,9 +150,20 @@ def test_rest_directions_match_cmu_so_rotations_copy_by_name(clips):
     cmu = read_bvh(mocap_dir() / "walk_cmu_02_01.bvh").skeleton
     ours = clips["walk"].skeleton
     assert ours.same_topology(cmu)
-    for name in ("LeftLeg", "LeftFoot", "LeftToeBase", "RightLeg", "RightFoot",
-                 "RightToeBase", "LeftForeArm", "LeftHand", "RightForeArm", "RightHand",
-                 "LeftHandIndex1", "RightHandIndex1"):
+    for name in (
+        "LeftLeg",
+        "LeftFoot",
+        "LeftToeBase",
+        "RightLeg",
+        "RightFoot",
+        "RightToeBase",
+        "LeftForeArm",
+        "LeftHand",
+        "RightForeArm",
+        "RightHand",
+        "LeftHandIndex1",
+        "RightHandIndex1",
+    ):
         a, b = ours.offsets[ours.index(name)], cmu.offsets[cmu.index(name)]
         cos = a @ b / np.linalg.norm(a) / np.linalg.norm(b)
         assert cos > 0.999, name
@@ -128,13 +172,16 @@ def test_rest_directions_match_cmu_so_rotations_copy_by_name(clips):
 def test_cmu_rotations_copied_by_name_point_the_bones_the_same_way(clips):
     cmu = read_bvh(mocap_dir() / "walk_cmu_02_01.bvh")[1:]
     ours = clips["walk"].skeleton
-    moved = Clip(ours, cmu.rotations, np.repeat(ours.offsets[None], cmu.frames, axis=0),
-                 cmu.fps)
+    moved = Clip(ours, cmu.rotations, np.repeat(ours.offsets[None], cmu.frames, axis=0), cmu.fps)
     _, theirs_pos = forward_kinematics(cmu.skeleton.parents, cmu.rotations, cmu.positions)
     _, ours_pos = forward_kinematics(ours.parents, moved.rotations, moved.positions)
-    for a, b in (("LeftUpLeg", "LeftLeg"), ("LeftLeg", "LeftFoot"),
-                 ("RightLeg", "RightFoot"), ("LeftArm", "LeftForeArm"),
-                 ("RightForeArm", "RightHand")):
+    for a, b in (
+        ("LeftUpLeg", "LeftLeg"),
+        ("LeftLeg", "LeftFoot"),
+        ("RightLeg", "RightFoot"),
+        ("LeftArm", "LeftForeArm"),
+        ("RightForeArm", "RightHand"),
+    ):
         i, j = ours.index(a), ours.index(b)
         u, v = ours_pos[:, j] - ours_pos[:, i], theirs_pos[:, j] - theirs_pos[:, i]
         cos = np.sum(u * v, axis=-1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
@@ -159,11 +206,15 @@ def test_files_regenerate_identically(generator):
     for name, text in texts.items():
         committed = (MOTIONS / f"{name}.bvh").read_text(encoding="utf-8")
         if committed != text:  # say how far apart they are, to tell drift from a bug
-            a, b = (np.array(t.split("Frame Time:")[1].split()[1:], dtype=float)
-                    for t in (committed, text))
+            a, b = (
+                np.array(t.split("Frame Time:")[1].split()[1:], dtype=float)
+                for t in (committed, text)
+            )
             diff = np.abs(a - b).max() if a.shape == b.shape else f"{a.size} vs {b.size}"
-            pytest.fail(f"{name}.bvh differs from what generate.py writes now (largest "
-                        f"channel difference {diff}); run assets/motions/generate.py")
+            pytest.fail(
+                f"{name}.bvh differs from what generate.py writes now (largest "
+                f"channel difference {diff}); run assets/motions/generate.py"
+            )
 
 
 # ------------------------------------------------------------------------- loops
@@ -243,8 +294,9 @@ def _skating_ratio(clip, *, loop: bool) -> float:
     return float(((gpos[:, feet, 1] < 0.05) & (speed[:, feet] > 0.5)).any(axis=1).mean())
 
 
-@pytest.mark.parametrize(("name", "source"), [("walk", "walk_cmu_02_01.bvh"),
-                                              ("run", "run_jog_cmu_02_03.bvh")])
+@pytest.mark.parametrize(
+    ("name", "source"), [("walk", "walk_cmu_02_01.bvh"), ("run", "run_jog_cmu_02_03.bvh")]
+)
 def test_skating_ratio_is_no_worse_than_real_capture(clips, name, source):
     """No more than 0.02 above a real CMU clip of the same motion (the issue's target
     for the animator), measured the same way at the same frame rate."""
@@ -259,9 +311,10 @@ def test_run_has_a_flight_phase_and_walk_has_none(clips):
         skel = clip.skeleton
         _, gpos, ends = world(clip)
         toes = [skel.index("LeftToeBase"), skel.index("RightToeBase")]
-        feet = np.concatenate([gpos[:, toes + [skel.index("LeftFoot"),
-                                               skel.index("RightFoot")], 1],
-                               ends[:, :2, 1]], axis=1)
+        feet = np.concatenate(
+            [gpos[:, toes + [skel.index("LeftFoot"), skel.index("RightFoot")], 1], ends[:, :2, 1]],
+            axis=1,
+        )
         airborne = feet.min(axis=1) > 0.03
         assert (airborne.mean() >= 0.1) if flight else not airborne.any()
 
@@ -282,8 +335,7 @@ def test_crawl_plants_knees_and_hands(clips):
 
 
 # -------------------------------------------------------------- on the spot, joins
-@pytest.mark.parametrize("name", ["idle", "crouch_down", "crouch_hold", "crouch_up",
-                                  "jump"])
+@pytest.mark.parametrize("name", ["idle", "crouch_down", "crouch_hold", "crouch_up", "jump"])
 def test_feet_stay_on_one_spot(clips, name):
     clip = clips[name]
     skel = clip.skeleton
@@ -301,8 +353,7 @@ def _same_pose(a, b, *, tol_deg=0.01, tol_m=1e-4):
 
 
 def test_crouch_clips_join_exactly_and_start_from_idle(clips):
-    down, hold, up, idle = (clips[n] for n in ("crouch_down", "crouch_hold", "crouch_up",
-                                               "idle"))
+    down, hold, up, idle = (clips[n] for n in ("crouch_down", "crouch_hold", "crouch_up", "idle"))
     assert _same_pose(down[-1:], hold[:1]) and _same_pose(up[:1], hold[:1])
     assert _same_pose(down[:1], idle[:1]) and _same_pose(up[-1:], idle[:1])
     assert idle.root_positions[0, 1] - hold.root_positions[0, 1] > 0.25  # a real crouch
@@ -334,10 +385,17 @@ def test_jump_starts_and_ends_in_the_idle_pose_and_flies(clips):
 # high); component 0 = about X (- is flexion of hip, shoulder and elbow, ankle
 # dorsiflexion and toe extension; + is knee flexion), 1 = about Z, 2 = about Y.
 LIMITS = [
-    ("UpLeg", 0, -130.0, 30.0), ("UpLeg", 1, -45.0, 45.0), ("UpLeg", 2, -45.0, 45.0),
-    ("Leg", 0, -5.0, 150.0), ("Leg", 1, -5.0, 5.0), ("Leg", 2, -5.0, 5.0),
-    ("Foot", 0, -40.0, 55.0), ("ToeBase", 0, -60.0, 10.0),
-    ("Arm", 0, -180.0, 60.0), ("ForeArm", 0, -150.0, 5.0), ("ForeArm", 1, -5.0, 5.0),
+    ("UpLeg", 0, -130.0, 30.0),
+    ("UpLeg", 1, -45.0, 45.0),
+    ("UpLeg", 2, -45.0, 45.0),
+    ("Leg", 0, -5.0, 150.0),
+    ("Leg", 1, -5.0, 5.0),
+    ("Leg", 2, -5.0, 5.0),
+    ("Foot", 0, -40.0, 55.0),
+    ("ToeBase", 0, -60.0, 10.0),
+    ("Arm", 0, -180.0, 60.0),
+    ("ForeArm", 0, -150.0, 5.0),
+    ("ForeArm", 1, -5.0, 5.0),
 ]
 
 

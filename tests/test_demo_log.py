@@ -48,8 +48,9 @@ def speeds(tracks):
 
 def test_generator_is_deterministic_and_matches_the_committed_log(tmp_path):
     out = _generator().main(tmp_path / "demo.rlog")
-    assert out.read_bytes() == DEMO.read_bytes(), \
+    assert out.read_bytes() == DEMO.read_bytes(), (
         "scenes/demo.rlog is stale: run .venv/bin/python scenes/make_demo.py"
+    )
     assert not list(tmp_path.glob("*.tmp"))  # written atomically, nothing left behind
 
 

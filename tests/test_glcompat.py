@@ -127,8 +127,14 @@ def run_probe(script: str, *args: str, env_extra=None) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.update(env_extra or {})
-    done = subprocess.run([sys.executable, "-c", textwrap.dedent(script), *args], env=env,
-                          capture_output=True, text=True, timeout=240, cwd=ROOT)
+    done = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(script), *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=ROOT,
+    )
     assert done.returncode == 0, f"probe failed:\n{done.stderr[-3000:]}"
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -174,19 +180,27 @@ def test_context_handle_detector_on_both_kinds_of_handle():
         pass
 
     identity_ptr = type("IdentityPtr", (ctypes.POINTER(Identity),), {"_type_": Identity})
-    by_address_ptr = type("ByAddressPtr", (ctypes.POINTER(ByAddress),), {
-        "_type_": ByAddress,
-        "__eq__": lambda a, b: ctypes.cast(a, ctypes.c_void_p).value
-        == ctypes.cast(b, ctypes.c_void_p).value,
-        "__hash__": lambda a: hash(ctypes.cast(a, ctypes.c_void_p).value),
-    })
+    by_address_ptr = type(
+        "ByAddressPtr",
+        (ctypes.POINTER(ByAddress),),
+        {
+            "_type_": ByAddress,
+            "__eq__": lambda a, b: (
+                ctypes.cast(a, ctypes.c_void_p).value == ctypes.cast(b, ctypes.c_void_p).value
+            ),
+            "__hash__": lambda a: hash(ctypes.cast(a, ctypes.c_void_p).value),
+        },
+    )
 
     class Platform:
         def __init__(self, restype):
             self.GetCurrentContext = type("Fn", (), {"restype": restype})()
 
-    for restype, expected in ((identity_ptr, False), (by_address_ptr, True),
-                              (ctypes.c_void_p, True)):
+    for restype, expected in (
+        (identity_ptr, False),
+        (by_address_ptr, True),
+        (ctypes.c_void_p, True),
+    ):
         assert glcompat.context_handles_compare_equal(Platform(restype)) is expected
 
 
@@ -276,9 +290,12 @@ def test_unknown_backend_names_the_choices(monkeypatch):
 def test_no_working_backend_says_what_to_install(monkeypatch):
     # The libraries are present here; pretend none loads to check the message.
     monkeypatch.setattr(glcompat, "_loads", lambda lib: False)
-    with pytest.raises(RenderError, match=r"no headless OpenGL backend works; "
-                       r"osmesa: cannot load libOSMesa \(.*libosmesa6\); "
-                       r"egl: cannot load libEGL \(.*libegl1"):
+    with pytest.raises(
+        RenderError,
+        match=r"no headless OpenGL backend works; "
+        r"osmesa: cannot load libOSMesa \(.*libosmesa6\); "
+        r"egl: cannot load libEGL \(.*libegl1",
+    ):
         glcompat._first_working()
 
 

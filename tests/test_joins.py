@@ -51,8 +51,12 @@ def turned(clip, yaw, shift):
 
 
 @settings(max_examples=20, deadline=None)
-@given(yaw=st.floats(-np.pi, np.pi), x=st.floats(-50, 50), z=st.floats(-50, 50),
-       transition=st.sampled_from([0.0, 0.1, 0.4]))
+@given(
+    yaw=st.floats(-np.pi, np.pi),
+    x=st.floats(-50, 50),
+    z=st.floats(-50, 50),
+    transition=st.sampled_from([0.0, 0.1, 0.4]),
+)
 def test_join_ignores_where_b_starts_and_faces(yaw, x, z, transition):
     a, b = walker(30, speed=1.5, yaw=0.4), walker(25, speed=2.0, yaw=-1.0, wobble=0.5)
     ref = joins.join(a, b, transition=transition)
@@ -78,8 +82,11 @@ def test_join_rejects_other_topology_naming_joints():
     a = walker(10)
     other = chain_skeleton(4, names=["j0", "j1", "arm", "hand"])
     b = walker(10, skeleton=other)
-    with pytest.raises(MotionError, match=r"run.bvh has a different skeleton from "
-                       r"walk.bvh: joints differ: 'j2' vs 'arm', 'j3' vs 'hand'"):
+    with pytest.raises(
+        MotionError,
+        match=r"run.bvh has a different skeleton from "
+        r"walk.bvh: joints differ: 'j2' vs 'arm', 'j3' vs 'hand'",
+    ):
         joins.join(a, b, labels=["walk.bvh", "run.bvh"])
     with pytest.raises(MotionError, match="4 vs 3 joints"):
         joins.join(a, walker(10, j=3))
@@ -115,8 +122,16 @@ def test_join_drops_cmu_tpose_frames():
 @cache
 def walk_jump(transition=joins.DEFAULT_TRANSITION):
     out, (seam,) = joins.join_seams(cmu(WALK), cmu(JUMP), transition=transition)
-    return out, seam, joins.measure_join(out, seam.frame, sources=(cmu(WALK), cmu(JUMP)),
-                                         transition_frames=seam.transition_frames)
+    return (
+        out,
+        seam,
+        joins.measure_join(
+            out,
+            seam.frame,
+            sources=(cmu(WALK), cmu(JUMP)),
+            transition_frames=seam.transition_frames,
+        ),
+    )
 
 
 def test_walk_jump_root_continuous():
@@ -127,8 +142,9 @@ def test_walk_jump_root_continuous():
 def test_walk_jump_ground_speed_change_within_5_percent_of_walk_speed():
     out, seam, m = walk_jump()
     walk = cmu(WALK)[1:]
-    walk_speed = np.linalg.norm(np.diff(walk.root_positions[:, [0, 2]], axis=0),
-                                axis=1).mean() * walk.fps
+    walk_speed = (
+        np.linalg.norm(np.diff(walk.root_positions[:, [0, 2]], axis=0), axis=1).mean() * walk.fps
+    )
     assert m.mean_speed_before_seam == pytest.approx(walk_speed, rel=0.02)
     assert m.speed_change_seam <= 0.05 * walk_speed
     # windows straddling the fade's edges see the capture's own stride ripple: no
@@ -149,13 +165,16 @@ def test_walk_jump_hard_cut_is_caught_by_the_metrics():
     assert m.angvel_step_seam > m.angvel_step_inside_max
 
 
-@pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2),
-                                   (JUMP, WALK)])
+@pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2), (JUMP, WALK)])
 def test_other_real_joins_are_continuous(names):
     out, seams = joins.join_seams(*[cmu(n) for n in names])
     for seam, pair in zip(seams, zip(names, names[1:], strict=False), strict=True):
-        m = joins.measure_join(out, seam.frame, transition_frames=seam.transition_frames,
-                               sources=[cmu(n) for n in pair])
+        m = joins.measure_join(
+            out,
+            seam.frame,
+            transition_frames=seam.transition_frames,
+            sources=[cmu(n) for n in pair],
+        )
         assert m.root_step_seam <= m.root_step_inside_max
         assert m.speed_change_seam <= m.speed_change_inside_max
         assert m.facing_step_seam_deg < 2.0
@@ -170,15 +189,19 @@ def test_join_of_clip_at_other_fps_real():
     assert out.fps == walk.fps
     up = kinematics.resample(jump60, walk.fps)
     assert out.frames == walk.frames - 1 + up.frames - seam.transition_frames
-    m = joins.measure_join(out, seam.frame, transition_frames=seam.transition_frames,
-                           sources=[walk, up])
+    m = joins.measure_join(
+        out, seam.frame, transition_frames=seam.transition_frames, sources=[walk, up]
+    )
     assert m.facing_step_seam_deg < 2.0 and m.root_step_seam <= m.root_step_inside_max
 
 
 def test_measure_join_needs_frames_either_side():
     clip = walker(20)
-    with pytest.raises(MotionError, match=r"seam frame 19 with a 0-frame transition does not "
-                       r"leave 1 frames either side inside a 20-frame clip"):
+    with pytest.raises(
+        MotionError,
+        match=r"seam frame 19 with a 0-frame transition does not "
+        r"leave 1 frames either side inside a 20-frame clip",
+    ):
         joins.measure_join(clip, 19)
 
 
@@ -220,13 +243,16 @@ def test_blend_per_frame_weights():
     assert np.allclose(kinematics.heading(joins.blend([a, b], w)), np.linspace(0, 1, 10))
 
 
-@pytest.mark.parametrize("weights, message", [
-    ([0.5], r"expected 2 weights \(one per clip\) or an array \(10, 2\), got shape \(1,\)"),
-    ([0.5, -0.1], "weights must be >= 0, got -0.1"),
-    ([0.0, 0.0], "weights must not all be zero"),
-    ([np.nan, 1.0], "weights must be finite"),
-    ("ab", "weights must be numbers"),
-])
+@pytest.mark.parametrize(
+    "weights, message",
+    [
+        ([0.5], r"expected 2 weights \(one per clip\) or an array \(10, 2\), got shape \(1,\)"),
+        ([0.5, -0.1], "weights must be >= 0, got -0.1"),
+        ([0.0, 0.0], "weights must not all be zero"),
+        ([np.nan, 1.0], "weights must be finite"),
+        ("ab", "weights must be numbers"),
+    ],
+)
 def test_blend_rejects_bad_weights(weights, message):
     with pytest.raises(MotionError, match=message):
         joins.blend([walker(10), walker(10)], weights)
@@ -237,7 +263,7 @@ def test_blend_real_walk_and_run_stays_unit_and_between():
     out = joins.blend([walk, run], [0.3, 0.7])
     assert out.frames == run.frames
     assert np.allclose(np.linalg.norm(out.rotations, axis=-1), 1.0)
-    to_walk = quat.angle_between(out.rotations, walk.rotations[:run.frames])
+    to_walk = quat.angle_between(out.rotations, walk.rotations[: run.frames])
     to_run = quat.angle_between(out.rotations, run.rotations)
-    total = quat.angle_between(walk.rotations[:run.frames], run.rotations)
+    total = quat.angle_between(walk.rotations[: run.frames], run.rotations)
     assert np.all(to_walk + to_run <= total + 1e-6)  # on (or near) the geodesic

@@ -55,16 +55,20 @@ def test_fk_batched_equals_per_item_and_broadcasts():
 
 def test_fk_real_clip_matches_reference_loop():
     clip = cmu(WALK)[1:6]
-    grot, gpos = kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations,
-                                           clip.positions)
+    grot, gpos = kinematics.forward_kinematics(
+        clip.skeleton.parents, clip.rotations, clip.positions
+    )
     ref_rot, ref_pos = reference_fk(clip.skeleton.parents, clip.rotations, clip.positions)
     assert np.allclose(gpos, ref_pos, atol=1e-9)
     assert np.all(quat.angle_between(grot, ref_rot) < 1e-7)
 
 
 def test_fk_rejects_mismatched_shapes():
-    with pytest.raises(MotionError, match=r"expected rotations \(\.\.\., 3, 4\) and "
-                       r"positions \(\.\.\., 3, 3\), got \(2, 4, 4\)"):
+    with pytest.raises(
+        MotionError,
+        match=r"expected rotations \(\.\.\., 3, 4\) and "
+        r"positions \(\.\.\., 3, 3\), got \(2, 4, 4\)",
+    ):
         kinematics.forward_kinematics([-1, 0, 1], np.zeros((2, 4, 4)), np.zeros((2, 3, 3)))
 
 
@@ -89,8 +93,9 @@ def test_resample_of_constant_spin_is_exact():
     out = kinematics.resample(Clip(skel, rot, pos, 10.0), 25.0)
     t2 = np.arange(out.frames) / 25.0
     assert out.frames == 26
-    assert np.all(quat.angle_between(out.rotations[:, 0], kinematics.yaw_rotation(rate * t2))
-                  < 1e-9)
+    assert np.all(
+        quat.angle_between(out.rotations[:, 0], kinematics.yaw_rotation(rate * t2)) < 1e-9
+    )
     assert np.allclose(out.root_positions[:, 0], 3.0 * t2)
 
 
@@ -105,8 +110,11 @@ def test_trim_keeps_frames_in_range():
     assert out.frames == 11
     assert np.array_equal(out.positions, clip.positions[5:16])
     assert kinematics.trim(clip, 2.0).frames == 11
-    with pytest.raises(MotionError, match=r"trim: need 0 <= start <= end <= 3 s .* got "
-                       r"start 1 s, end 4 s"):
+    with pytest.raises(
+        MotionError,
+        match=r"trim: need 0 <= start <= end <= 3 s .* got "
+        r"start 1 s, end 4 s",
+    ):
         kinematics.trim(clip, 1.0, 4.0)
 
 
@@ -133,8 +141,9 @@ def test_height_and_units_of_cmu_and_scaled_skeletons():
     assert name == "cmu" and 1.3 < height * scale < 1.9
     # the rest-pose height is the standing height of the first real frame, near enough
     standing = kinematics.global_positions(cmu(JUMP)[1:2])[0]
-    assert np.ptp(standing[:, 1]) == pytest.approx(kinematics.rest_height(cmu(JUMP).skeleton),
-                                                   rel=0.15)
+    assert np.ptp(standing[:, 1]) == pytest.approx(
+        kinematics.rest_height(cmu(JUMP).skeleton), rel=0.15
+    )
     for unit, s in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)]:
         assert kinematics.detect_units(1.75 / s) == (unit, s)
     assert kinematics.detect_units(0.2) is None and kinematics.detect_units(0.0) is None

@@ -19,8 +19,9 @@ SMALL = ["--width", "320", "--height", "180", "--antialias", "1"]
 
 @pytest.fixture(scope="module")
 def renderer():
-    scene = with_overrides(load_scene(EXAMPLE), width=320, height=180, antialias=1,
-                           backend="osmesa")
+    scene = with_overrides(
+        load_scene(EXAMPLE), width=320, height=180, antialias=1, backend="osmesa"
+    )
     with SceneRenderer(scene) as r:
         yield r
 
@@ -47,8 +48,9 @@ def test_absent_agents_are_not_drawn(renderer):
 
 @pytest.mark.parametrize("kind", ["top_down", "orbit", "follow", "first_person"])
 def test_cameras(kind):
-    scene = with_overrides(load_scene(EXAMPLE), width=160, height=90, antialias=1,
-                           kind=kind, agent=1)
+    scene = with_overrides(
+        load_scene(EXAMPLE), width=160, height=90, antialias=1, kind=kind, agent=1
+    )
     with SceneRenderer(scene) as r:
         image = r.frame(r.frame_index(5.0))
     assert image.std() > 3  # something is in view, not a blank image
@@ -64,11 +66,24 @@ def test_render_cli_writes_a_real_mp4(tmp_path, capsys):
 
 
 def test_render_cli_png_folder_and_frame(tmp_path):
-    assert main(["render", str(EXAMPLE), "-o", f"{tmp_path}/frames/", "--start", "2",
-                 "--end", "2.2", *SMALL]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(EXAMPLE),
+                "-o",
+                f"{tmp_path}/frames/",
+                "--start",
+                "2",
+                "--end",
+                "2.2",
+                *SMALL,
+            ]
+        )
+        == 0
+    )
     assert len(list((tmp_path / "frames").glob("*.png"))) == 7
-    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(tmp_path / "f.png"),
-                 *SMALL]) == 0
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(tmp_path / "f.png"), *SMALL]) == 0
     assert read_png(tmp_path / "f.png").shape == (180, 320, 3)
 
 
@@ -99,8 +114,7 @@ def test_golden_frames(renderer, time):
 
 def test_cli_output_errors_are_one_line(tmp_path, capsys):
     missing = tmp_path / "no" / "such"
-    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"),
-                 *SMALL]) == 1
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"), *SMALL]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("replay: error: RenderError:") and "cannot write" in err
     assert len(err.splitlines()) == 1
@@ -116,15 +130,30 @@ def test_cli_refuses_to_replace_files_and_checks_times(tmp_path, capsys):
     assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(mine), *SMALL]) == 1
     assert "exists; pass --force" in capsys.readouterr().err
     assert mine.read_bytes() == b"not yours"
-    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(mine), "--force",
-                 *SMALL]) == 0
-    assert main(["frame", str(EXAMPLE), "--time", "100", "-o", str(tmp_path / "f.png"),
-                 *SMALL]) == 1
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(mine), "--force", *SMALL]) == 0
+    assert (
+        main(["frame", str(EXAMPLE), "--time", "100", "-o", str(tmp_path / "f.png"), *SMALL]) == 1
+    )
     assert "outside the log, which runs from 0 to" in capsys.readouterr().err
-    assert main(["frame", str(EXAMPLE), "--time", "nan", "-o", str(tmp_path / "f.png"),
-                 *SMALL]) == 1
-    assert main(["frame", str(EXAMPLE), "--time", "3", "--fps", "0", "-o",
-                 str(tmp_path / "f.png"), *SMALL]) == 1
+    assert (
+        main(["frame", str(EXAMPLE), "--time", "nan", "-o", str(tmp_path / "f.png"), *SMALL]) == 1
+    )
+    assert (
+        main(
+            [
+                "frame",
+                str(EXAMPLE),
+                "--time",
+                "3",
+                "--fps",
+                "0",
+                "-o",
+                str(tmp_path / "f.png"),
+                *SMALL,
+            ]
+        )
+        == 1
+    )
     assert "fps must be > 0" in capsys.readouterr().err
     frames = tmp_path / "frames"
     frames.mkdir()
@@ -143,8 +172,9 @@ def test_snapshot_options_are_checked(tmp_path, capsys):
     assert not (tmp_path / "none").exists()  # comparing creates nothing
 
 
-@pytest.mark.parametrize(("color", "skinning"), [("action", "linear"), ("speed", "linear"),
-                                                 ("id", "dual_quaternion")])
+@pytest.mark.parametrize(
+    ("color", "skinning"), [("action", "linear"), ("speed", "linear"), ("id", "dual_quaternion")]
+)
 def test_colour_modes_and_dual_quaternion_skinning(color, skinning):
     base = with_overrides(load_scene(EXAMPLE), width=160, height=90, antialias=1)
     scene = with_overrides(base, color=color, skinning=skinning)

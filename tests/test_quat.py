@@ -14,9 +14,11 @@ ORDERS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 
 finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
 angle_arrays = arrays(np.float64, st.tuples(st.integers(1, 8), st.just(3)), elements=finite)
-quat_arrays = arrays(np.float64, st.tuples(st.integers(1, 8), st.just(4)),
-                     elements=st.floats(-1.0, 1.0)).filter(
-    lambda q: np.all(np.linalg.norm(q, axis=-1) > 0.1)).map(quat.normalize)
+quat_arrays = (
+    arrays(np.float64, st.tuples(st.integers(1, 8), st.just(4)), elements=st.floats(-1.0, 1.0))
+    .filter(lambda q: np.all(np.linalg.norm(q, axis=-1) > 0.1))
+    .map(quat.normalize)
+)
 
 
 def same_rotation(a, b, tol=1e-9):
@@ -47,8 +49,9 @@ def test_from_euler_matches_scipy_intrinsic(order, angles):
 @pytest.mark.parametrize("order", ORDERS)
 def test_from_euler_degrees(order):
     angles = np.array([[10.0, -35.0, 170.0]])
-    assert np.allclose(quat.from_euler(angles, order, degrees=True),
-                       quat.from_euler(np.radians(angles), order))
+    assert np.allclose(
+        quat.from_euler(angles, order, degrees=True), quat.from_euler(np.radians(angles), order)
+    )
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -203,8 +206,9 @@ def test_log_blend_batched_equals_per_item():
 def test_log_blend_weights_are_normalised_and_validated():
     rng = np.random.default_rng(6)
     quats = random_quats(rng, 3)
-    assert np.allclose(quat.log_blend(quats, [2.0, 2.0, 4.0]),
-                       quat.log_blend(quats, [0.25, 0.25, 0.5]))
+    assert np.allclose(
+        quat.log_blend(quats, [2.0, 2.0, 4.0]), quat.log_blend(quats, [0.25, 0.25, 0.5])
+    )
     assert same_rotation(quat.log_blend(quats, [0.0, 1.0, 0.0]), quats[1])
     with pytest.raises(MotionError, match="one per input.*shape \\(2,\\)"):
         quat.log_blend(quats, [0.5, 0.5])

@@ -83,8 +83,7 @@ def top():
 @pytest.fixture(scope="module")
 def renderer(top):
     need_gl()
-    with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1,
-                  camera=top) as r:
+    with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1, camera=top) as r:
         yield r
 
 
@@ -139,8 +138,7 @@ def test_set_colors_recolours_next_frame(renderer, top):
 
 def test_set_colors_before_the_first_frame(top):
     need_gl()
-    with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1,
-                  camera=top) as gl:
+    with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1, camera=top) as gl:
         gl.set_colors((0.0, 1.0, 0.0))  # one colour for every vertex
         r, g, b = pixel(gl.render(placed((-2, 0), (3, 2))), top, (3, 2))
     assert g > 120 and r < 40 and b < 40, (r, g, b)
@@ -169,15 +167,25 @@ def test_no_vertices_redraws_the_last_frame(renderer, top):
 
 def test_first_frame_needs_vertices():
     need_gl()
-    with Renderer(None, FACES, COLORS, width=32, height=18, antialias=1) as r, pytest.raises(
-            RenderError, match=r"expected \(\d+, 3\) avatar vertices for the first frame"):
+    with (
+        Renderer(None, FACES, COLORS, width=32, height=18, antialias=1) as r,
+        pytest.raises(
+            RenderError, match=r"expected \(\d+, 3\) avatar vertices for the first frame"
+        ),
+    ):
         r.render()
 
 
 def test_building_only_and_background():
     need_gl()
-    with Renderer(floor_mesh(), width=W, height=H, antialias=1, background=(0, 0, 0),
-                  camera=Camera.looking_at((0, 1, 30), (0, 30, 0))) as r:
+    with Renderer(
+        floor_mesh(),
+        width=W,
+        height=H,
+        antialias=1,
+        background=(0, 0, 0),
+        camera=Camera.looking_at((0, 1, 30), (0, 30, 0)),
+    ) as r:
         assert r.n_vertices == 0
         img = r.render()
     assert (img == 0).all(), "camera looks at the empty sky: only background"
@@ -188,14 +196,16 @@ def test_antialiasing_smooths_edges(top):
     verts = placed((-2, 0), (3, 2))
     images = {}
     for aa in (1, 3):
-        with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=aa,
-                      camera=top) as r:
+        with Renderer(
+            floor_mesh(), FACES, COLORS, width=W, height=H, antialias=aa, camera=top
+        ) as r:
             images[aa] = r.render(verts).astype(int)
     assert images[3].shape == (H, W, 3)
     assert np.abs(images[3] - images[1]).mean() < 4, "same picture overall"
     # Along the capsule outlines supersampling creates in-between shades.
     assert len(np.unique(images[3].reshape(-1, 3), axis=0)) > len(
-        np.unique(images[1].reshape(-1, 3), axis=0))
+        np.unique(images[1].reshape(-1, 3), axis=0)
+    )
 
 
 def test_shadows_darken_the_floor_beside_an_avatar(top):
@@ -204,8 +214,17 @@ def test_shadows_darken_the_floor_beside_an_avatar(top):
     verts = placed((0, 0), (-4, 4))
     found = {}
     for shadows in (False, True):
-        with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1,
-                      camera=top, shadows=shadows, lighting=sun) as r:
+        with Renderer(
+            floor_mesh(),
+            FACES,
+            COLORS,
+            width=W,
+            height=H,
+            antialias=1,
+            camera=top,
+            shadows=shadows,
+            lighting=sun,
+        ) as r:
             found[shadows] = pixel(r.render(verts), top, (0.9, 0))
     assert found[True].sum() < found[False].sum() - 45, found
 
@@ -215,8 +234,7 @@ def test_perspective_camera_centres_its_target():
     ball = trimesh.creation.icosphere(subdivisions=2, radius=0.3)
     ball.apply_translation((2, 1, -3))
     cam = Camera.looking_at((6, 4, 5), (2, 1, -3), yfov=0.8)
-    with Renderer(ball, width=W, height=H, antialias=1, background=(0, 0, 0),
-                  camera=cam) as r:
+    with Renderer(ball, width=W, height=H, antialias=1, background=(0, 0, 0), camera=cam) as r:
         img = r.render()
     rows, cols = np.nonzero(img.sum(axis=2) > 30)
     assert abs(cols.mean() - W / 2) < 1.5 and abs(rows.mean() - H / 2) < 1.5
@@ -239,8 +257,11 @@ def test_look_at_is_a_rigid_pose_facing_the_target(xs):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(0.3, 4.0), st.lists(st.floats(-20, 20), min_size=3, max_size=3),
-       st.lists(st.floats(0.1, 30), min_size=3, max_size=3))
+@given(
+    st.floats(0.3, 4.0),
+    st.lists(st.floats(-20, 20), min_size=3, max_size=3),
+    st.lists(st.floats(0.1, 30), min_size=3, max_size=3),
+)
 def test_top_down_and_overview_frame_all_corners(aspect, lo, size):
     bounds = np.array([lo, np.add(lo, size)])
     corners = trimesh.bounds.corners(bounds)
@@ -254,8 +275,9 @@ def test_top_down_and_overview_frame_all_corners(aspect, lo, size):
 
 @pytest.mark.parametrize("factor", [1, 2, 3])
 def test_downsample_is_the_rounded_block_mean(factor):
-    image = np.random.default_rng(factor).integers(0, 256, (6 * factor, 8 * factor, 3),
-                                                   dtype=np.uint8)
+    image = np.random.default_rng(factor).integers(
+        0, 256, (6 * factor, 8 * factor, 3), dtype=np.uint8
+    )
     blocks = image.reshape(6, factor, 8, factor, 3).astype(int).sum(axis=(1, 3))
     expected = (blocks + factor**2 // 2) // factor**2
     got = downsample(image, factor)
@@ -345,8 +367,14 @@ def test_egl_backend_draws_the_same_scene(renderer, tmp_path):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-    done = subprocess.run([sys.executable, "-c", EGL_SCRIPT, str(tmp_path / "egl.npy")],
-                          cwd=root, env=env, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", EGL_SCRIPT, str(tmp_path / "egl.npy")],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.split() == ["egl"]
     egl = np.load(tmp_path / "egl.npy").astype(int)

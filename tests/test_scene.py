@@ -25,7 +25,9 @@ def test_bare_log_uses_the_defaults():
 
 
 def test_scene_file_settings(tmp_path):
-    path = write(tmp_path, f"""
+    path = write(
+        tmp_path,
+        f"""
 log = "{EXAMPLE}"
 catalog = "default"
 [animation]
@@ -33,7 +35,8 @@ fps = 24
 seed = 3
 [actions]
 hurry = "run"
-""")
+""",
+    )
     scene = load_scene(path)
     assert scene.animation.fps == 24 and scene.animation.seed == 3
     tracks, catalog, anim = scene_animation(scene)
@@ -41,25 +44,30 @@ hurry = "run"
     assert anim.options.fps == 24
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("logg = 'x'", "unknown key\\(s\\) logg; known:"),
-    ("catalog = 'x.toml'", "expected log = \"path/to/log\", found no log key"),
-    ("log = 'a'\nversion = 2", "scene version 2 unknown; this reader knows 1"),
-    ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
-    ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a number"),
-    ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
-    ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
-    ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),
-    ("log = 'a'\n[camera]\nyfov = 0", "\\[camera\\] yfov must be in \\(0, 180\\) degrees"),
-    ("log = 'a'\n[camera]\nkind = 'orbit'\norbit_seconds = 0", "orbit_seconds must be > 0"),
-    ("log = 'a'\n[camera]\neye = [1, 2]\ntarget = [0, 0, 0]\nkind = 'fixed'",
-     "eye must be \\[x, y, z\\] in metres"),
-    ("log = 'a'\n[render]\nbackground = 'white'", "background must be 3 numbers"),
-    ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
-    ("log = 'a'\n[building]\nup = 'x'", "up must be \"y\" or \"z\""),
-    ("log = 5", "expected log = \"path/to/log\", found 5"),
-    ("log = [", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("logg = 'x'", "unknown key\\(s\\) logg; known:"),
+        ("catalog = 'x.toml'", 'expected log = "path/to/log", found no log key'),
+        ("log = 'a'\nversion = 2", "scene version 2 unknown; this reader knows 1"),
+        ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
+        ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a number"),
+        ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
+        ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
+        ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),
+        ("log = 'a'\n[camera]\nyfov = 0", "\\[camera\\] yfov must be in \\(0, 180\\) degrees"),
+        ("log = 'a'\n[camera]\nkind = 'orbit'\norbit_seconds = 0", "orbit_seconds must be > 0"),
+        (
+            "log = 'a'\n[camera]\neye = [1, 2]\ntarget = [0, 0, 0]\nkind = 'fixed'",
+            "eye must be \\[x, y, z\\] in metres",
+        ),
+        ("log = 'a'\n[render]\nbackground = 'white'", "background must be 3 numbers"),
+        ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
+        ("log = 'a'\n[building]\nup = 'x'", 'up must be "y" or "z"'),
+        ("log = 5", 'expected log = "path/to/log", found 5'),
+        ("log = [", "not valid TOML"),
+    ],
+)
 def test_bad_scenes(tmp_path, text, message):
     with pytest.raises(SceneError, match=message):
         load_scene(write(tmp_path, text))
@@ -96,8 +104,10 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["grid.rlog", "network.rlog", "continuous.rlog",
-                                  "jupedsim_bottleneck.sqlite", "../demo.rlog"])
+@pytest.mark.parametrize(
+    "name",
+    ["grid.rlog", "network.rlog", "continuous.rlog", "jupedsim_bottleneck.sqlite", "../demo.rlog"],
+)
 def test_log_info_on_every_shipped_example(name, capsys):
     assert main(["log", "info", str(EXAMPLE.parent / name), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)

@@ -17,8 +17,10 @@ from replay.simlog import read_log
 from replay.simlog.tracks import Tracks
 
 EXAMPLES = ROOT / "scenes" / "examples"
-CATALOGS = {"cmu": ROOT / "assets" / "cmu_catalog.toml",
-            "default": ROOT / "assets" / "catalog.toml"}
+CATALOGS = {
+    "cmu": ROOT / "assets" / "cmu_catalog.toml",
+    "default": ROOT / "assets" / "catalog.toml",
+}
 
 
 @pytest.fixture(scope="module", params=sorted(CATALOGS))
@@ -40,8 +42,15 @@ def synthetic(actions, speeds, *, dt=0.1, vocabulary=("idle", "walk", "run", "cr
     x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * dt)])
     positions = np.stack([x, np.zeros_like(x)], axis=-1)[:, None, :]
     t = np.arange(len(speeds)) * dt
-    return Tracks(np.array([7]), t, positions, np.ones((len(t), 1), bool),
-                  np.asarray(actions, dtype=np.int16)[:, None], vocabulary, source="synthetic")
+    return Tracks(
+        np.array([7]),
+        t,
+        positions,
+        np.ones((len(t), 1), bool),
+        np.asarray(actions, dtype=np.int16)[:, None],
+        vocabulary,
+        source="synthetic",
+    )
 
 
 def check_targets(m, label, *, motion_quality=True):
@@ -70,8 +79,8 @@ def example_metrics(catalog, name):
 # is asserted to fail, so a fix shows up as an unexpected pass. See docs/animation.md.
 SKATING_MISSES = {
     ("default", "grid"): "seam steps 1311 vs the clips' 1102 deg/s per frame, from a "
-                         "crawler's hop (0 to 1.1 m/s in 0.3 s) right after it starts "
-                         "crawling: cell models hop a cell in one tick, then hold two",
+    "crawler's hop (0 to 1.1 m/s in 0.3 s) right after it starts "
+    "crawling: cell models hop a cell in one tick, then hold two",
 }
 
 
@@ -93,8 +102,10 @@ def test_known_skating_misses(case):
         require_mocap()
     m = example_metrics(load_catalog(CATALOGS[catalog]), name)
     if m.foot_skating <= m.source_foot_skating + 0.02 and m.seam_step_max <= m.clip_step_max:
-        pytest.fail(f"{case} now meets the skating target ({m.foot_skating:.3f} vs source "
-                    f"{m.source_foot_skating:.3f}): remove it from SKATING_MISSES")
+        pytest.fail(
+            f"{case} now meets the skating target ({m.foot_skating:.3f} vs source "
+            f"{m.source_foot_skating:.3f}): remove it from SKATING_MISSES"
+        )
     pytest.xfail(f"known limit, {SKATING_MISSES[case]}")
 
 
@@ -172,8 +183,15 @@ def test_agent_absent_at_the_start_holds_its_first_pose(catalog):
     tracks = synthetic([1] * 30, [1.2] * 30)
     valid = tracks.valid.copy()
     valid[:10] = False
-    late = Tracks(tracks.agent_ids, tracks.times, tracks.positions, valid, tracks.actions,
-                  tracks.vocabulary, source="late")
+    late = Tracks(
+        tracks.agent_ids,
+        tracks.times,
+        tracks.positions,
+        valid,
+        tracks.actions,
+        tracks.vocabulary,
+        source="late",
+    )
     anim = animate(late, catalog)
     clip = agent_clip(anim, 0)
     first = int(np.argmax(anim.valid[:, 0]))
@@ -203,8 +221,15 @@ def test_reentering_agent_faces_its_new_direction(catalog):
     x = np.where(t < 2, 1.2 * t, 2.4 - 1.2 * (t - 4))
     valid = (t < 2) | (t >= 4)
     positions = np.stack([x, np.zeros_like(x)], -1)[:, None]
-    tracks = Tracks(np.array([3]), t, positions, valid[:, None], np.ones((60, 1), np.int16),
-                    ("idle", "walk"), source="gap")
+    tracks = Tracks(
+        np.array([3]),
+        t,
+        positions,
+        valid[:, None],
+        np.ones((60, 1), np.int16),
+        ("idle", "walk"),
+        source="gap",
+    )
     anim = animate(tracks, catalog)
     back = anim.valid[:, 0] & (anim.times >= 4)
     assert np.allclose(np.degrees(anim.heading[back, 0]), -90.0, atol=2.0)
@@ -212,9 +237,15 @@ def test_reentering_agent_faces_its_new_direction(catalog):
 
 def test_variety_depends_on_the_agent_id_only(catalog):
     one = synthetic([1] * 30, [1.2] * 30)
-    two = Tracks(np.array([99, 7]), one.times, np.repeat(one.positions, 2, axis=1),
-                 np.ones((30, 2), bool), np.ones((30, 2), np.int16), one.vocabulary,
-                 source="two")
+    two = Tracks(
+        np.array([99, 7]),
+        one.times,
+        np.repeat(one.positions, 2, axis=1),
+        np.ones((30, 2), bool),
+        np.ones((30, 2), np.int16),
+        one.vocabulary,
+        source="two",
+    )
     a = animate(one, catalog).poses([5, 20])
     b = animate(two, catalog).poses([5, 20])
     assert np.allclose(a.rotations[:, 0], b.rotations[:, 1])
@@ -230,15 +261,26 @@ def test_an_agent_seen_at_one_tick_between_frames_gets_a_frame(catalog):
     tracks = synthetic([1] * 9, [1.0] * 9, dt=0.25)
     valid = np.zeros_like(tracks.valid)
     valid[3] = True  # t = 0.75 s lies between frames at 30 fps
-    once = Tracks(tracks.agent_ids, tracks.times, tracks.positions, valid, tracks.actions,
-                  tracks.vocabulary, source="once")
+    once = Tracks(
+        tracks.agent_ids,
+        tracks.times,
+        tracks.positions,
+        valid,
+        tracks.actions,
+        tracks.vocabulary,
+        source="once",
+    )
     assert animate(once, catalog).valid.sum() >= 1
 
 
-@pytest.mark.parametrize(("option", "message"), [
-    ({"fps": 0}, "fps must be > 0"), ({"transition": -1}, "transition must be >= 0"),
-    ({"walk_above": 0.01}, "walk_above .* must exceed idle_below"),
-])
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ({"fps": 0}, "fps must be > 0"),
+        ({"transition": -1}, "transition must be >= 0"),
+        ({"walk_above": 0.01}, "walk_above .* must exceed idle_below"),
+    ],
+)
 def test_animation_options_are_checked(option, message):
     with pytest.raises(ValueError, match=message):
         AnimationOptions(**option)
@@ -251,8 +293,15 @@ def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
     t = np.arange(n) * dt
     angle = 1.2 * t / 1.5
     x, y = 1.5 * np.sin(angle), 1.5 * (1.0 - np.cos(angle))
-    tracks = Tracks(np.array([1]), t, np.stack([x, y], -1)[:, None], np.ones((n, 1), bool),
-                    np.ones((n, 1), np.int16), ("idle", "walk"), source="corner")
+    tracks = Tracks(
+        np.array([1]),
+        t,
+        np.stack([x, y], -1)[:, None],
+        np.ones((n, 1), bool),
+        np.ones((n, 1), np.int16),
+        ("idle", "walk"),
+        source="corner",
+    )
     anim = animate(tracks, catalog)
     assert anim.foot_lock is not None
     fr = np.arange(anim.n_frames)

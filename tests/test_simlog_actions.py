@@ -81,19 +81,20 @@ def test_short_runs_are_absorbed_but_stretch_starts_kept():
     np.testing.assert_array_equal(out[:, 0], [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
     # After a gap the new stretch keeps its first (short) state.
     valid[5] = False
-    out = absorb_short(np.array([[1, 1, 1, 1, 1, 0, 2, 1, 1, 1]]).T, np.arange(10) * 0.1,
-                       valid, min_dwell=0.25)
+    out = absorb_short(
+        np.array([[1, 1, 1, 1, 1, 0, 2, 1, 1, 1]]).T, np.arange(10) * 0.1, valid, min_dwell=0.25
+    )
     assert out[6, 0] == 2
 
 
 def test_walk_run_walk_idle_sequence():
-    speeds = np.concatenate([np.zeros(20), np.full(30, 1.3), np.full(30, 3.5),
-                             np.full(30, 1.3), np.zeros(30)])
+    speeds = np.concatenate(
+        [np.zeros(20), np.full(30, 1.3), np.full(30, 3.5), np.full(30, 1.3), np.zeros(30)]
+    )
     times, pos = _path(speeds)
     actions = derive_actions(times, pos, np.ones((len(speeds), 1), bool))[:, 0]
     changes = np.flatnonzero(np.diff(actions)) + 1
-    assert [int(actions[0])] + [int(actions[c]) for c in changes] == [IDLE, WALK, RUN, WALK,
-                                                                       IDLE]
+    assert [int(actions[0])] + [int(actions[c]) for c in changes] == [IDLE, WALK, RUN, WALK, IDLE]
     assert np.all(np.abs(changes - [20, 50, 80, 110]) <= 6)  # within the 1 s window
 
 
@@ -106,12 +107,15 @@ def test_thresholds_are_settable():
     assert (derive_actions(times, pos, valid, thresholds=brisk) == RUN).all()
 
 
-@pytest.mark.parametrize(("kwargs", "message"), [
-    ({"walk_exit": 0.5}, r"each exit must not exceed its enter \(walk 0\.5 <= 0\.3"),
-    ({"run_exit": 0.2}, r"walk_enter \(0\.3\) must be below run_exit \(0\.2\)"),
-    ({"window": -1.0}, r"speed threshold window must be a number >= 0, got -1\.0"),
-    ({"min_dwell": float("nan")}, r"speed threshold min_dwell must be a number >= 0"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"walk_exit": 0.5}, r"each exit must not exceed its enter \(walk 0\.5 <= 0\.3"),
+        ({"run_exit": 0.2}, r"walk_enter \(0\.3\) must be below run_exit \(0\.2\)"),
+        ({"window": -1.0}, r"speed threshold window must be a number >= 0, got -1\.0"),
+        ({"min_dwell": float("nan")}, r"speed threshold min_dwell must be a number >= 0"),
+    ],
+)
 def test_bad_thresholds(kwargs, message):
     with pytest.raises(LogError, match=message):
         SpeedThresholds(**kwargs)
@@ -129,8 +133,8 @@ def test_batched_equals_per_agent_and_invalid_is_minus_one(seed, n_ticks, n_agen
     assert batched.dtype == np.int16
     assert ((batched == -1) == ~valid).all()
     for a in range(n_agents):
-        alone = derive_actions(times, pos[:, a:a + 1], valid[:, a:a + 1])
-        np.testing.assert_array_equal(batched[:, a:a + 1], alone)
+        alone = derive_actions(times, pos[:, a : a + 1], valid[:, a : a + 1])
+        np.testing.assert_array_equal(batched[:, a : a + 1], alone)
 
 
 def test_recorded_actions_are_kept():
@@ -170,8 +174,9 @@ def test_thresholds_from_a_scene_table():
     from pathlib import Path
 
     log = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "continuous.rlog"
-    slow = read_log(log, thresholds={"walk_enter": 5.0, "walk_exit": 4.0, "run_enter": 9.0,
-                                     "run_exit": 8.0})
+    slow = read_log(
+        log, thresholds={"walk_enter": 5.0, "walk_exit": 4.0, "run_enter": 9.0, "run_exit": 8.0}
+    )
     assert (slow.actions[slow.valid] == IDLE).all()
     with pytest.raises(LogError, match=r"unknown speed threshold\(s\) walk; known: min_dwell"):
         read_log(log, thresholds={"walk": 1.0})

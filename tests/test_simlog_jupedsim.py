@@ -60,8 +60,9 @@ def test_reads_a_real_run(runs, scenario):
     np.testing.assert_array_equal(tracks.positions[t, a], rows[:, 2:4])
     assert tracks.vocabulary == () and (tracks.actions == -1).all()
     assert tracks.geometry.walkable.equals(run.walkable)
-    inside = shapely.contains_xy(tracks.geometry.walkable.buffer(1e-6),
-                                 tracks.positions[tracks.valid])
+    inside = shapely.contains_xy(
+        tracks.geometry.walkable.buffer(1e-6), tracks.positions[tracks.valid]
+    )
     assert inside.all()
 
 
@@ -99,10 +100,14 @@ def test_bottleneck_agents_queue(runs):
 def test_version_1_file_read_without_modifying_it(runs, tmp_path):
     path = _copy(runs["room"], tmp_path)
     wkt = runs["room"].walkable.wkt
-    _edit(path, "DROP TABLE geometry", "DROP TABLE frame_data",
-          "CREATE TABLE geometry(wkt TEXT NOT NULL)",
-          f"INSERT INTO geometry VALUES('{wkt}')",
-          "UPDATE metadata SET value = '1' WHERE key = 'version'")
+    _edit(
+        path,
+        "DROP TABLE geometry",
+        "DROP TABLE frame_data",
+        "CREATE TABLE geometry(wkt TEXT NOT NULL)",
+        f"INSERT INTO geometry VALUES('{wkt}')",
+        "UPDATE metadata SET value = '1' WHERE key = 'version'",
+    )
     before = hashlib.sha256(path.read_bytes()).hexdigest()
     tracks = reader.read(path)
     assert hashlib.sha256(path.read_bytes()).hexdigest() == before
@@ -114,9 +119,12 @@ def test_version_1_file_read_without_modifying_it(runs, tmp_path):
 
 def test_version_3_file_without_orientation(runs, tmp_path):
     path = _copy(runs["bottleneck"], tmp_path)
-    _edit(path, "ALTER TABLE trajectory_data DROP COLUMN ori_x",
-          "ALTER TABLE trajectory_data DROP COLUMN ori_y",
-          "UPDATE metadata SET value = '3' WHERE key = 'version'")
+    _edit(
+        path,
+        "ALTER TABLE trajectory_data DROP COLUMN ori_x",
+        "ALTER TABLE trajectory_data DROP COLUMN ori_y",
+        "UPDATE metadata SET value = '3' WHERE key = 'version'",
+    )
     tracks = reader.read(path)
     expected = reader.read(runs["bottleneck"].path)
     assert tracks.metadata["schema_version"] == 3
@@ -131,27 +139,44 @@ def test_several_geometries_are_united(runs, tmp_path):
     assert walkable.area == pytest.approx(48 + 4)
 
 
-@pytest.mark.parametrize(("sql", "message"), [
-    ("UPDATE metadata SET value = '9' WHERE key = 'version'",
-     r"^copy\.sqlite: schema version 9 is newer than this reader \(1-3\)$"),
-    ("UPDATE metadata SET value = '0' WHERE key = 'version'",
-     r"schema version 0 is unknown; this reader knows 1-3"),
-    ("UPDATE metadata SET value = 'two' WHERE key = 'version'",
-     r"metadata version 'two' is not an integer"),
-    ("DELETE FROM metadata WHERE key = 'version'", r"metadata has no 'version'"),
-    ("DELETE FROM metadata WHERE key = 'fps'", r"metadata has no 'fps'"),
-    ("UPDATE metadata SET value = '-10' WHERE key = 'fps'",
-     r"metadata fps is '-10'; expected a positive number"),
-    ("UPDATE trajectory_data SET pos_x = 'abc' WHERE rowid = 17",
-     r"^copy\.sqlite: trajectory_data row 17: expected a number in pos_x, got 'abc'$"),
-    ("UPDATE trajectory_data SET frame = 2.5 WHERE rowid = 5",
-     r"^copy\.sqlite:5: expected an integer tick, got 2\.5$"),
-    ("INSERT INTO trajectory_data SELECT * FROM trajectory_data WHERE rowid = 3",
-     r"^copy\.sqlite:\d+: agent \d+ appears twice at tick 0 \(also at line 3\)"),
-    ("UPDATE geometry SET wkt = 'POLYGON ((0 0, 1'", r"geometry row 1: expected WKT"),
-    ("DELETE FROM trajectory_data", r"trajectory_data is empty"),
-    ("DROP TABLE metadata", r"no table 'metadata'; expected a JuPedSim trajectory file"),
-])
+@pytest.mark.parametrize(
+    ("sql", "message"),
+    [
+        (
+            "UPDATE metadata SET value = '9' WHERE key = 'version'",
+            r"^copy\.sqlite: schema version 9 is newer than this reader \(1-3\)$",
+        ),
+        (
+            "UPDATE metadata SET value = '0' WHERE key = 'version'",
+            r"schema version 0 is unknown; this reader knows 1-3",
+        ),
+        (
+            "UPDATE metadata SET value = 'two' WHERE key = 'version'",
+            r"metadata version 'two' is not an integer",
+        ),
+        ("DELETE FROM metadata WHERE key = 'version'", r"metadata has no 'version'"),
+        ("DELETE FROM metadata WHERE key = 'fps'", r"metadata has no 'fps'"),
+        (
+            "UPDATE metadata SET value = '-10' WHERE key = 'fps'",
+            r"metadata fps is '-10'; expected a positive number",
+        ),
+        (
+            "UPDATE trajectory_data SET pos_x = 'abc' WHERE rowid = 17",
+            r"^copy\.sqlite: trajectory_data row 17: expected a number in pos_x, got 'abc'$",
+        ),
+        (
+            "UPDATE trajectory_data SET frame = 2.5 WHERE rowid = 5",
+            r"^copy\.sqlite:5: expected an integer tick, got 2\.5$",
+        ),
+        (
+            "INSERT INTO trajectory_data SELECT * FROM trajectory_data WHERE rowid = 3",
+            r"^copy\.sqlite:\d+: agent \d+ appears twice at tick 0 \(also at line 3\)",
+        ),
+        ("UPDATE geometry SET wkt = 'POLYGON ((0 0, 1'", r"geometry row 1: expected WKT"),
+        ("DELETE FROM trajectory_data", r"trajectory_data is empty"),
+        ("DROP TABLE metadata", r"no table 'metadata'; expected a JuPedSim trajectory file"),
+    ],
+)
 def test_bad_files(runs, tmp_path, sql, message):
     path = _copy(runs["room"], tmp_path)
     _edit(path, sql)
@@ -162,8 +187,11 @@ def test_bad_files(runs, tmp_path, sql, message):
 def test_missing_column(runs, tmp_path):
     path = _copy(runs["room"], tmp_path)
     _edit(path, "ALTER TABLE trajectory_data RENAME COLUMN pos_y TO y")
-    with pytest.raises(LogError, match=r"trajectory_data has no column pos_y; expected frame, "
-                       r"id, pos_x, pos_y \(found frame, id, pos_x, y, ori_x, ori_y\)"):
+    with pytest.raises(
+        LogError,
+        match=r"trajectory_data has no column pos_y; expected frame, "
+        r"id, pos_x, pos_y \(found frame, id, pos_x, y, ori_x, ori_y\)",
+    ):
         reader.read(path)
 
 

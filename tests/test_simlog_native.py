@@ -53,6 +53,7 @@ def assert_same_tracks(a: Tracks, b: Tracks) -> None:
 
 # ---------------------------------------------------------------- the shipped examples
 
+
 def test_grid_example_places_agents_at_cell_centres():
     tracks = _read_quiet(EXAMPLES / "grid.rlog")
     grid = tracks.geometry.grid
@@ -105,26 +106,47 @@ def test_examples_are_detected_as_native(name):
 
 BAD = [
     ("native_missing_column.rlog", r"native_missing_column\.rlog:6: missing column\(s\) row"),
-    ("native_non_numeric.rlog", r"native_non_numeric\.rlog:6: column 'y': expected a number, "
-                                r"got 'abc'"),
+    (
+        "native_non_numeric.rlog",
+        r"native_non_numeric\.rlog:6: column 'y': expected a number, "
+        r"got 'abc'",
+    ),
     ("native_non_integer.rlog", r":6: column 'agent': expected an integer, got '1\.5'"),
-    ("native_field_count.rlog", r":6: expected 4 comma-separated fields \(tick,agent,x,y\), "
-                                r"got 3"),
-    ("native_tick_backwards.rlog", r":8: tick 1 comes after tick 2; expected ticks in "
-                                   r"increasing order"),
+    (
+        "native_field_count.rlog",
+        r":6: expected 4 comma-separated fields \(tick,agent,x,y\), "
+        r"got 3",
+    ),
+    (
+        "native_tick_backwards.rlog",
+        r":8: tick 1 comes after tick 2; expected ticks in "
+        r"increasing order",
+    ),
     ("native_duplicate.rlog", r":8: agent 1 appears twice at tick 1 \(also at line 7\)"),
-    ("native_outside_grid.rlog", r":9: cell \(4, 2\) is outside the grid; expected col 0-3, "
-                                 r"row 0-2"),
+    (
+        "native_outside_grid.rlog",
+        r":9: cell \(4, 2\) is outside the grid; expected col 0-3, "
+        r"row 0-2",
+    ),
     ("native_unknown_node.rlog", r":11: node 'kitchen' is not declared; known: room, door, hall"),
     ("native_unknown_edge.rlog", r":10: no edge door - hall in the header"),
-    ("native_bad_fraction.rlog", r":9: column 'fraction': expected a number from 0 to 1, "
-                                 r"got '1\.5'"),
+    (
+        "native_bad_fraction.rlog",
+        r":9: column 'fraction': expected a number from 0 to 1, "
+        r"got '1\.5'",
+    ),
     ("native_unknown_key.rlog", r":3: unknown header key 'tik'; known: space, tick"),
     ("native_header_no_colon.rlog", r":3: expected '# key: value'"),
-    ("native_newer_version.rlog", r":1: replay-log version 7 is newer than this reader "
-                                  r"\(knows 1\)"),
-    ("native_unknown_space.rlog", r":2: space 'hexagons' is unknown; expected one of grid, "
-                                  r"network, continuous"),
+    (
+        "native_newer_version.rlog",
+        r":1: replay-log version 7 is newer than this reader "
+        r"\(knows 1\)",
+    ),
+    (
+        "native_unknown_space.rlog",
+        r":2: space 'hexagons' is unknown; expected one of grid, "
+        r"network, continuous",
+    ),
     ("native_no_space.rlog", r"missing header line '# space: \.\.\.'"),
     ("native_no_tick.rlog", r"no time step; expected a '# tick: SECONDS' header line"),
     ("native_unknown_column.rlog", r":4: unknown column 'speed' for space continuous"),
@@ -147,8 +169,11 @@ def test_every_native_fixture_is_covered():
 
 
 def test_truncated_file_reads_whole_lines_then_warns():
-    with pytest.warns(LogWarning, match=r"native_truncated\.rlog:10: file ends mid-line.*"
-                                        r"read it up to line 9"):
+    with pytest.warns(
+        LogWarning,
+        match=r"native_truncated\.rlog:10: file ends mid-line.*"
+        r"read it up to line 9",
+    ):
         tracks = read_log(DATA / "native_truncated.rlog")
     assert tracks.valid.sum() == 5 and tracks.n_ticks == 3
     assert not tracks.valid[2, 1]
@@ -162,8 +187,11 @@ def test_cut_final_line_with_newline_is_an_error_not_a_truncation(tmp_path):
 
 
 def test_teleport_warns_naming_agent_and_tick():
-    with pytest.warns(LogWarning, match=r"1 jump\(s\) faster than 10 m/s: agent 1 at tick 2 "
-                                        r"\(t=0\.2 s\) moved 5\.00 m in 0\.1 s"):
+    with pytest.warns(
+        LogWarning,
+        match=r"1 jump\(s\) faster than 10 m/s: agent 1 at tick 2 "
+        r"\(t=0\.2 s\) moved 5\.00 m in 0\.1 s",
+    ):
         read_log(DATA / "native_teleport.rlog")
     with warnings.catch_warnings():
         warnings.simplefilter("error", LogWarning)
@@ -171,13 +199,19 @@ def test_teleport_warns_naming_agent_and_tick():
 
 
 def test_unknown_format_and_unrecognised_file(tmp_path):
-    with pytest.raises(LogError, match=r"unknown log format 'csv'; known formats: native, "
-                                       r"jupedsim"):
+    with pytest.raises(
+        LogError,
+        match=r"unknown log format 'csv'; known formats: native, "
+        r"jupedsim",
+    ):
         read_log(EXAMPLES / "grid.rlog", format="csv")
     junk = tmp_path / "notes.txt"
     junk.write_text("shopping list\neggs\n")
-    with pytest.raises(LogError, match=r"notes\.txt: not a simulation log .*known formats: "
-                                       r"native, jupedsim, jpscore, vadere, pedpy"):
+    with pytest.raises(
+        LogError,
+        match=r"notes\.txt: not a simulation log .*known formats: "
+        r"native, jupedsim, jpscore, vadere, pedpy",
+    ):
         read_log(junk)
     with pytest.raises(LogError, match=r"missing\.rlog: no such file"):
         read_log(tmp_path / "missing.rlog")
@@ -197,6 +231,7 @@ def test_misspelt_reader_option_is_a_log_error():
 
 # ---------------------------------------------------------------- format details
 
+
 def _write(tmp_path, text: str, name="t.rlog") -> Path:
     path = tmp_path / name
     path.write_text(text)
@@ -204,10 +239,13 @@ def _write(tmp_path, text: str, name="t.rlog") -> Path:
 
 
 def test_comments_blank_lines_spaces_and_time_column(tmp_path):
-    path = _write(tmp_path, "# replay-log 1\n## about this run\n# space: continuous\n"
-                            "# x-model: my-ca 2.1\n\n tick , agent , x , y , time , action\n"
-                            "0,1,0.0,0.0,0.0, walk\n## mid-file comment\n\n"
-                            "3,1,0.5,0.0,0.25,walk \n3,2,1,1,0.25,run\n")
+    path = _write(
+        tmp_path,
+        "# replay-log 1\n## about this run\n# space: continuous\n"
+        "# x-model: my-ca 2.1\n\n tick , agent , x , y , time , action\n"
+        "0,1,0.0,0.0,0.0, walk\n## mid-file comment\n\n"
+        "3,1,0.5,0.0,0.25,walk \n3,2,1,1,0.25,run\n",
+    )
     tracks = _read_quiet(path)
     np.testing.assert_array_equal(tracks.times, [0.0, 0.25])
     assert tracks.vocabulary == ("run", "walk")
@@ -224,8 +262,9 @@ def test_results_do_not_depend_on_chunk_size():
 
 def test_truncation_found_when_lines_fill_chunks_exactly(tmp_path):
     rows = "".join(f"{t},1,{t / 10},0\n" for t in range(8)) + "8,1,0."
-    path = _write(tmp_path, "# replay-log 1\n# space: continuous\n# tick: 0.1\n"
-                            "tick,agent,x,y\n" + rows)
+    path = _write(
+        tmp_path, "# replay-log 1\n# space: continuous\n# tick: 0.1\ntick,agent,x,y\n" + rows
+    )
     for chunk in (3, 9, 100):
         with pytest.warns(LogWarning, match="file ends mid-line"):
             tracks = native.read(path, chunk_lines=chunk)
@@ -234,33 +273,46 @@ def test_truncation_found_when_lines_fill_chunks_exactly(tmp_path):
 
 def test_grid_header_rectangles_and_errors(tmp_path):
     head = "# replay-log 1\n# space: grid\n# tick: 1\n# cell: 1\n# origin: 10 20\n# grid: 4 3\n"
-    path = _write(tmp_path, head + "# blocked: 0 0 3 0\n# blocked: 2 2\n# exit: 3 1\n"
-                                   "tick,agent,col,row\n0,7,1,1\n")
+    path = _write(
+        tmp_path,
+        head + "# blocked: 0 0 3 0\n# blocked: 2 2\n# exit: 3 1\ntick,agent,col,row\n0,7,1,1\n",
+    )
     tracks = _read_quiet(path)
     assert tracks.geometry.grid.blocked.sum() == 5
     np.testing.assert_array_equal(tracks.positions[0, 0], [11.5, 21.5])
     bad = _write(tmp_path, head + "# blocked: 0 0 4 0\ntick,agent,col,row\n0,7,1,1\n", "b.rlog")
     with pytest.raises(LogError, match=r"b\.rlog:7: blocked: cells '0 0 4 0' are outside"):
         read_log(bad)
-    bad = _write(tmp_path, head.replace("# grid: 4 3\n", "") + "tick,agent,col,row\n0,7,1,1\n",
-                 "c.rlog")
+    bad = _write(
+        tmp_path, head.replace("# grid: 4 3\n", "") + "tick,agent,col,row\n0,7,1,1\n", "c.rlog"
+    )
     with pytest.raises(LogError, match=r"c\.rlog:4: 'cell' without 'grid'"):
         read_log(bad)
 
 
 def test_header_key_twice_and_edge_to_unknown_node(tmp_path):
-    path = _write(tmp_path, "# replay-log 1\n# space: continuous\n# tick: 1\n# tick: 2\n"
-                            "tick,agent,x,y\n0,1,0,0\n")
-    with pytest.raises(LogError, match=r"t\.rlog:4: header key 'tick' given twice "
-                                       r"\(first on line 3\)"):
+    path = _write(
+        tmp_path,
+        "# replay-log 1\n# space: continuous\n# tick: 1\n# tick: 2\ntick,agent,x,y\n0,1,0,0\n",
+    )
+    with pytest.raises(
+        LogError,
+        match=r"t\.rlog:4: header key 'tick' given twice "
+        r"\(first on line 3\)",
+    ):
         read_log(path)
-    path = _write(tmp_path, "# replay-log 1\n# space: network\n# tick: 1\n# node: a 0 0\n"
-                            "# edge: a b\ntick,agent,node\n0,1,a\n", "n.rlog")
+    path = _write(
+        tmp_path,
+        "# replay-log 1\n# space: network\n# tick: 1\n# node: a 0 0\n"
+        "# edge: a b\ntick,agent,node\n0,1,a\n",
+        "n.rlog",
+    )
     with pytest.raises(LogError, match=r"n\.rlog:5: edge names unknown node 'b'"):
         read_log(path)
 
 
 # ---------------------------------------------------------------- writer round trips
+
 
 @pytest.mark.parametrize("name", ["grid", "network", "continuous"])
 def test_examples_round_trip_through_the_writer(name, tmp_path):
@@ -286,27 +338,47 @@ def _synthetic(rng, n_ticks, n_agents, *, uneven=False, levels=False) -> Tracks:
     vocab = ("walk", "run", "crouch")
     actions = np.where(valid, rng.integers(0, 3, valid.shape), -1).astype(np.int16)
     lev = np.where(valid, rng.integers(-1, 3, valid.shape), -1) if levels else None
-    return Tracks(np.arange(n_agents, dtype=np.int64) * 3 + 1, times, pos, valid, actions,
-                  vocab, levels=lev, geometry=Geometry(walkable=shapely.box(-100, -100, 100, 100)),
-                  source="synthetic", format="test")
+    return Tracks(
+        np.arange(n_agents, dtype=np.int64) * 3 + 1,
+        times,
+        pos,
+        valid,
+        actions,
+        vocab,
+        levels=lev,
+        geometry=Geometry(walkable=shapely.box(-100, -100, 100, 100)),
+        source="synthetic",
+        format="test",
+    )
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), n_ticks=st.integers(1, 12), n_agents=st.integers(1, 6),
-       uneven=st.booleans(), levels=st.booleans())
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_ticks=st.integers(1, 12),
+    n_agents=st.integers(1, 6),
+    uneven=st.booleans(),
+    levels=st.booleans(),
+)
 def test_any_tracks_round_trip_exactly(tmp_path_factory, seed, n_ticks, n_agents, uneven, levels):
-    tracks = _synthetic(np.random.default_rng(seed), n_ticks, n_agents, uneven=uneven,
-                        levels=levels)
+    tracks = _synthetic(
+        np.random.default_rng(seed), n_ticks, n_agents, uneven=uneven, levels=levels
+    )
     path = tmp_path_factory.mktemp("rt") / "rt.rlog"
     write_native(path, tracks)
     again = native.read(path)
     # Drop ticks with no valid agent: a row-based log cannot record them.
     keep = tracks.valid.any(axis=1)
     used = tracks.valid.any(axis=0)
-    expected = replace(tracks, times=tracks.times[keep], positions=tracks.positions[keep][:, used],
-                       valid=tracks.valid[keep][:, used], actions=tracks.actions[keep][:, used],
-                       agent_ids=tracks.agent_ids[used],
-                       levels=None if tracks.levels is None else tracks.levels[keep][:, used])
+    expected = replace(
+        tracks,
+        times=tracks.times[keep],
+        positions=tracks.positions[keep][:, used],
+        valid=tracks.valid[keep][:, used],
+        actions=tracks.actions[keep][:, used],
+        agent_ids=tracks.agent_ids[used],
+        levels=None if tracks.levels is None else tracks.levels[keep][:, used],
+    )
     assert_same_tracks(expected, again)
 
 
@@ -320,6 +392,7 @@ def test_writer_refuses_words_it_cannot_write(tmp_path):
 
 # ---------------------------------------------------------------- streaming memory
 
+
 def test_reader_needs_its_arrays_and_one_chunk_not_python_objects(tmp_path):
     n_agents, n_ticks, chunk = 200, 1000, 1024  # 200,000 rows
     rng = np.random.default_rng(0)
@@ -329,8 +402,10 @@ def test_reader_needs_its_arrays_and_one_chunk_not_python_objects(tmp_path):
     path = tmp_path / "big.rlog"
     with open(path, "w") as fh:
         fh.write("# replay-log 1\n# space: continuous\n# tick: 0.1\ntick,agent,x,y,action\n")
-        fh.writelines(f"{t},{a},{x:.3f},{y:.3f},walk\n"
-                      for t, a, (x, y) in zip(ticks, agents, xy, strict=True))
+        fh.writelines(
+            f"{t},{a},{x:.3f},{y:.3f},walk\n"
+            for t, a, (x, y) in zip(ticks, agents, xy, strict=True)
+        )
     tracemalloc.start()
     try:
         tracks = native.read(path, chunk_lines=chunk)
@@ -349,8 +424,11 @@ def test_reader_needs_its_arrays_and_one_chunk_not_python_objects(tmp_path):
 
 def test_duplicate_found_across_chunk_boundaries():
     for chunk in (1, 2, 3):
-        with pytest.raises(LogError, match=r"native_duplicate\.rlog:8: agent 1 appears twice "
-                                           r"at tick 1 \(also at line 7\)"):
+        with pytest.raises(
+            LogError,
+            match=r"native_duplicate\.rlog:8: agent 1 appears twice "
+            r"at tick 1 \(also at line 7\)",
+        ):
             native.read(DATA / "native_duplicate.rlog", chunk_lines=chunk)
 
 
@@ -382,13 +460,21 @@ def test_the_ten_lines_in_the_docs_write_a_readable_log(tmp_path, monkeypatch):
 
 # ---------------------------------------------------------------- plausibility (every format)
 
+
 def _line_tracks(x, valid=None, ids=None) -> Tracks:
     x = np.asarray(x, dtype=float)
     n_ticks, n_agents = x.shape
     valid = np.ones(x.shape, bool) if valid is None else valid
     pos = np.where(valid[..., None], np.stack([x, np.zeros_like(x)], -1), np.nan)
-    return Tracks(np.arange(n_agents) + 1 if ids is None else ids, np.arange(n_ticks) * 0.5,
-                  pos, valid, np.where(valid, 0, -1).astype(np.int16), ("walk",), source="x.log")
+    return Tracks(
+        np.arange(n_agents) + 1 if ids is None else ids,
+        np.arange(n_ticks) * 0.5,
+        pos,
+        valid,
+        np.where(valid, 0, -1).astype(np.int16),
+        ("walk",),
+        source="x.log",
+    )
 
 
 def test_a_gap_is_not_a_teleport():
@@ -404,8 +490,11 @@ def test_many_teleports_are_summarised():
     from replay.simlog.validate import warn_teleports
 
     x = np.tile((np.arange(10) % 2 * 20.0)[:, None], (1, 2))  # 20 m jumps every 0.5 s
-    with pytest.warns(LogWarning, match=r"x\.log: 18 jump\(s\) faster than 10 m/s: agent 1 at "
-                                        r"tick 1 .* and 13 more$"):
+    with pytest.warns(
+        LogWarning,
+        match=r"x\.log: 18 jump\(s\) faster than 10 m/s: agent 1 at "
+        r"tick 1 .* and 13 more$",
+    ):
         assert warn_teleports(_line_tracks(x)) == 18
     with pytest.raises(LogError, match=r"max_speed must be a positive number of m/s, got 0"):
         warn_teleports(_line_tracks(x), max_speed=0)
@@ -451,15 +540,24 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch
 @pytest.mark.parametrize("length", [15, 16, 17, 63])
 def test_long_words_are_not_cut(tmp_path, length):
     word = "w" * (length - 1) + "z"
-    path = _write(tmp_path, "# replay-log 1\n# space: continuous\n# tick: 1\n"
-                            f"tick,agent,x,y,action\n0,1,0,0,walk\n1,1,0.5,0,{word}\n")
+    path = _write(
+        tmp_path,
+        "# replay-log 1\n# space: continuous\n# tick: 1\n"
+        f"tick,agent,x,y,action\n0,1,0,0,walk\n1,1,0.5,0,{word}\n",
+    )
     assert native.read(path, chunk_lines=1).vocabulary == tuple(sorted(("walk", word)))
     assert native.read(path).vocabulary == tuple(sorted(("walk", word)))
 
 
 def test_too_long_word_is_an_error(tmp_path):
-    path = _write(tmp_path, "# replay-log 1\n# space: continuous\n# tick: 1\n"
-                            f"tick,agent,x,y,action\n0,1,0,0,{'w' * 64}\n")
-    with pytest.raises(LogError, match=r"t\.rlog:5: column 'action': expected a word, got more "
-                                       r"than 63 characters"):
+    path = _write(
+        tmp_path,
+        "# replay-log 1\n# space: continuous\n# tick: 1\n"
+        f"tick,agent,x,y,action\n0,1,0,0,{'w' * 64}\n",
+    )
+    with pytest.raises(
+        LogError,
+        match=r"t\.rlog:5: column 'action': expected a word, got more "
+        r"than 63 characters",
+    ):
         native.read(path)

@@ -44,10 +44,14 @@ def _check_corridor(tracks):
 # --- sniffing: each reader knows its own files and no other reader's -----------------
 
 SNIFF_CASES = {
-    "jpscore_corridor.txt": jpscore, "jpscore_cm.txt": jpscore,
+    "jpscore_corridor.txt": jpscore,
+    "jpscore_cm.txt": jpscore,
     "vadere_corridor/postvis.traj": vadere,
-    "pedpy_corridor.csv": pedpy, "pedpy_cm_spaces.txt": pedpy, "pedpy_semicolon.csv": pedpy,
-    "pedpy_missing_column.csv": pedpy, "vadere_missing_column.traj": vadere,
+    "pedpy_corridor.csv": pedpy,
+    "pedpy_cm_spaces.txt": pedpy,
+    "pedpy_semicolon.csv": pedpy,
+    "pedpy_missing_column.csv": pedpy,
+    "vadere_missing_column.traj": vadere,
     "vadere_corridor/corridor.scenario": None,
 }
 
@@ -60,6 +64,7 @@ def test_sniff(name):
 
 
 # --- jpscore -------------------------------------------------------------------------
+
 
 def test_jpscore_corridor():
     tracks = jpscore.read(DATA / "jpscore_corridor.txt")
@@ -81,8 +86,9 @@ def test_jpscore_split_parts_are_joined_in_count_order():
     assert tracks.metadata["parts"] == ["jpscore_split.txt", "jpscore_split_1.txt"]
     globbed = jpscore.read(DATA / "jpscore_split.txt", parts="jpscore_split*.txt")
     np.testing.assert_array_equal(globbed.positions, tracks.positions)
-    listed = jpscore.read(DATA / "jpscore_split.txt",
-                          parts=[DATA / "jpscore_split_1.txt", DATA / "jpscore_split.txt"])
+    listed = jpscore.read(
+        DATA / "jpscore_split.txt", parts=[DATA / "jpscore_split_1.txt", DATA / "jpscore_split.txt"]
+    )
     np.testing.assert_array_equal(listed.positions, tracks.positions)  # ordered by #count
     first = jpscore.read(DATA / "jpscore_split.txt", parts=[DATA / "jpscore_split.txt"])
     assert first.n_ticks == 8
@@ -100,31 +106,55 @@ def test_jpscore_parts_that_overlap(tmp_path):
 def test_jpscore_fps_option_and_missing_framerate():
     tracks = jpscore.read(DATA / "jpscore_no_framerate.txt", fps=16)
     np.testing.assert_allclose(tracks.times, np.arange(4) / 16)
-    with pytest.raises(LogError, match=r"^jpscore_no_framerate\.txt: no '#framerate: <frames "
-                       r"per second>' line in the header; add one or pass fps="):
+    with pytest.raises(
+        LogError,
+        match=r"^jpscore_no_framerate\.txt: no '#framerate: <frames "
+        r"per second>' line in the header; add one or pass fps=",
+    ):
         jpscore.read(DATA / "jpscore_no_framerate.txt")
 
 
-@pytest.mark.parametrize(("name", "message"), [
-    ("jpscore_bad_number.txt", r"^jpscore_bad_number\.txt:18: expected a number for X, "
-     r"got '0\.6S'$"),
-    ("jpscore_backwards.txt", r"^jpscore_backwards\.txt:21: frame 0 comes after frame "
-     r"2 for agent 1; expected frames in increasing order$"),
-    ("jpscore_duplicate.txt", r"^jpscore_duplicate\.txt:19: agent 2 appears twice at tick 1 "
-     r"\(also at line 18\)"),
-    ("jpscore_missing_column.txt", r"^jpscore_missing_column\.txt: no column Y in the column "
-     r"header \(id fr x z a b angle color\)"),
-    ("jpscore_short_line.txt", r"^jpscore_short_line\.txt:17: expected at least 4 fields, "
-     r"got 3"),
-])
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "jpscore_bad_number.txt",
+            r"^jpscore_bad_number\.txt:18: expected a number for X, "
+            r"got '0\.6S'$",
+        ),
+        (
+            "jpscore_backwards.txt",
+            r"^jpscore_backwards\.txt:21: frame 0 comes after frame "
+            r"2 for agent 1; expected frames in increasing order$",
+        ),
+        (
+            "jpscore_duplicate.txt",
+            r"^jpscore_duplicate\.txt:19: agent 2 appears twice at tick 1 "
+            r"\(also at line 18\)",
+        ),
+        (
+            "jpscore_missing_column.txt",
+            r"^jpscore_missing_column\.txt: no column Y in the column "
+            r"header \(id fr x z a b angle color\)",
+        ),
+        (
+            "jpscore_short_line.txt",
+            r"^jpscore_short_line\.txt:17: expected at least 4 fields, "
+            r"got 3",
+        ),
+    ],
+)
 def test_jpscore_bad_files(name, message):
     with pytest.raises(LogError, match=message):
         jpscore.read(DATA / name)
 
 
 def test_jpscore_truncated_reads_whole_lines_and_warns():
-    with pytest.warns(LogWarning, match=r"^jpscore_truncated\.txt:22: file ends mid-line "
-                      r"\(expected 9 fields, got 6\); read the 7 whole rows before it$"):
+    with pytest.warns(
+        LogWarning,
+        match=r"^jpscore_truncated\.txt:22: file ends mid-line "
+        r"\(expected 9 fields, got 6\); read the 7 whole rows before it$",
+    ):
         tracks = jpscore.read(DATA / "jpscore_truncated.txt")
     assert tracks.valid.sum() == 7 and tracks.n_ticks == 4
 
@@ -136,8 +166,10 @@ def test_jpscore_unknown_unit():
 
 # --- PedPy-style tables --------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["pedpy_corridor.csv", "pedpy_cm_spaces.txt",
-                                  "pedpy_semicolon.csv"])
+
+@pytest.mark.parametrize(
+    "name", ["pedpy_corridor.csv", "pedpy_cm_spaces.txt", "pedpy_semicolon.csv"]
+)
 def test_pedpy_layouts(name):
     tracks = pedpy.read(DATA / name, fps=8 if name == "pedpy_semicolon.csv" else None)
     _check_corridor(tracks)
@@ -148,24 +180,42 @@ def test_pedpy_unit_from_header():
     assert pedpy.read(DATA / "pedpy_cm_spaces.txt").metadata["unit"] == "cm"
 
 
-@pytest.mark.parametrize(("name", "message"), [
-    ("pedpy_no_fps.csv", r"^pedpy_no_fps\.csv: no frame rate; add a comment line "
-     r"'# fps: <frames per second>' or give the fps option \(fps=25\)$"),
-    ("pedpy_missing_column.csv", r"^pedpy_missing_column\.csv:2: no column 'y' in the "
-     r"header; expected id, frame, x, y \(found id, frame, x, z\)$"),
-    ("pedpy_bad_number.csv", r"^pedpy_bad_number\.csv:5: expected a number for y, "
-     r"got 'NA\?'$"),
-    ("pedpy_duplicate.csv", r"^pedpy_duplicate\.csv:9: agent 1 appears twice at tick 1 "
-     r"\(also at line 4\)"),
-])
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "pedpy_no_fps.csv",
+            r"^pedpy_no_fps\.csv: no frame rate; add a comment line "
+            r"'# fps: <frames per second>' or give the fps option \(fps=25\)$",
+        ),
+        (
+            "pedpy_missing_column.csv",
+            r"^pedpy_missing_column\.csv:2: no column 'y' in the "
+            r"header; expected id, frame, x, y \(found id, frame, x, z\)$",
+        ),
+        (
+            "pedpy_bad_number.csv",
+            r"^pedpy_bad_number\.csv:5: expected a number for y, "
+            r"got 'NA\?'$",
+        ),
+        (
+            "pedpy_duplicate.csv",
+            r"^pedpy_duplicate\.csv:9: agent 1 appears twice at tick 1 "
+            r"\(also at line 4\)",
+        ),
+    ],
+)
 def test_pedpy_bad_files(name, message):
     with pytest.raises(LogError, match=message):
         pedpy.read(DATA / name)
 
 
 def test_pedpy_truncated():
-    with pytest.warns(LogWarning, match=r"^pedpy_truncated\.csv:8: file ends mid-line "
-                      r"\(expected 4 fields, got 3\); read the 5 whole rows before it$"):
+    with pytest.warns(
+        LogWarning,
+        match=r"^pedpy_truncated\.csv:8: file ends mid-line "
+        r"\(expected 4 fields, got 3\); read the 5 whole rows before it$",
+    ):
         tracks = pedpy.read(DATA / "pedpy_truncated.csv")
     assert tracks.valid.sum() == 5
 
@@ -176,6 +226,7 @@ def test_pedpy_bad_fps_option():
 
 
 # --- Vadere --------------------------------------------------------------------------
+
 
 def test_vadere_footsteps_on_a_frame_grid():
     tracks = vadere.read(DATA / "vadere_corridor" / "postvis.traj")
@@ -203,8 +254,7 @@ def test_vadere_fps_option():
     tracks = vadere.read(DATA / "vadere_corridor" / "postvis.traj", fps=25)
     np.testing.assert_allclose(np.diff(tracks.times), 0.04)
     coarse = vadere.read(DATA / "vadere_corridor" / "postvis.traj", fps=5)
-    fine_at_coarse = tracks.positions[np.isin(np.round(tracks.times, 6),
-                                              np.round(coarse.times, 6))]
+    fine_at_coarse = tracks.positions[np.isin(np.round(tracks.times, 6), np.round(coarse.times, 6))]
     np.testing.assert_allclose(fine_at_coarse, coarse.positions, atol=1e-9)
 
 
@@ -221,21 +271,37 @@ def test_vadere_without_scenario(tmp_path):
     shutil.copy(DATA / "vadere_corridor" / "postvis.traj", tmp_path / "postvis.traj")
     tracks = vadere.read(tmp_path / "postvis.traj")
     assert tracks.geometry is None and tracks.metadata["targets"] == []
-    given = vadere.read(tmp_path / "postvis.traj",
-                        scenario=DATA / "vadere_corridor" / "corridor.scenario")
+    given = vadere.read(
+        tmp_path / "postvis.traj", scenario=DATA / "vadere_corridor" / "corridor.scenario"
+    )
     assert len(given.metadata["targets"]) == 1
 
 
-@pytest.mark.parametrize(("name", "message"), [
-    ("vadere_missing_column.traj", r"^vadere_missing_column\.traj:1: no column endX; expected "
-     r"pedestrianId simTime endTime startX startY endX endY \(suffixes like -PID1 allowed\)"),
-    ("vadere_bad_number.traj", r"^vadere_bad_number\.traj:4: expected a number for startY, "
-     r"got 'two'$"),
-    ("vadere_overlap.traj", r"^vadere_overlap\.traj:7: footstep of agent 1 starts at 0\.2 s, "
-     r"before its previous footstep ends \(0\.5 s\)$"),
-    ("vadere_backwards_step.traj", r"^vadere_backwards_step\.traj:7: footstep ends at 2\.9 s, "
-     r"before it starts \(3 s\)"),
-])
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "vadere_missing_column.traj",
+            r"^vadere_missing_column\.traj:1: no column endX; expected "
+            r"pedestrianId simTime endTime startX startY endX endY \(suffixes like -PID1 allowed\)",
+        ),
+        (
+            "vadere_bad_number.traj",
+            r"^vadere_bad_number\.traj:4: expected a number for startY, "
+            r"got 'two'$",
+        ),
+        (
+            "vadere_overlap.traj",
+            r"^vadere_overlap\.traj:7: footstep of agent 1 starts at 0\.2 s, "
+            r"before its previous footstep ends \(0\.5 s\)$",
+        ),
+        (
+            "vadere_backwards_step.traj",
+            r"^vadere_backwards_step\.traj:7: footstep ends at 2\.9 s, "
+            r"before it starts \(3 s\)",
+        ),
+    ],
+)
 def test_vadere_bad_files(name, message, tmp_path):
     shutil.copy(DATA / name, tmp_path / name)  # alone: no scenario beside it
     with pytest.raises(LogError, match=message):
@@ -244,17 +310,26 @@ def test_vadere_bad_files(name, message, tmp_path):
 
 def test_vadere_truncated(tmp_path):
     shutil.copy(DATA / "vadere_truncated.traj", tmp_path / "postvis.traj")
-    with pytest.warns(LogWarning, match=r"postvis\.traj:8: file ends mid-line \(expected 8 "
-                      r"fields, got 5\); read the 6 whole rows before it"):
+    with pytest.warns(
+        LogWarning,
+        match=r"postvis\.traj:8: file ends mid-line \(expected 8 "
+        r"fields, got 5\); read the 6 whole rows before it",
+    ):
         tracks = vadere.read(tmp_path / "postvis.traj")
     assert tracks.n_agents == 3
 
 
-@pytest.mark.parametrize(("name", "message"), [
-    ("vadere_bad_shape.scenario", r"^vadere_bad_shape\.scenario: obstacle 1: shape type "
-     r"'ELLIPSE'; expected POLYGON, RECTANGLE or CIRCLE$"),
-    ("vadere_bad_json.scenario", r"^vadere_bad_json\.scenario:\d+: not valid JSON"),
-])
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "vadere_bad_shape.scenario",
+            r"^vadere_bad_shape\.scenario: obstacle 1: shape type "
+            r"'ELLIPSE'; expected POLYGON, RECTANGLE or CIRCLE$",
+        ),
+        ("vadere_bad_json.scenario", r"^vadere_bad_json\.scenario:\d+: not valid JSON"),
+    ],
+)
 def test_vadere_bad_scenarios(name, message):
     with pytest.raises(LogError, match=message):
         vadere.read(DATA / "vadere_corridor" / "postvis.traj", scenario=DATA / name)
@@ -322,20 +397,34 @@ def test_jpscore_geometry_missing_or_given(tmp_path):
 
 
 def test_jpscore_bad_geometry():
-    with pytest.raises(LogError, match=r"^jpscore_bad_geometry\.xml: expected vertices with "
-                       r"numeric px and py"):
+    with pytest.raises(
+        LogError,
+        match=r"^jpscore_bad_geometry\.xml: expected vertices with "
+        r"numeric px and py",
+    ):
         jpscore.read(DATA / "jpscore_corridor.txt", geometry=DATA / "jpscore_bad_geometry.xml")
     with pytest.raises(LogError, match=r"^jpscore_corridor\.txt:1: not valid XML"):
         jpscore.read_geometry(DATA / "jpscore_corridor.txt")
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.floats(0, 5), st.lists(st.tuples(st.floats(0.05, 1.0),
-                                                              st.floats(0, 0.8),
-                                                              st.floats(-1, 1), st.floats(-1, 1)),
-                                                    min_size=1, max_size=6)),
-                min_size=1, max_size=5),
-       st.sampled_from([2.0, 10.0, 25.0]))
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(0, 5),
+            st.lists(
+                st.tuples(
+                    st.floats(0.05, 1.0), st.floats(0, 0.8), st.floats(-1, 1), st.floats(-1, 1)
+                ),
+                min_size=1,
+                max_size=6,
+            ),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    st.sampled_from([2.0, 10.0, 25.0]),
+)
 def test_vadere_batched_interpolation_equals_per_agent(agents, fps):
     # Footsteps (duration, pause before, dx, dy) per agent; one np.interp per agent is the
     # reference for the single batched call.
@@ -353,26 +442,32 @@ def test_vadere_batched_interpolation_equals_per_agent(agents, fps):
             x, y = x + dx, y + dy
         k = np.arange(np.ceil(knots_t[0] * fps - 1e-6), np.floor(knots_t[-1] * fps + 1e-6) + 1)
         q = np.clip(k / fps, knots_t[0], knots_t[-1])
-        expected[pid] = (k, np.stack([np.interp(q, knots_t, knots_x),
-                                      np.interp(q, knots_t, knots_y)], axis=1))
+        expected[pid] = (
+            k,
+            np.stack([np.interp(q, knots_t, knots_x), np.interp(q, knots_t, knots_y)], axis=1),
+        )
     data = np.array(rows)
     order = np.lexsort((data[:, 1], data[:, 0]))
     data = data[order]
-    ticks, ids, xy = vadere._grid_samples(data[:, 0], data[:, 1], data[:, 2], data[:, 3:5],
-                                          data[:, 5:7], fps)
+    ticks, ids, xy = vadere._grid_samples(
+        data[:, 0], data[:, 1], data[:, 2], data[:, 3:5], data[:, 5:7], fps
+    )
     for pid, (k, want) in expected.items():
         mine = ids == pid
         np.testing.assert_array_equal(ticks[mine], k)
         np.testing.assert_allclose(xy[mine], want, atol=1e-9)
 
 
-@pytest.mark.parametrize(("lines", "unit"), [
-    ("#X,Y,Z: the agents coordinates (in metres)\n#V: speed (in m/s)\n", "m"),
-    ("#X,Y,Z: the agents coordinates (in cm)\n#V: speed of the pedestrian (in m/s)\n", "cm"),
-    ("#V: speed of the pedestrian (in m/s)\n", "m"),
-    ("#unit: mm\n", "mm"),
-    ("# id frame x/cm y/cm\n", "cm"),
-])
+@pytest.mark.parametrize(
+    ("lines", "unit"),
+    [
+        ("#X,Y,Z: the agents coordinates (in metres)\n#V: speed (in m/s)\n", "m"),
+        ("#X,Y,Z: the agents coordinates (in cm)\n#V: speed of the pedestrian (in m/s)\n", "cm"),
+        ("#V: speed of the pedestrian (in m/s)\n", "m"),
+        ("#unit: mm\n", "mm"),
+        ("# id frame x/cm y/cm\n", "cm"),
+    ],
+)
 def test_jpscore_unit_from_header(tmp_path, lines, unit):
     path = tmp_path / "u.txt"
     path.write_text(f"#framerate: 10\n{lines}1 0 100 200 0\n")
@@ -386,16 +481,24 @@ def test_jpscore_duplicate_in_second_part_names_that_file(tmp_path):
     lines = (DATA / "jpscore_split_1.txt").read_text().splitlines(keepends=True)
     lines.insert(16, lines[15])  # repeat the second data row (line 16) as line 17
     (tmp_path / "run_1.txt").write_text("".join(lines))
-    with pytest.raises(LogError, match=r"^run_1\.txt:17: agent \d appears twice at tick 8 "
-                       r"\(also at line 16\)"):
+    with pytest.raises(
+        LogError,
+        match=r"^run_1\.txt:17: agent \d appears twice at tick 8 "
+        r"\(also at line 16\)",
+    ):
         jpscore.read(tmp_path / "run.txt")
 
 
-@pytest.mark.parametrize(("name", "format"), [
-    ("jpscore_corridor.txt", "jpscore"), ("jpscore_petrack.txt", "jpscore"),
-    ("vadere_corridor/postvis.traj", "vadere"), ("pedpy_corridor.csv", "pedpy"),
-    ("pedpy_cm_spaces.txt", "pedpy"),
-])
+@pytest.mark.parametrize(
+    ("name", "format"),
+    [
+        ("jpscore_corridor.txt", "jpscore"),
+        ("jpscore_petrack.txt", "jpscore"),
+        ("vadere_corridor/postvis.traj", "vadere"),
+        ("pedpy_corridor.csv", "pedpy"),
+        ("pedpy_cm_spaces.txt", "pedpy"),
+    ],
+)
 def test_read_log_detects_and_derives_actions(name, format):
     from replay.simlog import detect_format, read_log
 

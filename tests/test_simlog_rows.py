@@ -25,8 +25,15 @@ def test_dense_arrays_with_gaps_and_unsorted_rows():
 
 
 def test_actions_and_levels_are_scattered_and_filled():
-    tr = tracks_from_rows([0, 0, 1], [1, 2, 2], np.zeros((3, 2)), tick_seconds=1.0,
-                          actions=[1, 0, 1], vocabulary=("walk", "run"), levels=[0, 2, 3])
+    tr = tracks_from_rows(
+        [0, 0, 1],
+        [1, 2, 2],
+        np.zeros((3, 2)),
+        tick_seconds=1.0,
+        actions=[1, 0, 1],
+        vocabulary=("walk", "run"),
+        levels=[0, 2, 3],
+    )
     assert tr.actions.tolist() == [[1, 0], [-1, 1]]
     assert tr.actions.dtype == np.int16
     assert tr.levels.tolist() == [[0, 2], [-1, 3]]
@@ -39,16 +46,24 @@ def test_per_row_times():
 
 
 def test_duplicate_pair_names_both_lines():
-    with pytest.raises(LogError, match=r"^run\.txt:12: agent 4 appears twice at tick 3 "
-                       r"\(also at line 10\)"):
-        tracks_from_rows([3, 1, 3], [4, 4, 4], np.zeros((3, 2)), tick_seconds=1.0,
-                         source="/x/run.txt", rows=[10, 11, 12])
+    with pytest.raises(
+        LogError,
+        match=r"^run\.txt:12: agent 4 appears twice at tick 3 "
+        r"\(also at line 10\)",
+    ):
+        tracks_from_rows(
+            [3, 1, 3],
+            [4, 4, 4],
+            np.zeros((3, 2)),
+            tick_seconds=1.0,
+            source="/x/run.txt",
+            rows=[10, 11, 12],
+        )
 
 
 def test_duplicate_without_line_numbers_names_rows():
     with pytest.raises(LogError, match=r"^run\.txt: row 2: agent 4 .*\(also at row 1\)"):
-        tracks_from_rows([3, 3], [4, 4], np.zeros((2, 2)), tick_seconds=1.0,
-                         source="run.txt")
+        tracks_from_rows([3, 3], [4, 4], np.zeros((2, 2)), tick_seconds=1.0, source="run.txt")
 
 
 def test_missing_time_step():
@@ -64,14 +79,16 @@ def test_bad_time_step(step):
 
 def test_non_finite_position_names_line():
     with pytest.raises(LogError, match=r"^a\.txt:8: expected a finite position.*got \(1\.0, nan\)"):
-        tracks_from_rows([0, 1], [1, 1], [[0, 0], [1, np.nan]], tick_seconds=1.0,
-                         source="a.txt", rows=[7, 8])
+        tracks_from_rows(
+            [0, 1], [1, 1], [[0, 0], [1, np.nan]], tick_seconds=1.0, source="a.txt", rows=[7, 8]
+        )
 
 
 def test_fractional_tick_and_agent():
     with pytest.raises(LogError, match=r"a\.txt:2: expected an integer tick, got 1\.5"):
-        tracks_from_rows([0.0, 1.5], [1, 1], np.zeros((2, 2)), tick_seconds=1.0,
-                         source="a.txt", rows=[1, 2])
+        tracks_from_rows(
+            [0.0, 1.5], [1, 1], np.zeros((2, 2)), tick_seconds=1.0, source="a.txt", rows=[1, 2]
+        )
     with pytest.raises(LogError, match=r"expected an integer agent id, got 2\.5"):
         tracks_from_rows([0, 1], [1.0, 2.5], np.zeros((2, 2)), tick_seconds=1.0)
 
@@ -87,8 +104,9 @@ def test_shape_mismatch_and_empty():
 
 def test_action_code_outside_vocabulary():
     with pytest.raises(LogError, match="action code 2 is outside the vocabulary of 2 words"):
-        tracks_from_rows([0], [1], [[0, 0]], tick_seconds=1.0, actions=[2],
-                         vocabulary=("walk", "run"))
+        tracks_from_rows(
+            [0], [1], [[0, 0]], tick_seconds=1.0, actions=[2], vocabulary=("walk", "run")
+        )
 
 
 def test_inconsistent_and_backward_times():
@@ -108,13 +126,18 @@ def test_require_increasing_ticks_per_agent():
     # Sorted by agent, then frame (PeTrack): fine; agent 2 going back from 5 to 4: not.
     require_increasing_ticks([0, 1, 2, 0, 1], agents=[1, 1, 1, 2, 2])
     with pytest.raises(LogError, match=r"^t\.txt:4: tick 4 comes after tick 5 for agent 2"):
-        require_increasing_ticks([0, 5, 1, 4], agents=[1, 2, 1, 2], source="t.txt",
-                                 rows=[1, 2, 3, 4])
+        require_increasing_ticks(
+            [0, 5, 1, 4], agents=[1, 2, 1, 2], source="t.txt", rows=[1, 2, 3, 4]
+        )
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 30), st.integers(-5, 5)), min_size=1, max_size=60,
-                unique=True), st.randoms())
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 30), st.integers(-5, 5)), min_size=1, max_size=60, unique=True
+    ),
+    st.randoms(),
+)
 def test_every_row_lands_at_its_tick_and_agent(pairs, rnd):
     rnd.shuffle(pairs)
     ticks = np.array([p[0] for p in pairs])
@@ -130,8 +153,11 @@ def test_every_row_lands_at_its_tick_and_agent(pairs, rnd):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.integers(-(2**40), 2**40), min_size=1, max_size=50),
-       st.integers(0, 2**40), st.sampled_from([np.int64, np.int32, np.uint16]))
+@given(
+    st.lists(st.integers(-(2**40), 2**40), min_size=1, max_size=50),
+    st.integers(0, 2**40),
+    st.sampled_from([np.int64, np.int32, np.uint16]),
+)
 def test_distinct_matches_np_unique(values, spread, dtype):
     # Dense and sparse ranges take different paths; both must equal np.unique.
     from replay.simlog.rows import _distinct

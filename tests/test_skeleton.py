@@ -7,11 +7,13 @@ from replay.motion.skeleton import Clip, Skeleton
 
 
 def chain(n=3):
-    return Skeleton(names=[f"j{i}" for i in range(n)], parents=[-1] + list(range(n - 1)),
-                    offsets=np.tile([0.0, 1.0, 0.0], (n, 1)),
-                    channels=[("Xposition", "Yposition", "Zposition", "Zrotation",
-                               "Yrotation", "Xrotation")] + [("Zrotation", "Yrotation",
-                                                              "Xrotation")] * (n - 1))
+    return Skeleton(
+        names=[f"j{i}" for i in range(n)],
+        parents=[-1] + list(range(n - 1)),
+        offsets=np.tile([0.0, 1.0, 0.0], (n, 1)),
+        channels=[("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")]
+        + [("Zrotation", "Yrotation", "Xrotation")] * (n - 1),
+    )
 
 
 def test_clip_shapes_and_slicing():
@@ -25,8 +27,7 @@ def test_clip_shapes_and_slicing():
 
 def test_bad_skeleton_and_clip_messages():
     with pytest.raises(MotionError, match="parents must list the root first"):
-        Skeleton(names=["a", "b"], parents=[1, -1], offsets=np.zeros((2, 3)),
-                 channels=[(), ()])
+        Skeleton(names=["a", "b"], parents=[1, -1], offsets=np.zeros((2, 3)), channels=[(), ()])
     with pytest.raises(MotionError, match="disagree: 2 names"):
         Skeleton(names=["a", "b"], parents=[-1], offsets=np.zeros((2, 3)), channels=[(), ()])
     with pytest.raises(MotionError, match=r"shape \(F, 3, 4\)"):

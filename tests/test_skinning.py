@@ -40,8 +40,9 @@ def rest_pose():
 def walk_poses(frames):
     """Global joint rotations and positions (metres) of CMU walk frames."""
     clip, avatar = walk()
-    return kinematics.forward_kinematics(clip.skeleton.parents, clip.rotations[frames],
-                                     clip.positions[frames] * avatar.scale)
+    return kinematics.forward_kinematics(
+        clip.skeleton.parents, clip.rotations[frames], clip.positions[frames] * avatar.scale
+    )
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -53,13 +54,20 @@ def test_rest_pose_reproduces_the_rest_mesh(method):
     np.testing.assert_allclose(normals, avatar.normals, atol=1e-5)
 
 
-unit_quats = st.lists(st.floats(-1, 1), min_size=4, max_size=4).filter(
-    lambda q: np.linalg.norm(q) > 0.1).map(lambda q: np.array(q) / np.linalg.norm(q))
+unit_quats = (
+    st.lists(st.floats(-1, 1), min_size=4, max_size=4)
+    .filter(lambda q: np.linalg.norm(q) > 0.1)
+    .map(lambda q: np.array(q) / np.linalg.norm(q))
+)
 
 
 @settings(max_examples=15, deadline=None)
-@given(q=unit_quats, shift=st.lists(st.floats(-50, 50), min_size=3, max_size=3),
-       frame=st.integers(1, 300), method=st.sampled_from(METHODS))
+@given(
+    q=unit_quats,
+    shift=st.lists(st.floats(-50, 50), min_size=3, max_size=3),
+    frame=st.integers(1, 300),
+    method=st.sampled_from(METHODS),
+)
 def test_moving_the_whole_skeleton_moves_the_mesh_rigidly(q, shift, frame, method):
     rot, pos = walk_poses(frame)
     base_v, base_n = skinner(method)(rot, pos)
@@ -106,11 +114,15 @@ def test_vertices_follow_the_skeleton():
     rot, pos = walk_poses(150)
     vertices, _ = skinner("linear")(rot, pos)
     for part, joint in (("head", "Head"), ("hand", "LeftHand"), ("foot", "RightFoot")):
-        own = ((avatar.parts == PART_NAMES.index(part)) & (avatar.joint_weights[:, 0] == 1)
-               & (avatar.joints[:, 0] == clip.skeleton.index(joint)))
+        own = (
+            (avatar.parts == PART_NAMES.index(part))
+            & (avatar.joint_weights[:, 0] == 1)
+            & (avatar.joints[:, 0] == clip.skeleton.index(joint))
+        )
         assert own.sum() > 100
-        rest_d = np.linalg.norm(avatar.vertices[own] + avatar.bind_matrices[
-            clip.skeleton.index(joint), :3, 3], axis=1)
+        rest_d = np.linalg.norm(
+            avatar.vertices[own] + avatar.bind_matrices[clip.skeleton.index(joint), :3, 3], axis=1
+        )
         posed_d = np.linalg.norm(vertices[own] - pos[clip.skeleton.index(joint)], axis=1)
         np.testing.assert_allclose(posed_d, rest_d, atol=1e-5)  # rigid on its joint
 
@@ -127,8 +139,11 @@ def test_dual_quaternions_keep_a_twisted_wrist_from_collapsing():
     # The CMU forearm points along +X in the rest pose; twist the hand 180 deg about it.
     clip, avatar = walk()
     wrist = kinematics.rest_positions(clip.skeleton)[clip.skeleton.index("LeftHand")] * avatar.scale
-    near = ((avatar.parts == PART_NAMES.index("forearm")) & (avatar.vertices[:, 0] > 0)
-            & (np.abs(avatar.vertices[:, 0] - wrist[0]) < 0.03))
+    near = (
+        (avatar.parts == PART_NAMES.index("forearm"))
+        & (avatar.vertices[:, 0] > 0)
+        & (np.abs(avatar.vertices[:, 0] - wrist[0]) < 0.03)
+    )
     rest_r = np.linalg.norm(avatar.vertices[near, 1:] - wrist[1:], axis=1)
     near[near] = rest_r > 1e-3  # not the capsule's pole on the axis
     rest_r = rest_r[rest_r > 1e-3]
@@ -145,16 +160,35 @@ def tube(rings=60, around=32, length=1.0, radius=0.05):
     x = np.linspace(0.0, length, rings)
     theta = np.linspace(0.0, 2 * np.pi, around, endpoint=False)
     ring = np.stack([np.zeros(around), radius * np.cos(theta), radius * np.sin(theta)], -1)
-    vertices = np.concatenate([(ring[None] + x[:, None, None] * [1, 0, 0]).reshape(-1, 3),
-                               [[0, 0, 0], [length, 0, 0]]])
+    vertices = np.concatenate(
+        [(ring[None] + x[:, None, None] * [1, 0, 0]).reshape(-1, 3), [[0, 0, 0], [length, 0, 0]]]
+    )
     i, j = np.arange(around), (np.arange(around) + 1) % around
     base = np.arange(rings - 1)[:, None] * around
-    faces = np.concatenate([
-        np.stack([base + i, base + around + j, base + j, base + i, base + around + i,
-                  base + around + j], -1).reshape(-1, 3),
-        np.stack([np.full(around, rings * around), i, j], -1),
-        np.stack([np.full(around, rings * around + 1), (rings - 1) * around + j,
-                  (rings - 1) * around + i], -1)])[:, [0, 2, 1]]  # outward
+    faces = np.concatenate(
+        [
+            np.stack(
+                [
+                    base + i,
+                    base + around + j,
+                    base + j,
+                    base + i,
+                    base + around + i,
+                    base + around + j,
+                ],
+                -1,
+            ).reshape(-1, 3),
+            np.stack([np.full(around, rings * around), i, j], -1),
+            np.stack(
+                [
+                    np.full(around, rings * around + 1),
+                    (rings - 1) * around + j,
+                    (rings - 1) * around + i,
+                ],
+                -1,
+            ),
+        ]
+    )[:, [0, 2, 1]]  # outward
     w1 = np.clip((vertices[:, 0] - 0.3 * length) / (0.4 * length), 0, 1)
     w1 = w1 * w1 * (3 - 2 * w1)
     weights = np.stack([1 - w1, w1], -1)
@@ -162,9 +196,15 @@ def tube(rings=60, around=32, length=1.0, radius=0.05):
     bind = np.tile(np.eye(4), (2, 1, 1))
     bind[1, 0, 3] = -0.5 * length
     normals = vertices * [0, 1, 1] / radius
-    return SimpleNamespace(vertices=vertices, normals=normals, faces=faces, weights=weights,
-                           joints=order, joint_weights=np.take_along_axis(weights, order, 1),
-                           bind_matrices=bind)
+    return SimpleNamespace(
+        vertices=vertices,
+        normals=normals,
+        faces=faces,
+        weights=weights,
+        joints=order,
+        joint_weights=np.take_along_axis(weights, order, 1),
+        bind_matrices=bind,
+    )
 
 
 def volume(vertices, faces):
@@ -179,8 +219,10 @@ def test_dual_quaternions_preserve_volume_under_a_180_degree_twist():
     twist = quat.from_euler(np.array([np.pi, 0, 0]), "XYZ")
     rot = np.stack([quat.identity(), twist])
     pos = np.array([[0.0, 0, 0], [0.5, 0, 0]])
-    kept = {m: volume(Skinner(body, method=m)(rot, pos)[0].astype(np.float64), body.faces)
-            / rest for m in METHODS}
+    kept = {
+        m: volume(Skinner(body, method=m)(rot, pos)[0].astype(np.float64), body.faces) / rest
+        for m in METHODS
+    }
     assert kept["linear"] < 0.85  # measured 0.794
     assert kept["dual_quaternion"] > 0.99  # measured 0.997
     assert kept["dual_quaternion"] - kept["linear"] > 0.15
@@ -199,12 +241,16 @@ def test_vertex_major_faces_draw_every_agent():
 
 
 def test_wrong_poses_and_methods_are_reported():
-    with pytest.raises(MotionError, match=r"skinning expects rotations \(A, 31, 4\) and "
-                                          r"positions \(A, 31, 3\) for this avatar's 31 "
-                                          r"joints, got \(2, 30, 4\) and \(2, 30, 3\)"):
+    with pytest.raises(
+        MotionError,
+        match=r"skinning expects rotations \(A, 31, 4\) and "
+        r"positions \(A, 31, 3\) for this avatar's 31 "
+        r"joints, got \(2, 30, 4\) and \(2, 30, 3\)",
+    ):
         skinner("linear")(np.zeros((2, 30, 4)), np.zeros((2, 30, 3)))
-    with pytest.raises(MotionError, match="skinning method must be one of linear, "
-                                          "dual_quaternion, got 'dqs'"):
+    with pytest.raises(
+        MotionError, match="skinning method must be one of linear, dual_quaternion, got 'dqs'"
+    ):
         Skinner(walk()[1], method="dqs")
 
 
@@ -214,8 +260,9 @@ def test_the_sign_of_a_joint_quaternion_does_not_matter(method):
     rot, pos = walk_poses(np.array([30, 170]))
     flipped = rot.copy()
     flipped[:, ::2] *= -1
-    np.testing.assert_allclose(skinner(method)(flipped, pos)[0], skinner(method)(rot, pos)[0],
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        skinner(method)(flipped, pos)[0], skinner(method)(rot, pos)[0], atol=1e-5
+    )
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -230,6 +277,9 @@ def test_global_matrices_skin_like_rotations_and_positions(method):
     np.testing.assert_allclose(n, expected_n, atol=1e-5)
     one_v, _ = skinner(method).from_matrices(matrices[1])
     np.testing.assert_allclose(one_v, expected_v[1], atol=1e-5)
-    with pytest.raises(MotionError, match=r"expects global joint matrices \(A, 31, 4, 4\), "
-                                          r"got \(2, 31, 3, 4\)"):
+    with pytest.raises(
+        MotionError,
+        match=r"expects global joint matrices \(A, 31, 4, 4\), "
+        r"got \(2, 31, 3, 4\)",
+    ):
         skinner(method).from_matrices(matrices[..., :3, :])

@@ -52,17 +52,26 @@ def test_mp4_round_trip(tmp_path):
 
 
 def test_odd_size_is_refused_not_resized(tmp_path):
-    with pytest.raises(RenderError, match=r"odd.mp4: MP4 \(yuv420p\) needs an even width "
-                       r"and height, got 63x48"), MP4Writer(tmp_path / "odd.mp4") as writer:
+    with (
+        pytest.raises(
+            RenderError,
+            match=r"odd.mp4: MP4 \(yuv420p\) needs an even width "
+            r"and height, got 63x48",
+        ),
+        MP4Writer(tmp_path / "odd.mp4") as writer,
+    ):
         writer.write(np.zeros((48, 63, 3), np.uint8))
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("bad, message", [
-    (np.zeros((H, W), np.uint8), r"expected an \(H, W, 3\) uint8 frame, got \(48, 64\) uint8"),
-    (np.zeros((H, W, 3)), r"expected an \(H, W, 3\) uint8 frame, got \(48, 64, 3\) float64"),
-    (np.zeros((H + 2, W, 3), np.uint8), r"frame size changed from 64x48 to 64x50"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.zeros((H, W), np.uint8), r"expected an \(H, W, 3\) uint8 frame, got \(48, 64\) uint8"),
+        (np.zeros((H, W, 3)), r"expected an \(H, W, 3\) uint8 frame, got \(48, 64, 3\) float64"),
+        (np.zeros((H + 2, W, 3), np.uint8), r"frame size changed from 64x48 to 64x50"),
+    ],
+)
 @pytest.mark.parametrize("kind", ["mp4", "png"])
 def test_bad_frames_are_named(tmp_path, bad, message, kind):
     target = tmp_path / ("v.mp4" if kind == "mp4" else "frames")
@@ -170,9 +179,14 @@ def test_ctrl_c_in_a_terminal_leaves_no_file(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     # As a terminal would start it, whoever started the tests: a shell job that ignores
     # SIGINT passes SIG_IGN on, and Python then never raises KeyboardInterrupt.
-    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(CTRL_C), str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                            start_new_session=True, preexec_fn=default_sigint)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(CTRL_C), str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        start_new_session=True,
+        preexec_fn=default_sigint,
+    )
     try:
         assert proc.stdout.readline().strip() == b"writing"
         assert len(list(tmp_path.iterdir())) == 1, "the temporary file exists meanwhile"

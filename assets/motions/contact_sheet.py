@@ -20,8 +20,15 @@ from replay.motion.kinematics import forward_kinematics
 HERE = Path(__file__).resolve().parent
 OUT = HERE.parents[1] / "docs" / "images" / "default_motions.png"
 # (clip, frames drawn side-on, spacing between them in metres)
-ROWS = [("idle", 3, 0.6), ("walk", 6, 0.75), ("run", 6, 0.9), ("crouch_down", 4, 0.7),
-        ("crouch_up", 4, 0.7), ("crawl", 4, 1.35), ("jump", 7, 0.7)]
+ROWS = [
+    ("idle", 3, 0.6),
+    ("walk", 6, 0.75),
+    ("run", 6, 0.9),
+    ("crouch_down", 4, 0.7),
+    ("crouch_up", 4, 0.7),
+    ("crawl", 4, 1.35),
+    ("jump", 7, 0.7),
+]
 FRONT = 2  # frames drawn face-on after the side views
 
 
@@ -63,8 +70,9 @@ def draw(out: Path = OUT) -> Path:
         # left, blue, is on the viewer's right, as when it walks towards us).
         views = [(f, 2, k * spacing) for k, f in enumerate(frames)]
         start = n * spacing + 0.3
-        views += [(f, 0, start + k * 0.7) for k, f in enumerate(frames[:: max(
-            1, n // FRONT)][:FRONT])]
+        views += [
+            (f, 0, start + k * 0.7) for k, f in enumerate(frames[:: max(1, n // FRONT)][:FRONT])
+        ]
         for f, axis, x0 in views:
             for b, colour in enumerate(colours):
                 xs = segs[f, b, :, axis] - segs[f, 0, 0, axis] + x0
@@ -78,9 +86,12 @@ def draw(out: Path = OUT) -> Path:
         ax.set_xticks([])
         ax.set_yticks([0, 0.5, 1.0, 1.5])
         ax.tick_params(labelsize=6)
-        ax.set_title(f"{name}: frames {', '.join(map(str, frames))} of {clip.frames} at "
-                     f"{clip.fps:g} fps, side on (facing right), then face on; metres",
-                     fontsize=7, loc="left")
+        ax.set_title(
+            f"{name}: frames {', '.join(map(str, frames))} of {clip.frames} at "
+            f"{clip.fps:g} fps, side on (facing right), then face on; metres",
+            fontsize=7,
+            loc="left",
+        )
     fig.tight_layout(h_pad=0.4)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=80)

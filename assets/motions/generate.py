@@ -49,18 +49,36 @@ TOE_MAX = 45.0  # most toe (MTP) extension used to keep the toes flat; beyond, t
 # ------------------------------------------------------------------------ skeleton
 # CMU MB hierarchy (see ../shared/mocap/SOURCES.md), in the order its files list it.
 _JOINTS = [
-    ("Hips", None), ("LHipJoint", "Hips"), ("LeftUpLeg", "LHipJoint"),
-    ("LeftLeg", "LeftUpLeg"), ("LeftFoot", "LeftLeg"), ("LeftToeBase", "LeftFoot"),
-    ("RHipJoint", "Hips"), ("RightUpLeg", "RHipJoint"), ("RightLeg", "RightUpLeg"),
-    ("RightFoot", "RightLeg"), ("RightToeBase", "RightFoot"),
-    ("LowerBack", "Hips"), ("Spine", "LowerBack"), ("Spine1", "Spine"), ("Neck", "Spine1"),
-    ("Neck1", "Neck"), ("Head", "Neck1"),
-    ("LeftShoulder", "Spine1"), ("LeftArm", "LeftShoulder"), ("LeftForeArm", "LeftArm"),
-    ("LeftHand", "LeftForeArm"), ("LeftFingerBase", "LeftHand"),
-    ("LeftHandIndex1", "LeftFingerBase"), ("LThumb", "LeftHand"),
-    ("RightShoulder", "Spine1"), ("RightArm", "RightShoulder"),
-    ("RightForeArm", "RightArm"), ("RightHand", "RightForeArm"),
-    ("RightFingerBase", "RightHand"), ("RightHandIndex1", "RightFingerBase"),
+    ("Hips", None),
+    ("LHipJoint", "Hips"),
+    ("LeftUpLeg", "LHipJoint"),
+    ("LeftLeg", "LeftUpLeg"),
+    ("LeftFoot", "LeftLeg"),
+    ("LeftToeBase", "LeftFoot"),
+    ("RHipJoint", "Hips"),
+    ("RightUpLeg", "RHipJoint"),
+    ("RightLeg", "RightUpLeg"),
+    ("RightFoot", "RightLeg"),
+    ("RightToeBase", "RightFoot"),
+    ("LowerBack", "Hips"),
+    ("Spine", "LowerBack"),
+    ("Spine1", "Spine"),
+    ("Neck", "Spine1"),
+    ("Neck1", "Neck"),
+    ("Head", "Neck1"),
+    ("LeftShoulder", "Spine1"),
+    ("LeftArm", "LeftShoulder"),
+    ("LeftForeArm", "LeftArm"),
+    ("LeftHand", "LeftForeArm"),
+    ("LeftFingerBase", "LeftHand"),
+    ("LeftHandIndex1", "LeftFingerBase"),
+    ("LThumb", "LeftHand"),
+    ("RightShoulder", "Spine1"),
+    ("RightArm", "RightShoulder"),
+    ("RightForeArm", "RightArm"),
+    ("RightHand", "RightForeArm"),
+    ("RightFingerBase", "RightHand"),
+    ("RightHandIndex1", "RightFingerBase"),
     ("RThumb", "RightHand"),
 ]
 NAMES = tuple(n for n, _ in _JOINTS)
@@ -109,22 +127,26 @@ def _rig_offsets() -> tuple[np.ndarray, list]:
     off[IX["Head"]] = 0.09 * _unit([0.0, 1.5604, -0.1001])
     ankle = SOLE + FOOT * np.hypot(_FOOT_DIR[0], _FOOT_DIR[1]) / np.linalg.norm(_FOOT_DIR)
     standing_root = ankle + THIGH + SHANK - hip[1]
-    head_top = HEIGHT - standing_root - off[[IX["Spine"], IX["Spine1"], IX["Neck1"],
-                                             IX["Head"]], 1].sum()
-    ends = [(IX["LeftToeBase"], np.array([0.0, 0.0, TOE])),
-            (IX["RightToeBase"], np.array([0.0, 0.0, TOE])),
-            (IX["Head"], np.array([0.0, head_top, -0.005])),
-            (IX["LeftHandIndex1"], np.array([0.089, 0.0, 0.0])),
-            (IX["LThumb"], np.array([0.04, 0.0, 0.04])),
-            (IX["RightHandIndex1"], np.array([-0.089, 0.0, 0.0])),
-            (IX["RThumb"], np.array([-0.04, 0.0, 0.04]))]
+    head_top = (
+        HEIGHT - standing_root - off[[IX["Spine"], IX["Spine1"], IX["Neck1"], IX["Head"]], 1].sum()
+    )
+    ends = [
+        (IX["LeftToeBase"], np.array([0.0, 0.0, TOE])),
+        (IX["RightToeBase"], np.array([0.0, 0.0, TOE])),
+        (IX["Head"], np.array([0.0, head_top, -0.005])),
+        (IX["LeftHandIndex1"], np.array([0.089, 0.0, 0.0])),
+        (IX["LThumb"], np.array([0.04, 0.0, 0.04])),
+        (IX["RightHandIndex1"], np.array([-0.089, 0.0, 0.0])),
+        (IX["RThumb"], np.array([-0.04, 0.0, 0.04])),
+    ]
     return off, ends
 
 
 def _euler(yaw=0.0, pitch=0.0, roll=0.0) -> np.ndarray:
     """Rotation ``Ry(yaw) Rx(pitch) Rz(roll)`` from degrees; arrays broadcast."""
-    yaw, pitch, roll = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                            for a in (yaw, pitch, roll)))
+    yaw, pitch, roll = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (yaw, pitch, roll))
+    )
     return quat.from_euler(np.stack([yaw, pitch, roll], axis=-1), "YXZ", degrees=True)
 
 
@@ -148,9 +170,12 @@ NEUTRAL = _neutral_globals()
 N_OFFSETS = RIG_OFFSETS.copy()
 N_OFFSETS[1:] = quat.apply(NEUTRAL[PARENTS[1:]], RIG_OFFSETS[1:])
 ANKLE_H = -(N_OFFSETS[IX["LeftToeBase"], 1]) + SOLE
-CHANNELS = tuple(("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
-                  "Xrotation") if j == 0 else ("Zrotation", "Yrotation", "Xrotation")
-                 for j in range(J))
+CHANNELS = tuple(
+    ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
+    if j == 0
+    else ("Zrotation", "Yrotation", "Xrotation")
+    for j in range(J)
+)
 
 
 def skeleton() -> Skeleton:
@@ -181,8 +206,9 @@ def _sole_points() -> list[tuple[str, np.ndarray]]:
     pts = []
     phi = np.radians([90.0, 60.0, 30.0, 0.0])
     for p in phi:  # heel arc, radius 3 cm, centre 4 cm behind the ankle
-        pts.append(("Foot", np.array([0.0, -ANKLE_H + 0.03 * (1 - np.cos(p)),
-                                      -0.04 - 0.03 * np.sin(p)])))
+        pts.append(
+            ("Foot", np.array([0.0, -ANKLE_H + 0.03 * (1 - np.cos(p)), -0.04 - 0.03 * np.sin(p)]))
+        )
     ball_z = N_OFFSETS[IX["LeftToeBase"], 2]
     for z in np.linspace(0.0, ball_z, 5)[:-1]:
         pts.append(("Foot", np.array([0.0, -ANKLE_H, z])))
@@ -213,8 +239,7 @@ def rolling_root(points, *, periodic: bool) -> np.ndarray:
     """
     f = len(points)
     low = np.argmin(points[..., 1], axis=1)
-    nxt = np.roll(points, -1, axis=0) if periodic else np.concatenate(
-        [points[1:], points[-1:]])
+    nxt = np.roll(points, -1, axis=0) if periodic else np.concatenate([points[1:], points[-1:]])
     rows = np.arange(f)
     step = -(nxt[rows, low] - points[rows, low])
     root = np.zeros((f, 3))
@@ -234,7 +259,7 @@ def fourier_curve(keys, *, harmonics: int = 6):
     x, y = np.append(x, 100.0) / 100.0, np.append(y, y[0])
     grid = np.arange(256) / 256.0
     coef = np.fft.rfft(CubicSpline(x, y, bc_type="periodic")(grid)) / 256.0
-    coef[harmonics + 1:] = 0.0
+    coef[harmonics + 1 :] = 0.0
 
     def curve(phase):
         k = np.arange(harmonics + 1)
@@ -267,16 +292,28 @@ class Pose:
                 self.angles[:, IX[name], k] = v
 
     def add(self, name: str, *, yaw=0.0, pitch=0.0, roll=0.0) -> None:
-        self.angles[:, IX[name]] += np.stack(np.broadcast_arrays(
-            np.asarray(yaw, float) + np.zeros(self.frames), pitch, roll), axis=-1)
+        self.angles[:, IX[name]] += np.stack(
+            np.broadcast_arrays(np.asarray(yaw, float) + np.zeros(self.frames), pitch, roll),
+            axis=-1,
+        )
 
     def local(self) -> np.ndarray:
         a = self.angles
         return _euler(a[..., 0], a[..., 1], a[..., 2])
 
 
-def trunk_and_arms(pose: Pose, *, lean, pelvis_pitch, pelvis_yaw, thorax_yaw, shoulder,
-                   elbow, arm_abd=0.0, breathe=0.0) -> None:
+def trunk_and_arms(
+    pose: Pose,
+    *,
+    lean,
+    pelvis_pitch,
+    pelvis_yaw,
+    thorax_yaw,
+    shoulder,
+    elbow,
+    arm_abd=0.0,
+    breathe=0.0,
+) -> None:
     """Spine shares lean and counter-rotation; neck and head keep the gaze level.
 
     ``lean``, ``thorax_yaw``: the thorax's world pitch (forward +) and yaw; the pelvis's
@@ -284,12 +321,12 @@ def trunk_and_arms(pose: Pose, *, lean, pelvis_pitch, pelvis_yaw, thorax_yaw, sh
     flexion arrays in degrees.
     """
     for name in ("LowerBack", "Spine", "Spine1"):
-        pose.add(name, yaw=(thorax_yaw - pelvis_yaw) / 3.0,
-                 pitch=(lean - pelvis_pitch - breathe) / 3.0)
+        pose.add(
+            name, yaw=(thorax_yaw - pelvis_yaw) / 3.0, pitch=(lean - pelvis_pitch - breathe) / 3.0
+        )
     pose.add("Neck1", yaw=-thorax_yaw / 2.0, pitch=-lean / 2.0)
     pose.add("Head", yaw=-thorax_yaw / 2.0, pitch=-lean / 2.0 + breathe / 3)
-    for (side, s), sh, el in zip((("Left", 1.0), ("Right", -1.0)), shoulder, elbow,
-                                 strict=True):
+    for (side, s), sh, el in zip((("Left", 1.0), ("Right", -1.0)), shoulder, elbow, strict=True):
         pose.add(f"{side}Shoulder", roll=s * breathe / 2)
         pose.add(f"{side}Arm", pitch=-sh, roll=s * arm_abd)
         pose.add(f"{side}ForeArm", pitch=-el)
@@ -307,10 +344,19 @@ def build_clip(pose: Pose, root) -> Clip:
 # Run: the jogging curves of Novacheck (1998), toe-off at 36 % of the cycle.
 WALK = {
     "hip": [(0, 30), (10, 28), (30, 12), (50, -10), (60, -2), (70, 20), (85, 35), (93, 33)],
-    "knee": [(0, 4), (12, 18), (22, 14), (40, 5), (50, 9), (60, 40), (70, 64), (78, 60),
-             (87, 38), (95, 8)],
-    "ankle": [(0, 0), (7, -6), (20, 4), (45, 10), (55, 0), (62, -16), (70, -2), (78, 6),
-              (88, 6)],
+    "knee": [
+        (0, 4),
+        (12, 18),
+        (22, 14),
+        (40, 5),
+        (50, 9),
+        (60, 40),
+        (70, 64),
+        (78, 60),
+        (87, 38),
+        (95, 8),
+    ],
+    "ankle": [(0, 0), (7, -6), (20, 4), (45, 10), (55, 0), (62, -16), (70, -2), (78, 6), (88, 6)],
 }
 RUN = {
     "hip": [(0, 38), (15, 27), (36, -12), (50, 2), (70, 40), (85, 50), (95, 43)],
@@ -342,13 +388,39 @@ class Gait:
     ease: float = 0.3  # share of the swing spent leaving and reaching the ground spots
 
 
-WALK_GAIT = Gait(WALK, 66, pelvis_yaw=4.0, pelvis_roll=2.0, pelvis_tilt=1.5, mean_tilt=7.0,
-                 lean=3.0, thorax_yaw=3.0, shoulder=(-4.0, 14.0), elbow=(22.0, 8.0), arm_abd=3.0,
-                 toe_window=(0.3, 0.64, 0.12), stance=0.62, swing_toe=15.0)
-RUN_GAIT = Gait(RUN, 42, pelvis_yaw=5.0, pelvis_roll=4.0, pelvis_tilt=2.0, mean_tilt=15.0, lean=8.0,
-                thorax_yaw=6.0, shoulder=(0.0, 28.0), elbow=(85.0, 12.0), arm_abd=10.0,
-                toe_window=(0.15, 0.38, 0.3), stance=0.36,
-                flat=((-0.06, 0.06), (0.14, 0.05)), ease=0.2)  # lands on a flat foot
+WALK_GAIT = Gait(
+    WALK,
+    66,
+    pelvis_yaw=4.0,
+    pelvis_roll=2.0,
+    pelvis_tilt=1.5,
+    mean_tilt=7.0,
+    lean=3.0,
+    thorax_yaw=3.0,
+    shoulder=(-4.0, 14.0),
+    elbow=(22.0, 8.0),
+    arm_abd=3.0,
+    toe_window=(0.3, 0.64, 0.12),
+    stance=0.62,
+    swing_toe=15.0,
+)
+RUN_GAIT = Gait(
+    RUN,
+    42,
+    pelvis_yaw=5.0,
+    pelvis_roll=4.0,
+    pelvis_tilt=2.0,
+    mean_tilt=15.0,
+    lean=8.0,
+    thorax_yaw=6.0,
+    shoulder=(0.0, 28.0),
+    elbow=(85.0, 12.0),
+    arm_abd=10.0,
+    toe_window=(0.15, 0.38, 0.3),
+    stance=0.36,
+    flat=((-0.06, 0.06), (0.14, 0.05)),
+    ease=0.2,
+)  # lands on a flat foot
 
 
 def gait_pose(g: Gait, phase, toe=(0.0, 0.0)) -> Pose:
@@ -369,9 +441,16 @@ def gait_pose(g: Gait, phase, toe=(0.0, 0.0)) -> Pose:
     # The arm swings with the opposite leg: the left arm is forward at right heel strike.
     sh = [g.shoulder[0] + g.shoulder[1] * np.cos(cyc - np.pi * (s + 1)) for s in (0, 1)]
     el = [g.elbow[0] + g.elbow[1] * np.cos(cyc - np.pi * (s + 1)) for s in (0, 1)]
-    trunk_and_arms(pose, lean=g.lean, pelvis_pitch=tilt, pelvis_yaw=yaw,
-                   thorax_yaw=g.thorax_yaw * np.cos(cyc), shoulder=sh, elbow=el,
-                   arm_abd=g.arm_abd)
+    trunk_and_arms(
+        pose,
+        lean=g.lean,
+        pelvis_pitch=tilt,
+        pelvis_yaw=yaw,
+        thorax_yaw=g.thorax_yaw * np.cos(cyc),
+        shoulder=sh,
+        elbow=el,
+        arm_abd=g.arm_abd,
+    )
     return pose
 
 
@@ -462,7 +541,7 @@ def _rolling_gait_root(g: Gait, grot, gpos, phase) -> tuple[np.ndarray, np.ndarr
 def _lowpass(x, harmonics: int) -> np.ndarray:
     """Periodic signal (F, ...) keeping its mean and first ``harmonics`` harmonics."""
     c = np.fft.rfft(x, axis=0)
-    c[harmonics + 1:] = 0.0
+    c[harmonics + 1 :] = 0.0
     return np.fft.irfft(c, n=len(x), axis=0)
 
 
@@ -501,8 +580,16 @@ def _arc(a, b) -> np.ndarray:
 def _leg_ik(local, grot, gpos, new_root, ankles, side: str) -> None:
     """Re-aim one leg (in place in ``local``) so its ankle reaches ``ankles`` (F, 3) from
     the hip at ``new_root``; the foot keeps its world orientation."""
-    _limb_ik(local, grot, gpos, new_root, ankles,
-             tuple(IX[side + p] for p in ("UpLeg", "Leg", "Foot")), (THIGH, SHANK), 1.0)
+    _limb_ik(
+        local,
+        grot,
+        gpos,
+        new_root,
+        ankles,
+        tuple(IX[side + p] for p in ("UpLeg", "Leg", "Foot")),
+        (THIGH, SHANK),
+        1.0,
+    )
 
 
 def _limb_ik(local, grot, gpos, new_root, ends, joints, lengths, sign) -> None:
@@ -534,8 +621,9 @@ def _unit_rows(v) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _planted_ankles(grot, rolled, carried, side: str, stance, phase, duty,
-                    stride, ease) -> np.ndarray:
+def _planted_ankles(
+    grot, rolled, carried, side: str, stance, phase, duty, stride, ease
+) -> np.ndarray:
     """Ankle targets (F, 3) for one foot of a gait loop.
 
     In stance the foot rolls on its own sole from where it landed in the rolling-root
@@ -557,8 +645,7 @@ def _planted_ankles(grot, rolled, carried, side: str, stance, phase, duty,
     # moves by that point's offset at a minus its offset at b.
     a, b = idx[:-1], idx[1:]
     steps = rel[a, low[a]] - rel[b, low[a]]
-    ankle = rolled[idx[0], ankle_j] + np.concatenate([np.zeros((1, 3)),
-                                                      np.cumsum(steps, axis=0)])
+    ankle = rolled[idx[0], ankle_j] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
     ankle[:, 1] = -rel[idx, low[idx], 1]
     ankle[idx < start] -= stride  # stance running past the loop's end: next cycle
     target[idx] = ankle
@@ -575,8 +662,11 @@ def _planted_ankles(grot, rolled, carried, side: str, stance, phase, duty,
     # Vertically the foot keeps the carried path's speed (it lifts off at once): only
     # the height offsets at lift-off and touch-down fade.
     c_y = carried[:, ankle_j, 1]
-    path[:, 1] = (c_y + (1.0 - leave[:, 0]) * (lift_off[1] - c_y[idx[-1]])
-                  + land[:, 0] * (touch_down[:, 1] - c_y[start]))
+    path[:, 1] = (
+        c_y
+        + (1.0 - leave[:, 0]) * (lift_off[1] - c_y[idx[-1]])
+        + land[:, 0] * (touch_down[:, 1] - c_y[start])
+    )
     target[swing] = path[swing]
     return target
 
@@ -599,15 +689,29 @@ def gait_clip(g: Gait) -> Clip:
     root, stride = _rolling_gait_root(g, grot, gpos, phase)
     smooth = _smooth_root(g, root, stride, phase)
     rolled, carried = gpos + root[:, None], gpos + smooth[:, None]
-    targets = {side: _planted_ankles(grot, rolled, carried, side,
-                                     (phase + shift) % 1.0 < g.stance, phase + shift,
-                                     g.stance, stride, g.ease)
-               for side, shift in (("Left", 0.0), ("Right", 0.5))}
+    targets = {
+        side: _planted_ankles(
+            grot,
+            rolled,
+            carried,
+            side,
+            (phase + shift) % 1.0 < g.stance,
+            phase + shift,
+            g.stance,
+            stride,
+            g.ease,
+        )
+        for side, shift in (("Left", 0.0), ("Right", 0.5))
+    }
     # Lower the pelvis where a leg would have to over-stretch (the feet stay put: the
     # knees bend a little more).
     for _ in range(4):
-        reach = np.stack([np.linalg.norm(targets[s] - (gpos[:, IX[s + "UpLeg"]] + smooth),
-                                         axis=-1) for s in targets])
+        reach = np.stack(
+            [
+                np.linalg.norm(targets[s] - (gpos[:, IX[s + "UpLeg"]] + smooth), axis=-1)
+                for s in targets
+            ]
+        )
         excess = np.clip(reach.max(axis=0) - MAX_REACH * (THIGH + SHANK), 0.0, None)
         smooth[:, 1] -= np.maximum(_lowpass(excess, 4), excess)
     carried = gpos + smooth[:, None]
@@ -617,13 +721,26 @@ def gait_clip(g: Gait) -> Clip:
 
 
 # --------------------------------------------------- standing, crouching, jumping
-def stand_pose(frames: int, *, pelvis=0.0, hip=0.0, knee=0.0, lean=0.0, sway=0.0,
-               shoulder=-2.0, elbow=10.0, arm_abd=0.0, breathe=0.0, toe=None) -> Pose:
+def stand_pose(
+    frames: int,
+    *,
+    pelvis=0.0,
+    hip=0.0,
+    knee=0.0,
+    lean=0.0,
+    sway=0.0,
+    shoulder=-2.0,
+    elbow=10.0,
+    arm_abd=0.0,
+    breathe=0.0,
+    toe=None,
+) -> Pose:
     """Both feet flat on the ground: ankle dorsiflexion = pelvis - hip + knee (sagittal)
     and, for a lateral ``sway`` of both legs, ankle roll = -sway (a parallelogram)."""
     pose = Pose(frames)
-    pelvis, hip, knee, sway = (np.broadcast_to(np.asarray(a, float), (frames,))
-                               for a in (pelvis, hip, knee, sway))
+    pelvis, hip, knee, sway = (
+        np.broadcast_to(np.asarray(a, float), (frames,)) for a in (pelvis, hip, knee, sway)
+    )
     pose.set("Hips", pitch=pelvis)
     dorsi = pelvis - hip + knee
     for side in ("Left", "Right"):
@@ -632,9 +749,17 @@ def stand_pose(frames: int, *, pelvis=0.0, hip=0.0, knee=0.0, lean=0.0, sway=0.0
         pose.set(f"{side}Foot", pitch=-dorsi, roll=-sway)
         if toe is not None:
             pose.set(f"{side}ToeBase", pitch=-np.asarray(toe))
-    trunk_and_arms(pose, lean=lean, pelvis_pitch=pelvis, pelvis_yaw=0.0, thorax_yaw=0.0,
-                   shoulder=(shoulder, shoulder), elbow=(elbow, elbow), arm_abd=arm_abd,
-                   breathe=breathe)
+    trunk_and_arms(
+        pose,
+        lean=lean,
+        pelvis_pitch=pelvis,
+        pelvis_yaw=0.0,
+        thorax_yaw=0.0,
+        shoulder=(shoulder, shoulder),
+        elbow=(elbow, elbow),
+        arm_abd=arm_abd,
+        breathe=breathe,
+    )
     return pose
 
 
@@ -653,8 +778,15 @@ def idle_pose(frames: int = IDLE_FRAMES) -> Pose:
     u = 2 * np.pi * np.arange(frames) / frames
     bend = 2.0 + np.sin(u) ** 2  # knees and hips soften a little as the weight shifts
     breathe = 1.2 * (np.sin(u - 0.5) + np.sin(0.5))  # 0 at frame 0: the neutral stand
-    return stand_pose(frames, sway=1.5 * np.sin(u), knee=bend, hip=bend, breathe=breathe,
-                      shoulder=-2.0, elbow=10.0)
+    return stand_pose(
+        frames,
+        sway=1.5 * np.sin(u),
+        knee=bend,
+        hip=bend,
+        breathe=breathe,
+        shoulder=-2.0,
+        elbow=10.0,
+    )
 
 
 def idle() -> Clip:
@@ -662,10 +794,10 @@ def idle() -> Clip:
     return build_clip(pose, grounded_root(pose, periodic=True))
 
 
-CROUCH = dict(pelvis=30.0, hip=95.0, knee=100.0, lean=40.0, shoulder=35.0, elbow=55.0,
-              arm_abd=8.0)  # dorsiflexion 35 deg: a deep crouch with heels down
-STAND = dict(pelvis=0.0, hip=2.0, knee=2.0, lean=0.0, shoulder=-2.0, elbow=10.0,
-             arm_abd=0.0)
+CROUCH = dict(
+    pelvis=30.0, hip=95.0, knee=100.0, lean=40.0, shoulder=35.0, elbow=55.0, arm_abd=8.0
+)  # dorsiflexion 35 deg: a deep crouch with heels down
+STAND = dict(pelvis=0.0, hip=2.0, knee=2.0, lean=0.0, shoulder=-2.0, elbow=10.0, arm_abd=0.0)
 CROUCH_S = 1.0  # down and up, seconds
 HOLD_FRAMES = 120
 
@@ -692,10 +824,10 @@ def crouch_clips() -> dict[str, Clip]:
 
 
 JUMP_KEYS = (0.0, 0.15, 0.6, 0.9)  # s: idle, start down, lowest, take-off
-JUMP_LOW = dict(pelvis=40.0, hip=95.0, knee=80.0, lean=45.0, shoulder=-45.0, elbow=20.0,
-                arm_abd=5.0)
-JUMP_UP = dict(pelvis=5.0, hip=8.0, knee=10.0, lean=5.0, shoulder=130.0, elbow=15.0,
-               arm_abd=10.0)
+JUMP_LOW = dict(
+    pelvis=40.0, hip=95.0, knee=80.0, lean=45.0, shoulder=-45.0, elbow=20.0, arm_abd=5.0
+)
+JUMP_UP = dict(pelvis=5.0, hip=8.0, knee=10.0, lean=5.0, shoulder=130.0, elbow=15.0, arm_abd=10.0)
 
 
 def _jump_prefix() -> dict:
@@ -704,8 +836,9 @@ def _jump_prefix() -> dict:
     t = np.arange(n) / FPS
     u1 = smootherstep((t - JUMP_KEYS[1]) / (JUMP_KEYS[2] - JUMP_KEYS[1]))
     u2 = np.clip((t - JUMP_KEYS[2]) / (JUMP_KEYS[3] - JUMP_KEYS[2]), 0.0, 1.0) ** 2
-    out = {k: STAND[k] + u1 * (JUMP_LOW[k] - STAND[k]) + u2 * (JUMP_UP[k] - JUMP_LOW[k])
-           for k in STAND}
+    out = {
+        k: STAND[k] + u1 * (JUMP_LOW[k] - STAND[k]) + u2 * (JUMP_UP[k] - JUMP_LOW[k]) for k in STAND
+    }
     out["heel"] = 40.0 * u2  # plantarflexion on top of the flat-foot ankle: onto the toes
     return out
 
@@ -728,11 +861,13 @@ def _jump_push(local, ground) -> tuple[np.ndarray, np.ndarray, float]:
     n = len(ground)
     u = (np.arange(n) - low).clip(0) / (n - 1 - low)
     root = ground.copy()
-    root[:, 1] = np.where(u > 0, ground[low, 1] + (ground[-1, 1] - ground[low, 1]) * u**2,
-                          ground[:, 1])
+    root[:, 1] = np.where(
+        u > 0, ground[low, 1] + (ground[-1, 1] - ground[low, 1]) * u**2, ground[:, 1]
+    )
     for k in (0, 2):
-        root[:, k] = np.where(u > 0, ground[low, k] + (ground[-1, k] - ground[low, k])
-                              * smootherstep(u), ground[:, k])
+        root[:, k] = np.where(
+            u > 0, ground[low, k] + (ground[-1, k] - ground[low, k]) * smootherstep(u), ground[:, k]
+        )
     rolled = gpos + ground[:, None]
     local = local.copy()
     for side in ("Left", "Right"):
@@ -786,8 +921,12 @@ def _sweep(phase) -> tuple[np.ndarray, np.ndarray]:
     u = np.clip((p - CRAWL_DUTY) / (1.0 - CRAWL_DUTY), 0.0, 1.0)
     # Swing: cubic Hermite from -half to +half leaving and arriving at stance velocity.
     m = -CRAWL_SPEED * (1.0 - CRAWL_DUTY) * CRAWL_FRAMES / FPS
-    swing = ((2 * u**3 - 3 * u**2 + 1) * -half + (u**3 - 2 * u**2 + u) * m
-             + (-2 * u**3 + 3 * u**2) * half + (u**3 - u**2) * m)
+    swing = (
+        (2 * u**3 - 3 * u**2 + 1) * -half
+        + (u**3 - 2 * u**2 + u) * m
+        + (-2 * u**3 + 3 * u**2) * half
+        + (u**3 - u**2) * m
+    )
     return np.where(stance, half - 2 * half * p / CRAWL_DUTY, swing), np.where(stance, 0, u)
 
 
@@ -807,8 +946,7 @@ def crawl_pose() -> tuple[Pose, dict]:
             # The knee passes under the hip in mid-swing, where a pendulum thigh is at
             # its lowest: abduction lifts it clear (L (1 - cos a) ~ 4 cm at 25 deg).
             s = 1.0 if side == "Left" else -1.0
-            pose.set(f"{side}UpLeg", pitch=-(_PELVIS_PITCH + theta),
-                     roll=s * _KNEE_LIFT * lift)
+            pose.set(f"{side}UpLeg", pitch=-(_PELVIS_PITCH + theta), roll=s * _KNEE_LIFT * lift)
             pose.set(f"{side}Leg", pitch=90.0 + theta + _SHIN_RISE + 10.0 * lift)
             pose.set(f"{side}Foot", pitch=35.0)
         else:
@@ -825,8 +963,10 @@ def crawl_pose() -> tuple[Pose, dict]:
 def _flat(side: str) -> np.ndarray:
     """World orientation of a hand lying flat, fingers forward, palm down."""
     s = 1.0 if side == "Left" else -1.0
-    return quat.mul(quat.from_euler([0.0, 0.0, s * 90.0], "XYZ", degrees=True),
-                    quat.from_euler([-90.0, 0.0, 0.0], "XYZ", degrees=True))
+    return quat.mul(
+        quat.from_euler([0.0, 0.0, s * 90.0], "XYZ", degrees=True),
+        quat.from_euler([-90.0, 0.0, 0.0], "XYZ", degrees=True),
+    )
 
 
 def crawl() -> Clip:
@@ -852,8 +992,10 @@ def crawl() -> Clip:
         x, lift = limbs[f"{side}Hand"]
         shoulder = moved[:, IX[f"{side}Arm"]]
         # Palms under the shoulders, a little forward; planted while x sweeps back.
-        palm = np.stack([shoulder[:, 0], 0.05 * lift,
-                         root[:, 2] + (shoulder[0, 2] - root[0, 2]) + 0.05 + x], axis=-1)
+        palm = np.stack(
+            [shoulder[:, 0], 0.05 * lift, root[:, 2] + (shoulder[0, 2] - root[0, 2]) + 0.05 + x],
+            axis=-1,
+        )
         wrist = palm - quat.apply(_flat(side), _PALM * [s, 1.0, 1.0])
         joints = tuple(IX[side + p] for p in ("Arm", "ForeArm", "Hand"))
         _limb_ik(local, grot, moved, root, wrist, joints, (UPPER_ARM, FOREARM), -1.0)
@@ -865,8 +1007,14 @@ def crawl() -> Clip:
 # --------------------------------------------------------------------------- files
 def all_clips() -> dict[str, Clip]:
     """Every default clip by file stem, in README order."""
-    return {"idle": idle(), "walk": gait_clip(WALK_GAIT), "run": gait_clip(RUN_GAIT),
-            **crouch_clips(), "crawl": crawl(), "jump": jump()}
+    return {
+        "idle": idle(),
+        "walk": gait_clip(WALK_GAIT),
+        "run": gait_clip(RUN_GAIT),
+        **crouch_clips(),
+        "crawl": crawl(),
+        "jump": jump(),
+    }
 
 
 def texts() -> dict[str, str]:

@@ -120,9 +120,12 @@ class Catalog:
             return name
         if action not in self._warned:
             self._warned.add(action)
-            warnings.warn(f"{Path(self.source).name}: action {action!r} has no motion; "
-                          f"using {self.fallback!r} (known: {', '.join(self.known())})",
-                          CatalogWarning, stacklevel=2)
+            warnings.warn(
+                f"{Path(self.source).name}: action {action!r} has no motion; "
+                f"using {self.fallback!r} (known: {', '.join(self.known())})",
+                CatalogWarning,
+                stacklevel=2,
+            )
         return self.fallback
 
     @property
@@ -154,8 +157,9 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     _known_keys(spec, CATALOG_KEYS, name)
     version = spec.get("version", CATALOG_VERSION)
     if version != CATALOG_VERSION:
-        raise SceneError(f"{name}: catalog version {version!r} unknown; this reader knows "
-                         f"{CATALOG_VERSION}")
+        raise SceneError(
+            f"{name}: catalog version {version!r} unknown; this reader knows {CATALOG_VERSION}"
+        )
     entries = spec.get("motions")
     if not isinstance(entries, dict) or not entries:
         raise SceneError(f"{name}: expected a [motions.<name>] table per motion, found none")
@@ -165,16 +169,19 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     first = next(iter(entries))
     ref_name = spec.get("skeleton", first)
     if ref_name not in entries:
-        raise SceneError(f"{name}: skeleton = {ref_name!r} is not a motion; motions: "
-                         f"{', '.join(entries)}")
-    ref_clip, ref_units = _read_entry(entries[ref_name], clip_dir, default_units,
-                                      f"{name}: motions.{ref_name}")
+        raise SceneError(
+            f"{name}: skeleton = {ref_name!r} is not a motion; motions: {', '.join(entries)}"
+        )
+    ref_clip, ref_units = _read_entry(
+        entries[ref_name], clip_dir, default_units, f"{name}: motions.{ref_name}"
+    )
     skeleton = _scaled_skeleton(ref_clip.skeleton, ref_units)
     feet = _feet(skeleton)
     build = _MotionBuilder(skeleton, feet, fps, clip_dir, default_units, name)
     motions = {m: build.motion(m, entry) for m, entry in entries.items()}
     motions = _level_feet(motions, motions[ref_name].facts.foot_level)
     aliases = _aliases(spec.get("aliases", {}), motions, name)
+
     def gait_motion(v: Motion) -> bool:
         return v.travel and v.mode == "loop" and bool(v.facts.cycle_time)
 
@@ -182,37 +189,51 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     for g in gait:
         if g not in motions or not gait_motion(motions[g]):
             fit = [m for m, v in motions.items() if gait_motion(v)]
-            raise SceneError(f"{name}: gait motion {g!r} must be a travelling loop with a "
-                             f"measured gait cycle; such motions: {', '.join(fit) or 'none'}")
+            raise SceneError(
+                f"{name}: gait motion {g!r} must be a travelling loop with a "
+                f"measured gait cycle; such motions: {', '.join(fit) or 'none'}"
+            )
     gait = tuple(sorted(gait, key=lambda g: motions[g].facts.speed))
     in_place = [m for m, v in motions.items() if not v.travel and v.mode == "loop"]
     idle = spec.get("idle", "idle" if "idle" in motions else (in_place or [None])[0])
     if idle is None:
-        raise SceneError(f"{name}: no standing motion: name one with idle = \"...\" (an "
-                         f"in-place loop); motions: {', '.join(motions)}")
+        raise SceneError(
+            f'{name}: no standing motion: name one with idle = "..." (an '
+            f"in-place loop); motions: {', '.join(motions)}"
+        )
     fallback = spec.get("fallback", idle)
     for key, value in (("idle", idle), ("fallback", fallback)):
         if value not in motions:
-            raise SceneError(f"{name}: {key} = {value!r} is not a motion; motions: "
-                             f"{', '.join(motions)}")
+            raise SceneError(
+                f"{name}: {key} = {value!r} is not a motion; motions: {', '.join(motions)}"
+            )
     if motions[idle].travel:
-        raise SceneError(f"{name}: idle = {idle!r} travels; standing agents need an "
-                         f"in-place motion")
+        raise SceneError(
+            f"{name}: idle = {idle!r} travels; standing agents need an in-place motion"
+        )
     return Catalog(skeleton, motions, aliases, gait, idle, fallback, fps, str(source), feet)
 
 
-CATALOG_KEYS = ("version", "clip_dir", "units", "fps", "skeleton", "idle", "fallback", "gait",
-                "motions", "aliases")
-MOTION_KEYS = ("file", "frames", "mode", "travel", "closed", "min_loop", "units", "enter",
-               "exit")
+CATALOG_KEYS = (
+    "version",
+    "clip_dir",
+    "units",
+    "fps",
+    "skeleton",
+    "idle",
+    "fallback",
+    "gait",
+    "motions",
+    "aliases",
+)
+MOTION_KEYS = ("file", "frames", "mode", "travel", "closed", "min_loop", "units", "enter", "exit")
 PART_KEYS = ("file", "frames", "units")
 
 
 def _known_keys(table: dict, known, where: str) -> None:
     unknown = sorted(set(table) - set(known))
     if unknown:
-        raise SceneError(f"{where}: unknown key(s) {', '.join(unknown)}; known: "
-                         f"{', '.join(known)}")
+        raise SceneError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(known)}")
 
 
 def _level_feet(motions: dict, level: float) -> dict:
@@ -221,13 +242,18 @@ def _level_feet(motions: dict, level: float) -> dict:
     Retargeted clips of other subjects keep their own root height scaled by leg length,
     which leaves their feet a few centimetres above or below the reference's.
     """
+
     def shifted(m: Motion | None) -> Motion | None:
         if m is None:
             return None
         delta = level - m.facts.foot_level
-        return replace(m, root_height=m.root_height + delta,
-                       facts=replace(m.facts, foot_level=level),
-                       enter=shifted(m.enter), exit=shifted(m.exit))
+        return replace(
+            m,
+            root_height=m.root_height + delta,
+            facts=replace(m.facts, foot_level=level),
+            enter=shifted(m.enter),
+            exit=shifted(m.exit),
+        )
 
     return {name: shifted(m) for name, m in motions.items()}
 
@@ -254,7 +280,7 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
     if isinstance(entry, str):
         entry = {"file": entry}
     if not isinstance(entry, dict) or "file" not in entry:
-        raise SceneError(f"{where}: expected a table with file = \"clip.bvh\", got {entry!r}")
+        raise SceneError(f'{where}: expected a table with file = "clip.bvh", got {entry!r}')
     path = clip_dir / entry["file"]
     if not path.is_file():
         raise SceneError(f"{where}: clip file {path} not found")
@@ -266,20 +292,29 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
     if frames is None:
         clip = clip[1:] if has_tpose_frame(clip) else clip
     else:
-        if not (isinstance(frames, list) and len(frames) == 2
-                and all(isinstance(f, int) for f in frames)):
-            raise SceneError(f"{where}: frames must be [start, stop] (whole numbers, stop "
-                             f"exclusive, negative counts from the end), got {frames!r}")
-        clip = clip[frames[0]:frames[1]]
+        if not (
+            isinstance(frames, list)
+            and len(frames) == 2
+            and all(isinstance(f, int) for f in frames)
+        ):
+            raise SceneError(
+                f"{where}: frames must be [start, stop] (whole numbers, stop "
+                f"exclusive, negative counts from the end), got {frames!r}"
+            )
+        clip = clip[frames[0] : frames[1]]
     if clip.frames < 2:
-        raise SceneError(f"{where}: frames {frames!r} leave {clip.frames} frame(s) of "
-                         f"{path.name}; need at least 2")
+        raise SceneError(
+            f"{where}: frames {frames!r} leave {clip.frames} frame(s) of "
+            f"{path.name}; need at least 2"
+        )
     units = entry.get("units", default_units)
     if units == "auto":
         found = kinematics.detect_units(kinematics.rest_height(clip.skeleton))
         if found is None:
-            raise SceneError(f"{where}: units = \"auto\" found no unit making {path.name} "
-                             f"human-sized; give units (metres per file unit)")
+            raise SceneError(
+                f'{where}: units = "auto" found no unit making {path.name} '
+                f"human-sized; give units (metres per file unit)"
+            )
         units = found[1]
     return clip, _number(units, f"{where}: units")
 
@@ -294,8 +329,9 @@ def _aliases(table, motions, name: str) -> dict[str, str]:
         raise SceneError(f"{name}: [aliases] must map action words to motion names")
     for word, target in table.items():
         if target not in motions:
-            raise SceneError(f"{name}: alias {word} = {target!r} names no motion; motions: "
-                             f"{', '.join(motions)}")
+            raise SceneError(
+                f"{name}: alias {word} = {target!r} names no motion; motions: {', '.join(motions)}"
+            )
     return dict(table)
 
 
@@ -306,8 +342,10 @@ def _feet(skeleton: Skeleton) -> tuple[int, int]:
     for side in ("l", "r"):
         idx = [i for i, n in enumerate(skeleton.names) if _side(n) == side]
         if not idx:
-            raise SceneError(f"catalog skeleton has no joints named Left*/Right* (or L*/R*); "
-                             f"cannot find the feet among {', '.join(skeleton.names)}")
+            raise SceneError(
+                f"catalog skeleton has no joints named Left*/Right* (or L*/R*); "
+                f"cannot find the feet among {', '.join(skeleton.names)}"
+            )
         sides.append(idx[int(np.argmin(rest[idx, 1]))])
     return tuple(sides)
 
@@ -349,8 +387,9 @@ class _MotionBuilder:
         sub = {"file": sub} if isinstance(sub, str) else sub
         if isinstance(sub, dict):
             _known_keys(sub, PART_KEYS, f"{self.name}: motions.{key}.{part}")
-        return self._prepare(f"{key}.{part}", sub, "once", False,
-                             f"{self.name}: motions.{key}.{part}")
+        return self._prepare(
+            f"{key}.{part}", sub, "once", False, f"{self.name}: motions.{key}.{part}"
+        )
 
     def _prepare(self, key, entry, mode, travel, where, **parts) -> Motion:
         clip, units = _read_entry(entry, self.clip_dir, self.default_units, where)
@@ -359,19 +398,37 @@ class _MotionBuilder:
         loop_range, loop_error, advance = None, 0.0, None
         if mode == "loop" and entry.get("closed", False):
             # An authored loop: frame F would equal frame 0, so nothing is cut.
-            advance = (clip.positions[-1, 0] - clip.positions[0, 0]) * clip.frames / (
-                clip.frames - 1)
+            advance = (
+                (clip.positions[-1, 0] - clip.positions[0, 0]) * clip.frames / (clip.frames - 1)
+            )
             advance[1] = 0.0
             loop_range = (0, clip.frames)
         elif mode == "loop":
             min_loop = _number(entry.get("min_loop", 0.6), f"{where}: min_loop")
-            clip, advance, loop_range, loop_error = cut_loop(clip, min_seconds=min_loop,
-                                                             where=where)
+            clip, advance, loop_range, loop_error = cut_loop(
+                clip, min_seconds=min_loop, where=where
+            )
         rotations, height, sway, speed = split_root(clip, travel=travel, advance=advance)
-        facts = measure(clip, self.feet, speed=speed, loop=loop_range, loop_error=loop_error,
-                        looped=mode == "loop")
-        m = Motion(key, rotations, height, sway, self.fps, mode, travel, facts,
-                   str(entry.get("file")), **parts)
+        facts = measure(
+            clip,
+            self.feet,
+            speed=speed,
+            loop=loop_range,
+            loop_error=loop_error,
+            looped=mode == "loop",
+        )
+        m = Motion(
+            key,
+            rotations,
+            height,
+            sway,
+            self.fps,
+            mode,
+            travel,
+            facts,
+            str(entry.get("file")),
+            **parts,
+        )
         return with_phase_origin(m) if travel else m
 
 
@@ -384,13 +441,17 @@ def retarget(clip: Clip, skeleton: Skeleton, *, units: float = 1.0, where: str =
     """
     src = clip.skeleton
     if src.names[0] != skeleton.names[0]:
-        raise SceneError(f"{where}: root joint {src.names[0]!r} does not match the catalog "
-                         f"skeleton's {skeleton.names[0]!r}")
+        raise SceneError(
+            f"{where}: root joint {src.names[0]!r} does not match the catalog "
+            f"skeleton's {skeleton.names[0]!r}"
+        )
     index = {n: i for i, n in enumerate(src.names)}
     mapped = np.array([index.get(n, -1) for n in skeleton.names])
     if np.mean(mapped >= 0) < 0.5:
-        raise SceneError(f"{where}: only {int(np.sum(mapped >= 0))} of {len(skeleton)} "
-                         f"catalog joints found by name in the clip")
+        raise SceneError(
+            f"{where}: only {int(np.sum(mapped >= 0))} of {len(skeleton)} "
+            f"catalog joints found by name in the clip"
+        )
     rotations = quat.identity((clip.frames, len(skeleton)))
     rotations[:, mapped >= 0] = clip.rotations[:, mapped[mapped >= 0]]
     positions = np.broadcast_to(skeleton.offsets, (clip.frames,) + skeleton.offsets.shape).copy()
@@ -415,8 +476,9 @@ def _pose_features(clip: Clip) -> np.ndarray:
     return np.concatenate([rot.reshape(clip.frames, -1), vel.reshape(clip.frames, -1)], 1)
 
 
-def cut_loop(clip: Clip, *, min_seconds: float = 0.6,
-             where: str = "") -> tuple[Clip, np.ndarray, tuple[int, int], float]:
+def cut_loop(
+    clip: Clip, *, min_seconds: float = 0.6, where: str = ""
+) -> tuple[Clip, np.ndarray, tuple[int, int], float]:
     """The best loop ``clip[i:j]`` (frame j ~ frame i) with its seam error spread out.
 
     The pair (i, j) minimises the pose distance (joint rotations and their velocities,
@@ -429,8 +491,10 @@ def cut_loop(clip: Clip, *, min_seconds: float = 0.6,
     f = _pose_features(clip)
     gap = max(2, int(round(min_seconds * clip.fps)))
     if clip.frames <= gap + 1:
-        raise SceneError(f"{where}: a loop needs more than {min_seconds} s of frames, "
-                         f"the clip has {clip.duration:.2f} s")
+        raise SceneError(
+            f"{where}: a loop needs more than {min_seconds} s of frames, "
+            f"the clip has {clip.duration:.2f} s"
+        )
     sq = np.sum(f * f, axis=1)
     dist = sq[:, None] + sq[None, :] - 2.0 * f @ f.T
     i_idx, j_idx = np.indices(dist.shape)
@@ -478,8 +542,7 @@ def split_root(clip: Clip, *, travel: bool, advance=None):
     return rotations, root[:, 1].copy(), sway, speed if travel else 0.0
 
 
-def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float,
-            looped: bool) -> ClipFacts:
+def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float, looped: bool) -> ClipFacts:
     """Foot contacts, gait cycle, stride and the clip's own foot skating."""
     pos = kinematics.global_positions(clip)[:, list(feet)]  # (F, 2, 3)
     ground = pos[..., 1].min()
@@ -498,8 +561,9 @@ def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float,
         cycle = float(np.median(np.diff(starts))) / clip.fps
     stride = speed * cycle if cycle else None
     height = float(kinematics.rest_height(clip.skeleton))
-    return ClipFacts(speed, cycle, stride, contacts, loop, loop_error, height, skating,
-                     float(ground))
+    return ClipFacts(
+        speed, cycle, stride, contacts, loop, loop_error, height, skating, float(ground)
+    )
 
 
 def with_phase_origin(m: Motion) -> Motion:
@@ -517,5 +581,10 @@ def with_phase_origin(m: Motion) -> Motion:
         return np.roll(a, -k, axis=0)
 
     facts = replace(m.facts, contacts=roll(m.facts.contacts))
-    return replace(m, rotations=roll(m.rotations), root_height=roll(m.root_height),
-                   root_sway=roll(m.root_sway), facts=facts)
+    return replace(
+        m,
+        rotations=roll(m.rotations),
+        root_height=roll(m.root_height),
+        root_sway=roll(m.root_sway),
+        facts=facts,
+    )

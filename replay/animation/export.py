@@ -40,8 +40,7 @@ def agent_clip(anim: Animation, index: int) -> Clip:
     nearest = np.where(np.abs(frames - before) <= np.abs(after - frames), before, after)
     poses = anim.poses(nearest, [index])
     skeleton = anim.catalog.skeleton
-    return Clip(skeleton, poses.rotations[:, 0], poses.local_positions()[:, 0],
-                anim.options.fps)
+    return Clip(skeleton, poses.rotations[:, 0], poses.local_positions()[:, 0], anim.options.fps)
 
 
 def export_agent(anim: Animation, agent_id: int, path) -> Path:

@@ -44,8 +44,10 @@ def leg_chains(skeleton, feet) -> list[list[int]]:
             chain.append(j)
             j = int(skeleton.parents[j])
         if len(chain) < 4:
-            raise SceneError(f"catalog skeleton: foot {skeleton.names[toe]} has no "
-                             f"hip-knee-ankle chain above it to lock (set foot_lock = false)")
+            raise SceneError(
+                f"catalog skeleton: foot {skeleton.names[toe]} has no "
+                f"hip-knee-ankle chain above it to lock (set foot_lock = false)"
+            )
         chains.append(chain[::-1])
     return chains
 
@@ -58,8 +60,7 @@ def chain_fk(rotations, root, offsets, chain, slot=None):
     grot = [rotations[..., at(chain[0]), :]]
     gpos = [root]
     for j in chain[1:]:
-        gpos.append(gpos[-1] + quat.apply(grot[-1], np.broadcast_to(offsets[j],
-                                                                    gpos[-1].shape)))
+        gpos.append(gpos[-1] + quat.apply(grot[-1], np.broadcast_to(offsets[j], gpos[-1].shape)))
         grot.append(quat.mul(grot[-1], rotations[..., at(j), :]))
     return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
 
@@ -104,8 +105,9 @@ def lock_offsets(toes, floor, valid, fps) -> tuple[np.ndarray, np.ndarray]:
         # so a foot that shuffles in the clip (idle, crawl) is not held ever further off.
         gap = flat[t] - target
         size = np.linalg.norm(gap, axis=-1, keepdims=True)
-        slip = SLIP_M_S / fps * np.clip((size - SLIP_FROM_M) / (MAX_OFFSET_M - SLIP_FROM_M),
-                                        0.0, 1.0)
+        slip = (
+            SLIP_M_S / fps * np.clip((size - SLIP_FROM_M) / (MAX_OFFSET_M - SLIP_FROM_M), 0.0, 1.0)
+        )
         target = target + gap * np.minimum(1.0, slip / np.maximum(size, 1e-12))
         want = target - flat[t]
         size = np.linalg.norm(want, axis=-1, keepdims=True)
@@ -154,15 +156,18 @@ def apply_offsets(rotations, root, offsets, chains, shift, forward) -> None:
         side = np.cross(forward[mask], ankle - hip)
         axis = _unit(np.where(straight[:, None], side, axis))
         now = np.linalg.norm(ankle - hip, axis=-1)
-        reach = np.clip(np.linalg.norm(goal - hip, axis=-1), np.abs(l1 - l2) + 1e-4,
-                        np.maximum((l1 + l2) * REACH, now))
+        reach = np.clip(
+            np.linalg.norm(goal - hip, axis=-1),
+            np.abs(l1 - l2) + 1e-4,
+            np.maximum((l1 + l2) * REACH, now),
+        )
         cos_now = np.clip(np.einsum("...i,...i->...", thigh, shin) / (l1 * l2), -1, 1)
         # Near a straight knee, a small change of reach takes a large change of the knee
         # angle: there the leg mostly swings about the hip instead (the foot moves on a
         # sphere, slightly up or down, rather than the knee snapping).
-        sin_now = np.sqrt(1.0 - cos_now ** 2)
+        sin_now = np.sqrt(1.0 - cos_now**2)
         reach = now + (reach - now) * np.clip(sin_now / KNEE_SIN, 0.0, 1.0)
-        cos_want = np.clip((reach ** 2 - l1 ** 2 - l2 ** 2) / (2 * l1 * l2), -1, 1)
+        cos_want = np.clip((reach**2 - l1**2 - l2**2) / (2 * l1 * l2), -1, 1)
         bend = np.arccos(cos_want) - np.arccos(cos_now)
         r_knee = quat.exp(axis * (0.5 * bend)[:, None])
         ankle1 = knee + quat.apply(r_knee, shin)

@@ -65,12 +65,10 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
     seam = _near_seams(anim)
     # Velocity over at least one simulation tick: a cell model's path is a staircase.
     tick = float(np.median(np.diff(anim.tick_times))) if len(anim.tick_times) > 1 else 0.0
-    sim_velocity = _window_velocity(anim.sim_plane, anim.valid, fps,
-                                    max(HEADING_WINDOW_S, tick))
+    sim_velocity = _window_velocity(anim.sim_plane, anim.valid, fps, max(HEADING_WINDOW_S, tick))
     body_yaw = np.zeros(anim.valid.shape)
     usage = np.zeros(len(anim.bank.motions))  # agent-frames each bank clip dominates
-    acc = {"err": [], "low": 0, "skate": 0, "seam": 0.0, "inside": 0.0,
-           "jump": 0.0}
+    acc = {"err": [], "low": 0, "skate": 0, "seam": 0.0, "inside": 0.0, "jump": 0.0}
     for begin in range(0, f_total, chunk):
         frames = np.arange(max(begin - 2, 0), min(begin + chunk, f_total))
         first = begin - frames[0]  # frames before `first` only give differences
@@ -82,8 +80,9 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
         usage += np.bincount(main[valid[first:]], minlength=len(usage))
         grot, gpos = p.global_joints()
         sim = anim.sim_plane[frames]
-        err = np.hypot(p.root_positions[..., 0] - sim[..., 0],
-                       -p.root_positions[..., 2] - sim[..., 1])
+        err = np.hypot(
+            p.root_positions[..., 0] - sim[..., 0], -p.root_positions[..., 2] - sim[..., 1]
+        )
         acc["err"].append(err[first:][valid[first:]])
         facing = quat.apply(grot[first:, :, 0], forward)
         body_yaw[frames[first:]] = np.arctan2(facing[..., 0], facing[..., 2])
@@ -94,20 +93,25 @@ def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
         root_step = np.linalg.norm(np.diff(p.root_positions, axis=0), axis=-1)
         sim3 = np.concatenate([sim, anim.sim_height[frames][..., None]], axis=-1)
         sim_step = np.linalg.norm(np.diff(sim3, axis=0), axis=-1)
-        jump = (root_step - sim_step)[max(first - 1, 0):][both[max(first - 1, 0):]]
+        jump = (root_step - sim_step)[max(first - 1, 0) :][both[max(first - 1, 0) :]]
         acc["jump"] = max(acc["jump"], float(jump.max(initial=0.0)))
     err = np.concatenate(acc["err"]) if acc["err"] else np.zeros(0)
     heading = np.degrees(_heading_error(body_yaw, sim_velocity, anim.valid, fps))
     return MotionMetrics(
-        agents=int(anim.agent_ids.shape[0]), frames=int(f_total),
-        root_rms_m=_rms(err), root_max_m=float(err.max(initial=0.0)),
+        agents=int(anim.agent_ids.shape[0]),
+        frames=int(f_total),
+        root_rms_m=_rms(err),
+        root_max_m=float(err.max(initial=0.0)),
         heading_mean_deg=float(heading.mean()) if heading.size else 0.0,
         heading_p95_deg=float(np.percentile(heading, 95)) if heading.size else 0.0,
         heading_max_deg=float(heading.max(initial=0.0)),
         foot_skating=acc["skate"] / max(acc["low"], 1),
         source_foot_skating=_source_skating(anim, usage),
-        seam_step_max=acc["seam"], inside_step_max=acc["inside"],
-        clip_step_max=_clip_steps(anim), root_jump_max_m=acc["jump"])
+        seam_step_max=acc["seam"],
+        inside_step_max=acc["inside"],
+        clip_step_max=_clip_steps(anim),
+        root_jump_max_m=acc["jump"],
+    )
 
 
 def _rms(x) -> float:
@@ -131,9 +135,11 @@ def _window_velocity(plane, valid, fps, half_window) -> np.ndarray:
     forward[:-k] = (plane[k:] - plane[:-k]) * (fps / k)
     backward[k:] = (plane[k:] - plane[:-k]) * (fps / k)
     central = 0.5 * (forward + backward)
-    v = np.where((ahead & behind)[..., None], central,
-                 np.where(ahead[..., None], forward,
-                          np.where(behind[..., None], backward, np.nan)))
+    v = np.where(
+        (ahead & behind)[..., None],
+        central,
+        np.where(ahead[..., None], forward, np.where(behind[..., None], backward, np.nan)),
+    )
     return v
 
 
@@ -185,10 +191,12 @@ def _near_seams(anim: Animation) -> np.ndarray:
     fps = anim.options.fps
     pad = 2
     switch = anim.seg_previous >= 0
-    width = np.ceil((anim.seg_transition[switch] + anim.options.part_fade) * fps).astype(
-        np.int64) + pad
-    agents = np.argmax(anim.segment[anim.seg_start[switch]] ==
-                       np.flatnonzero(switch)[:, None], axis=1)
+    width = (
+        np.ceil((anim.seg_transition[switch] + anim.options.part_fade) * fps).astype(np.int64) + pad
+    )
+    agents = np.argmax(
+        anim.segment[anim.seg_start[switch]] == np.flatnonzero(switch)[:, None], axis=1
+    )
     marks = np.zeros((anim.n_frames + 1, anim.agent_ids.shape[0]), dtype=np.int64)
     starts = anim.seg_start[switch]
     np.add.at(marks, (np.maximum(starts - pad, 0), agents), 1)
@@ -196,8 +204,11 @@ def _near_seams(anim: Animation) -> np.ndarray:
     near = np.cumsum(marks, axis=0)[:-1] > 0
     # A motion with enter/exit parts switches parts inside its segment, too.
     cat = anim.catalog
-    parted = [i for i, s in enumerate(anim.states) if i and
-              (cat.motions[s].enter is not None or cat.motions[s].exit is not None)]
+    parted = [
+        i
+        for i, s in enumerate(anim.states)
+        if i and (cat.motions[s].enter is not None or cat.motions[s].exit is not None)
+    ]
     return near | np.isin(anim.state, parted)
 
 

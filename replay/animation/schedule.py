@@ -57,13 +57,22 @@ class AnimationOptions:
     def __post_init__(self):
         if not self.fps > 0:
             raise ValueError(f"fps must be > 0, got {self.fps!r}")
-        for name in ("smoothing", "heading_smoothing", "hold_heading_below", "idle_below",
-                     "blend_smoothing", "transition", "part_fade", "level_height"):
+        for name in (
+            "smoothing",
+            "heading_smoothing",
+            "hold_heading_below",
+            "idle_below",
+            "blend_smoothing",
+            "transition",
+            "part_fade",
+            "level_height",
+        ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if not self.walk_above > self.idle_below:
-            raise ValueError(f"walk_above ({self.walk_above}) must exceed idle_below "
-                             f"({self.idle_below})")
+            raise ValueError(
+                f"walk_above ({self.walk_above}) must exceed idle_below ({self.idle_below})"
+            )
         if not 0 <= self.variety < 1:
             raise ValueError(f"variety must be in [0, 1), got {self.variety!r}")
 
@@ -139,15 +148,12 @@ class Animation:
         Work and memory are proportional to frames x agents: ask for chunks of frames.
         """
         frames = np.arange(self.n_frames) if frames is None else np.atleast_1d(frames)
-        agents = np.arange(self.agent_ids.shape[0]) if agents is None else np.atleast_1d(
-            agents)
-        return _poses(self, np.asarray(frames, dtype=np.int64),
-                      np.asarray(agents, dtype=np.int64))
+        agents = np.arange(self.agent_ids.shape[0]) if agents is None else np.atleast_1d(agents)
+        return _poses(self, np.asarray(frames, dtype=np.int64), np.asarray(agents, dtype=np.int64))
 
 
 # ------------------------------------------------------------------ the schedule
-def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None = None
-            ) -> Animation:
+def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None = None) -> Animation:
     """Schedule every agent of ``tracks`` on ``catalog`` motions (see module docstring)."""
     opt = options or AnimationOptions()
     if tracks.n_ticks < 1 or tracks.n_agents < 1:
@@ -162,8 +168,9 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     heading = _heading(velocity, speed, valid, opt)
     # Stop-and-go queues change speed every tick; weights that followed it would flick
     # the legs between idle and stride poses.
-    blend_speed = _smooth(speed[..., None], valid, opt.blend_smoothing * opt.fps,
-                          taper=False)[..., 0]
+    blend_speed = _smooth(speed[..., None], valid, opt.blend_smoothing * opt.fps, taper=False)[
+        ..., 0
+    ]
     states, state = _states(tracks, catalog, tick, valid)
     dt = 1.0 / opt.fps
     distance = np.cumsum(np.where(valid, speed, 0.0), axis=0) * dt
@@ -175,13 +182,39 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
     seg_has_next = np.zeros(len(seg_state), dtype=bool)
     seg_has_next[seg_prev[seg_prev >= 0]] = True
     seg_transition = _transitions(catalog, states, opt.transition)[
-        np.where(seg_prev >= 0, seg_state[np.maximum(seg_prev, 0)], 0), seg_state]
+        np.where(seg_prev >= 0, seg_state[np.maximum(seg_prev, 0)], 0), seg_state
+    ]
     clock_offset = _agent_uniform(opt.seed, ids, 1) * 60.0
     rate = 1.0 + opt.variety * (2.0 * _agent_uniform(opt.seed, ids, 2) - 1.0)
-    anim = Animation(catalog, opt, times, tracks.times, tracks.agent_ids, valid, plane, sim,
-                     sim_height, height, heading, speed, blend_speed, distance, phase,
-                     states, state, segment, seg_start, seg_end, seg_state, seg_prev,
-                     seg_has_next, seg_transition, clock_offset, rate, _Bank(catalog))
+    anim = Animation(
+        catalog,
+        opt,
+        times,
+        tracks.times,
+        tracks.agent_ids,
+        valid,
+        plane,
+        sim,
+        sim_height,
+        height,
+        heading,
+        speed,
+        blend_speed,
+        distance,
+        phase,
+        states,
+        state,
+        segment,
+        seg_start,
+        seg_end,
+        seg_state,
+        seg_prev,
+        seg_has_next,
+        seg_transition,
+        clock_offset,
+        rate,
+        _Bank(catalog),
+    )
     if not opt.foot_lock:
         return anim
     offsets, planted = _foot_lock(anim)
@@ -213,13 +246,16 @@ def _transitions(catalog: Catalog, states, base: float) -> np.ndarray:
     ``base`` for poses alike; longer the further apart the motions' mean poses are (the
     largest joint angle between them), up to 3 x ``base`` at 135 degrees and beyond, so a
     crawl does not snap up to a walk in the time a walk turns into a run."""
+
     def mean_pose(name):
         m = catalog.motions[name]
         q = quat.unroll(m.rotations, axis=0)
         return quat.normalize(q.mean(axis=0))
 
-    names = [(catalog.gait[0] if catalog.gait else catalog.idle) if s == LOCOMOTION else s
-             for s in states]
+    names = [
+        (catalog.gait[0] if catalog.gait else catalog.idle) if s == LOCOMOTION else s
+        for s in states
+    ]
     poses = np.stack([mean_pose(n) for n in names])  # (S, J, 4)
     # Joints below the root only: the heading is the simulator's.
     angle = quat.angle_between(poses[:, None, 1:], poses[None, :, 1:]).max(axis=-1)
@@ -233,9 +269,9 @@ def _agent_uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
     other agents the log holds and in whatever order a reader lists them.
     """
     with np.errstate(over="ignore"):
-        x = (np.asarray(ids, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
-             + np.uint64((int(seed) * 0xD1B54A32D192ED03 + stream * 0x94D049BB133111EB)
-                         % 2**64))
+        x = np.asarray(ids, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(
+            (int(seed) * 0xD1B54A32D192ED03 + stream * 0x94D049BB133111EB) % 2**64
+        )
         x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
         x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
         x = x ^ (x >> np.uint64(31))
@@ -262,8 +298,11 @@ def _sample_path(tracks: Tracks, times: np.ndarray, level_height: float):
         w = np.zeros(len(times))
     else:
         w = np.clip((times - ticks[i0]) / (ticks[i1] - ticks[i0]), 0.0, 1.0)
-    floor = (np.zeros(tracks.valid.shape) if tracks.levels is None
-             else np.maximum(tracks.levels, 0) * level_height)
+    floor = (
+        np.zeros(tracks.valid.shape)
+        if tracks.levels is None
+        else np.maximum(tracks.levels, 0) * level_height
+    )
     # Height rides along as a third coordinate, so a level change becomes a ramp.
     p = np.concatenate([tracks.positions, floor[..., None]], axis=-1)
     p0, p1 = p[i0], p[i1]
@@ -272,12 +311,16 @@ def _sample_path(tracks: Tracks, times: np.ndarray, level_height: float):
     # Present between two valid ticks, and up to half a tick beyond a first or last one
     # (so an agent seen at a single tick between two frames still gets a frame).
     valid = (v0 & v1) | (v0 & (wv < 0.5)) | (v1 & (wv >= 0.5))
-    pos = np.where(v0[..., None] & v1[..., None], p0 + wv[..., None] * (p1 - p0),
-                   np.where(v0[..., None], p0, p1))
+    pos = np.where(
+        v0[..., None] & v1[..., None],
+        p0 + wv[..., None] * (p1 - p0),
+        np.where(v0[..., None], p0, p1),
+    )
     pos = np.where(valid[..., None], np.nan_to_num(pos), 0.0)
     nearest = np.where(w < 0.5, i0, i1)
-    tick = np.where(valid, np.where(v0 & ((wv < 0.5) | ~v1), i0[:, None], i1[:, None]),
-                    nearest[:, None])
+    tick = np.where(
+        valid, np.where(v0 & ((wv < 0.5) | ~v1), i0[:, None], i1[:, None]), nearest[:, None]
+    )
     return pos[..., :2], pos[..., 2], valid, tick
 
 
@@ -288,8 +331,11 @@ def _velocity(path, valid, fps: float) -> np.ndarray:
     prev, nxt = ok[:-2] & valid, ok[2:] & valid
     central = (p[2:] - p[:-2]) * 0.5
     forward, backward = p[2:] - p[1:-1], p[1:-1] - p[:-2]
-    v = np.where((prev & nxt)[..., None], central,
-                 np.where(nxt[..., None], forward, np.where(prev[..., None], backward, 0.0)))
+    v = np.where(
+        (prev & nxt)[..., None],
+        central,
+        np.where(nxt[..., None], forward, np.where(prev[..., None], backward, 0.0)),
+    )
     return v * fps
 
 
@@ -336,8 +382,7 @@ def _heading(velocity, speed, valid, opt: AnimationOptions) -> np.ndarray:
     yaw = _fill_within_spans(yaw, valid)  # hold the last heading, take the first before
     yaw = np.unwrap(np.where(np.isnan(yaw), 0.0, yaw), axis=0)
     # Valid-aware, so an agent re-entering after a gap does not inherit its old heading.
-    return _smooth(yaw[..., None], valid, opt.heading_smoothing * opt.fps,
-                   taper=False)[..., 0]
+    return _smooth(yaw[..., None], valid, opt.heading_smoothing * opt.fps, taper=False)[..., 0]
 
 
 def _fill_within_spans(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -345,9 +390,9 @@ def _fill_within_spans(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     before the first from the span's first one (vectorised). Spans with no value stay NaN."""
     f = a.shape[0]
     idx = np.arange(f)[:, None]
-    span_start = np.maximum.accumulate(np.where(valid & ~np.r_[np.zeros((1,) + valid.shape[1:],
-                                                                       bool), valid[:-1]],
-                                                idx, 0), axis=0)
+    span_start = np.maximum.accumulate(
+        np.where(valid & ~np.r_[np.zeros((1,) + valid.shape[1:], bool), valid[:-1]], idx, 0), axis=0
+    )
     ok = ~np.isnan(a)
     last = np.maximum.accumulate(np.where(ok, idx, -1), axis=0)
     nxt = np.minimum.accumulate(np.where(ok, idx, f)[::-1], axis=0)[::-1]
@@ -366,8 +411,11 @@ def _states(tracks: Tracks, catalog: Catalog, tick, valid):
     states = (LOCOMOTION, *others)
     code = {LOCOMOTION: 0, **{m: i + 1 for i, m in enumerate(others)}}
     words = tracks.vocabulary
-    lookup = np.array([code[LOCOMOTION] if (m := catalog.resolve(w)) in locomotion
-                       else code[m] for w in words] + [0], dtype=np.int16)
+    lookup = np.array(
+        [code[LOCOMOTION] if (m := catalog.resolve(w)) in locomotion else code[m] for w in words]
+        + [0],
+        dtype=np.int16,
+    )
     actions = np.take_along_axis(tracks.actions, tick, axis=0)
     state = lookup[np.where(actions >= 0, actions, len(words))]
     return states, np.where(valid, state, -1).astype(np.int16)
@@ -402,8 +450,7 @@ def _segments(state: np.ndarray):
     adjacent = (prev >= 0) & (np.r_[-1, run_agent[:-1]] == run_agent) & keep
     adjacent &= np.r_[False, keep[:-1]]
     seg_prev = np.where(adjacent, new_id[np.maximum(prev, 0)], -1)[keep]
-    return (segment.astype(np.int32), run_start[keep], run_end[keep], run_state[keep],
-            seg_prev)
+    return (segment.astype(np.int32), run_start[keep], run_end[keep], run_state[keep], seg_prev)
 
 
 # ------------------------------------------------------------------ sampling poses
@@ -474,8 +521,7 @@ def _state_layers(anim: Animation, seg, frames, agents):
 
     loco = ok & (state == 0)
     if np.any(loco):
-        _locomotion(anim, bank, loco, speed, anim.phase[frames, agents], clock,
-                    clip, time, weight)
+        _locomotion(anim, bank, loco, speed, anim.phase[frames, agents], clock, clip, time, weight)
     for code, name in enumerate(anim.states[1:], start=1):
         mask = ok & (state == code)
         if np.any(mask):
@@ -489,15 +535,15 @@ def _state_layers(anim: Animation, seg, frames, agents):
             # A state that begins or ends with the agent's presence (or the log) has no
             # change to show there: no enter or exit part.
             edges = (anim.seg_previous[segc] >= 0, anim.seg_has_next[segc])
-            _parts(bank, m, mask, tau, length, local, edges, clip, time, weight,
-                   opt.part_fade)
+            _parts(bank, m, mask, tau, length, local, edges, clip, time, weight, opt.part_fade)
     return clip, time, weight
 
 
 def _locomotion(anim, bank, mask, speed, phase, clock, clip, time, weight):
     cat, opt = anim.catalog, anim.options
-    idle_w = 1.0 - _smoothstep((speed - opt.idle_below) / max(opt.walk_above -
-                                                             opt.idle_below, 1e-9))
+    idle_w = 1.0 - _smoothstep(
+        (speed - opt.idle_below) / max(opt.walk_above - opt.idle_below, 1e-9)
+    )
     if not cat.gait:
         idle_w = np.ones_like(speed)
     clip[..., 0] = np.where(mask, bank.index[cat.idle], clip[..., 0])
@@ -538,8 +584,11 @@ def _parts(bank, m, mask, tau, length, local, edges, clip, time, weight, fade):
     w_in = np.where(d_in > 0, 1.0 - _smoothstep((tau - (d_in * squeeze - fade)) / fade), 0.0)
     w_out = np.where((d_out > 0) & (t_out > -fade), _smoothstep(t_out / fade), 0.0)
     w_body = np.clip(1.0 - w_in - w_out, 0.0, 1.0)
-    for layer, part, t, w in ((0, m, local, w_body), (1, m.enter, t_in, w_in),
-                              (2, m.exit, t_out, w_out)):
+    for layer, part, t, w in (
+        (0, m, local, w_body),
+        (1, m.enter, t_in, w_in),
+        (2, m.exit, t_out, w_out),
+    ):
         if part is None:
             continue
         clip[..., layer] = np.where(mask, bank.index[part.name], clip[..., layer])
@@ -570,11 +619,11 @@ def layers(anim: Animation, frames, agents):
     sampled = [_state_layers(anim, seg, fr, ag) for seg in chain]
     clip = np.concatenate([c for c, _, _ in sampled], axis=-1)
     time = np.concatenate([t for _, t, _ in sampled], axis=-1)
-    weight = np.concatenate([w * f[..., None] for (_, _, w), f in zip(sampled, share,
-                                                                       strict=True)], -1)
+    weight = np.concatenate(
+        [w * f[..., None] for (_, _, w), f in zip(sampled, share, strict=True)], -1
+    )
     total = weight.sum(axis=-1, keepdims=True)
-    weight = np.where(total > 0, weight / np.where(total > 0, total, 1.0),
-                      1.0 / weight.shape[-1])
+    weight = np.where(total > 0, weight / np.where(total > 0, total, 1.0), 1.0 / weight.shape[-1])
     return clip, time, weight
 
 
@@ -586,9 +635,14 @@ def _poses(anim: Animation, frames: np.ndarray, agents: np.ndarray) -> Poses:
     if anim.foot_lock is not None:
         yaw = anim.heading[fr, ag]
         forward = np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], axis=-1)
-        footlock.apply_offsets(blended, root, sk.offsets,
-                               footlock.leg_chains(sk, anim.catalog.feet),
-                               anim.foot_lock[fr, ag].astype(np.float64), forward)
+        footlock.apply_offsets(
+            blended,
+            root,
+            sk.offsets,
+            footlock.leg_chains(sk, anim.catalog.feet),
+            anim.foot_lock[fr, ag].astype(np.float64),
+            forward,
+        )
     return Poses(frames, root, blended, anim.valid[fr, ag], sk.parents, sk.offsets)
 
 
@@ -602,9 +656,14 @@ def _raw_poses(anim: Animation, frames: np.ndarray, agents: np.ndarray, joints=N
     yaw = anim.heading[fr, ag]
     c, sn = np.cos(yaw), np.sin(yaw)
     plane = anim.plane[fr, ag]
-    root = np.stack([plane[..., 0] + c * s[..., 0] + sn * s[..., 1],
-                     anim.height[fr, ag] + h,
-                     -plane[..., 1] - sn * s[..., 0] + c * s[..., 1]], axis=-1)
+    root = np.stack(
+        [
+            plane[..., 0] + c * s[..., 0] + sn * s[..., 1],
+            anim.height[fr, ag] + h,
+            -plane[..., 1] - sn * s[..., 0] + c * s[..., 1],
+        ],
+        axis=-1,
+    )
     blended[..., 0, :] = quat.mul(kinematics.yaw_rotation(yaw), blended[..., 0, :])
     return root, blended
 
@@ -619,8 +678,9 @@ def _sample_and_blend(bank: _Bank, clip, time, weight, joints=None):
     weight = weight.reshape(-1, weight.shape[-1])
     active = weight > 1e-6
     item, layer = np.nonzero(active)
-    rot, height, sway = bank.sample(clip.reshape(weight.shape)[item, layer],
-                                    time.reshape(weight.shape)[item, layer], joints)
+    rot, height, sway = bank.sample(
+        clip.reshape(weight.shape)[item, layer], time.reshape(weight.shape)[item, layer], joints
+    )
     w = weight[item, layer]
     n = weight.shape[0]
     h = np.bincount(item, w * height, minlength=n)

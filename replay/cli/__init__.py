@@ -27,8 +27,9 @@ def build_parser() -> argparse.ArgumentParser:
         "capture to skeletal animation, frames and video.",
     )
     parser.add_argument("--version", action="version", version=f"replay {__version__}")
-    parser.add_argument("--debug", action="store_true",
-                        help="show full tracebacks instead of one-line errors")
+    parser.add_argument(
+        "--debug", action="store_true", help="show full tracebacks instead of one-line errors"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for group in GROUPS:
         importlib.import_module(f"{__name__}.{group}").register(sub)

@@ -27,26 +27,36 @@ CATALOG_HELP = f"motion catalog: {', '.join(CATALOGS)} or a catalog .toml path"
 
 def register(subparsers) -> None:
     export = subparsers.add_parser(
-        "export", help="write agents' animation as world-space BVH",
+        "export",
+        help="write agents' animation as world-space BVH",
         description="Animate a scene and write one agent's (or every agent's) whole "
         "animation as a BVH file: metres, Y up, the simulation's (x, y) at BVH "
-        "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate.")
+        "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate.",
+    )
     export.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     who = export.add_mutually_exclusive_group(required=True)
     who.add_argument("--agent", type=int, metavar="ID", help="the agent id in the log")
     who.add_argument("--all", action="store_true", help="every agent, one file each in -o DIR")
-    export.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
-                        help="the .bvh file (with --agent) or a folder (with --all)")
+    export.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="OUT",
+        help="the .bvh file (with --agent) or a folder (with --all)",
+    )
     export.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     export.add_argument("--force", action="store_true", help="replace existing BVH files")
     export.set_defaults(func=_export)
 
     metrics = subparsers.add_parser(
-        "metrics", help="report motion quality: path tracking, heading, foot skating",
+        "metrics",
+        help="report motion quality: path tracking, heading, foot skating",
         description="Animate a scene and report, over all agents: root path-tracking "
         "error, heading error while moving, foot skating against the source motions, "
         "angular-velocity steps at action switches against inside the motions, root "
-        "jumps (docs/animation.md defines each).")
+        "jumps (docs/animation.md defines each).",
+    )
     metrics.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
     metrics.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
@@ -80,10 +90,12 @@ def _export(args) -> int:
         raise SceneError(f"{out}: is a file; --all writes one BVH per agent into a folder")
     if not args.all and out.is_dir():
         raise SceneError(f"{out}: is a folder; expected a .bvh file name (or use --all)")
-    if not args.force and (out.is_file() if not args.all else
-                           out.is_dir() and any(out.glob("agent_*.bvh"))):
-        raise SceneError(f"{out}: {'holds agent BVH files' if args.all else 'exists'}; "
-                         f"pass --force to replace")
+    if not args.force and (
+        out.is_file() if not args.all else out.is_dir() and any(out.glob("agent_*.bvh"))
+    ):
+        raise SceneError(
+            f"{out}: {'holds agent BVH files' if args.all else 'exists'}; pass --force to replace"
+        )
     _, _, anim = _animation(args)
     if args.all:
         paths = export_all(anim, args.output)

@@ -22,67 +22,113 @@ from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
 from replay.motion.skeleton import Clip
 
-_TPOSE_NOTE = ("A CMU artificial T-pose frame 0 (whole-degree pose added by the converter) "
-               "is dropped from every input, so it never reaches a seam or a blend.")
+_TPOSE_NOTE = (
+    "A CMU artificial T-pose frame 0 (whole-degree pose added by the converter) "
+    "is dropped from every input, so it never reaches a seam or a blend."
+)
 
 
 def register(subparsers) -> None:
     """Add the ``bvh`` command group to the top-level parser."""
-    group = subparsers.add_parser("bvh", help="inspect, join, blend and resample BVH clips",
-                                  description="Inspect, join, blend and resample BVH clips.")
+    group = subparsers.add_parser(
+        "bvh",
+        help="inspect, join, blend and resample BVH clips",
+        description="Inspect, join, blend and resample BVH clips.",
+    )
     sub = group.add_subparsers(dest="bvh_command", metavar="SUBCOMMAND", required=True)
 
-    info = sub.add_parser("info", help="joints, channels, frames, fps, duration, height",
-                          description="Summarise a BVH clip. Height is the rest pose's "
-                          "vertical extent (joint centres and End Sites, so a little below "
-                          "stature), in metres when the units can be told: see "
-                          "docs/kinematics.md.")
+    info = sub.add_parser(
+        "info",
+        help="joints, channels, frames, fps, duration, height",
+        description="Summarise a BVH clip. Height is the rest pose's "
+        "vertical extent (joint centres and End Sites, so a little below "
+        "stature), in metres when the units can be told: see "
+        "docs/kinematics.md.",
+    )
     info.add_argument("file", type=Path, metavar="FILE")
     info.add_argument("--json", action="store_true", help="print a JSON object instead")
-    info.add_argument("--metres-per-unit", type=_positive_float, metavar="M",
-                      help="file units in metres, instead of guessing them from the height")
+    info.add_argument(
+        "--metres-per-unit",
+        type=_positive_float,
+        metavar="M",
+        help="file units in metres, instead of guessing them from the height",
+    )
     info.set_defaults(func=_info)
 
-    join = sub.add_parser("join", help="play clips one after another with cross-fades",
-                          description="Join clips: each next clip carries on from the last "
-                          "root position and heading, with a smooth cross-fade. "
-                          + _TPOSE_NOTE)
-    join.add_argument("files", type=Path, nargs="+", metavar="FILE",
-                      help="two or more clips of one skeleton topology")
+    join = sub.add_parser(
+        "join",
+        help="play clips one after another with cross-fades",
+        description="Join clips: each next clip carries on from the last "
+        "root position and heading, with a smooth cross-fade. " + _TPOSE_NOTE,
+    )
+    join.add_argument(
+        "files",
+        type=Path,
+        nargs="+",
+        metavar="FILE",
+        help="two or more clips of one skeleton topology",
+    )
     _output(join)
-    join.add_argument("--transition", type=_seconds, default=joins.DEFAULT_TRANSITION,
-                      metavar="S", help="cross-fade seconds, 0 for a hard cut "
-                      f"(default {joins.DEFAULT_TRANSITION:g}); shortened where a clip "
-                      "is too short for it")
-    join.add_argument("--fps", type=_positive_float, metavar="N",
-                      help="resample the result (default: the first clip's fps)")
+    join.add_argument(
+        "--transition",
+        type=_seconds,
+        default=joins.DEFAULT_TRANSITION,
+        metavar="S",
+        help="cross-fade seconds, 0 for a hard cut "
+        f"(default {joins.DEFAULT_TRANSITION:g}); shortened where a clip "
+        "is too short for it",
+    )
+    join.add_argument(
+        "--fps",
+        type=_positive_float,
+        metavar="N",
+        help="resample the result (default: the first clip's fps)",
+    )
     join.set_defaults(func=_join)
 
-    blend = sub.add_parser("blend", help="weighted blend of time-aligned clips",
-                           description="Blend clips of one topology with constant weights "
-                           "(log-quaternion blend per joint and frame). Clips are resampled "
-                           "to the first clip's fps and cut to the shortest. " + _TPOSE_NOTE)
+    blend = sub.add_parser(
+        "blend",
+        help="weighted blend of time-aligned clips",
+        description="Blend clips of one topology with constant weights "
+        "(log-quaternion blend per joint and frame). Clips are resampled "
+        "to the first clip's fps and cut to the shortest. " + _TPOSE_NOTE,
+    )
     blend.add_argument("files", type=Path, nargs="+", metavar="FILE")
-    blend.add_argument("--weights", type=_weights, required=True, metavar="W1,W2,...",
-                       help="one weight >= 0 per clip, comma separated; normalised")
+    blend.add_argument(
+        "--weights",
+        type=_weights,
+        required=True,
+        metavar="W1,W2,...",
+        help="one weight >= 0 per clip, comma separated; normalised",
+    )
     _output(blend)
     blend.set_defaults(func=_blend)
 
-    resample = sub.add_parser("resample", help="change a clip's frame rate",
-                              description="Resample a clip (slerp for rotations, linear "
-                              "for positions). A CMU T-pose frame 0 is kept as frame 0 and "
-                              "only the real frames are resampled.")
+    resample = sub.add_parser(
+        "resample",
+        help="change a clip's frame rate",
+        description="Resample a clip (slerp for rotations, linear "
+        "for positions). A CMU T-pose frame 0 is kept as frame 0 and "
+        "only the real frames are resampled.",
+    )
     resample.add_argument("file", type=Path, metavar="FILE")
     resample.add_argument("--fps", type=_positive_float, required=True, metavar="N")
     _output(resample)
-    resample.add_argument("--drop-tpose", action="store_true",
-                          help="leave a CMU T-pose frame 0 out of the result")
+    resample.add_argument(
+        "--drop-tpose", action="store_true", help="leave a CMU T-pose frame 0 out of the result"
+    )
     resample.set_defaults(func=_resample)
 
 
 def _output(parser) -> None:
-    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT",
-                        help="BVH file to write (atomically: a temporary name, then renamed)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="OUT",
+        help="BVH file to write (atomically: a temporary name, then renamed)",
+    )
     parser.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
 
 
@@ -111,8 +157,9 @@ def _weights(text: str) -> list[float]:
     try:
         return [float(w) for w in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers such as "
-                                         f"0.5,0.5, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers such as 0.5,0.5, got {text!r}"
+        ) from None
 
 
 # ----------------------------------------------------------------------- commands
@@ -147,18 +194,31 @@ def _info(args) -> int:
     if args.json:
         print(json.dumps(facts, indent=2))
         return 0
-    print(f"{place(args.file)}: {facts['joints']} joints, {facts['end_sites']} End Sites, "
-          f"{facts['channels']} channels")
-    print(f"frames: {facts['frames']} at {facts['fps']:.6g} fps "
-          f"({facts['duration_seconds']:.3f} s)")
+    print(
+        f"{place(args.file)}: {facts['joints']} joints, {facts['end_sites']} End Sites, "
+        f"{facts['channels']} channels"
+    )
+    print(
+        f"frames: {facts['frames']} at {facts['fps']:.6g} fps ({facts['duration_seconds']:.3f} s)"
+    )
     if facts["height_m"] is None:
-        print(f"height: {facts['height_units']:.4g} file units (units unknown: no common "
-              f"unit makes this a 1.0-2.3 m person; give --metres-per-unit)")
+        print(
+            f"height: {facts['height_units']:.4g} file units (units unknown: no common "
+            f"unit makes this a 1.0-2.3 m person; give --metres-per-unit)"
+        )
     else:
-        print(f"height: {facts['height_m']:.2f} m ({facts['height_units']:.4g} units of "
-              f"{facts['metres_per_unit']:.6g} m, {facts['units']})")
-    print("T-pose frame 0: " + ("yes (CMU artificial pose; join and blend drop it)"
-                                if facts["has_tpose_frame"] else "no"))
+        print(
+            f"height: {facts['height_m']:.2f} m ({facts['height_units']:.4g} units of "
+            f"{facts['metres_per_unit']:.6g} m, {facts['units']})"
+        )
+    print(
+        "T-pose frame 0: "
+        + (
+            "yes (CMU artificial pose; join and blend drop it)"
+            if facts["has_tpose_frame"]
+            else "no"
+        )
+    )
     return 0
 
 
@@ -174,8 +234,9 @@ def _join(args) -> int:
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
         where = f"  {label} from {seam.frame / joined.fps:.3f} s: "
         try:
-            m = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
-                                   sources=pair)
+            m = joins.measure_join(
+                joined, seam.frame, transition_frames=seam.transition_frames, sources=pair
+            )
         except MotionError as err:  # too few frames around the seam to measure: still join
             lines.append(where + f"seam figures not measured ({err})")
             continue
@@ -190,19 +251,23 @@ def _join(args) -> int:
 
 def describe_metrics(m: joins.JoinMetrics, *, fps: float) -> str:
     """One line of seam figures next to the same figures inside the source clips."""
-    return (f"fade {m.transition_frames / fps:.3f} s; root step {m.root_step_seam:.3g} "
-            f"(inside max {m.root_step_inside_max:.3g}); speed change "
-            f"{100 * m.speed_change_ratio:.1f} % of the speed before; facing step "
-            f"{m.facing_step_seam_deg:.2f} deg; joint angular-velocity step "
-            f"{m.angvel_step_seam:.3g} rad/s ({m.angvel_step_seam_joint}; inside max "
-            f"{m.angvel_step_inside_max:.3g})")
+    return (
+        f"fade {m.transition_frames / fps:.3f} s; root step {m.root_step_seam:.3g} "
+        f"(inside max {m.root_step_inside_max:.3g}); speed change "
+        f"{100 * m.speed_change_ratio:.1f} % of the speed before; facing step "
+        f"{m.facing_step_seam_deg:.2f} deg; joint angular-velocity step "
+        f"{m.angvel_step_seam:.3g} rad/s ({m.angvel_step_seam_joint}; inside max "
+        f"{m.angvel_step_inside_max:.3g})"
+    )
 
 
 def _blend(args) -> int:
     _check_output(args)
     if len(args.weights) != len(args.files):
-        raise ReplayError(f"--weights gives {len(args.weights)} numbers for "
-                          f"{len(args.files)} clips; give one per clip")
+        raise ReplayError(
+            f"--weights gives {len(args.weights)} numbers for "
+            f"{len(args.files)} clips; give one per clip"
+        )
     clips = [read_bvh(p) for p in args.files]
     out = joins.blend(clips, args.weights, labels=[place(p) for p in args.files])
     write_bvh(args.output, out)
@@ -216,8 +281,12 @@ def _resample(args) -> int:
     if has_tpose_frame(clip):
         out = kinematics.resample(clip[1:], args.fps)
         if not args.drop_tpose:  # keep the file CMU-shaped for tools that skip frame 0
-            out = Clip(out.skeleton, np.concatenate([clip.rotations[:1], out.rotations]),
-                       np.concatenate([clip.positions[:1], out.positions]), out.fps)
+            out = Clip(
+                out.skeleton,
+                np.concatenate([clip.rotations[:1], out.rotations]),
+                np.concatenate([clip.positions[:1], out.positions]),
+                out.fps,
+            )
     else:
         out = kinematics.resample(clip, args.fps)
     write_bvh(args.output, out)
@@ -229,12 +298,15 @@ def _check_output(args) -> None:
     inputs = getattr(args, "files", None) or [args.file]
     out = args.output.resolve()
     if any(out == p.resolve() for p in inputs):
-        raise ReplayError(f"{place(args.output)}: output would overwrite an input file; "
-                          f"choose another -o")
+        raise ReplayError(
+            f"{place(args.output)}: output would overwrite an input file; choose another -o"
+        )
     if args.output.exists() and not args.force:
         raise ReplayError(f"{place(args.output)}: exists; pass --force to overwrite it")
 
 
 def _wrote(path: Path, clip: Clip) -> None:
-    print(f"wrote {path}: {clip.frames} frames at {clip.fps:.6g} fps "
-          f"({clip.duration:.3f} s), {len(clip.skeleton)} joints")
+    print(
+        f"wrote {path}: {clip.frames} frames at {clip.fps:.6g} fps "
+        f"({clip.duration:.3f} s), {len(clip.skeleton)} joints"
+    )

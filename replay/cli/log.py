@@ -1,7 +1,7 @@
 """``replay log``: inspect simulation logs and convert them to the native format.
 
-    replay log info FILE [--json] [--format NAME] [-O KEY=VALUE ...] [--max-speed M/S]
-    replay log convert FILE -o OUT [--force] [--format NAME] [-O KEY=VALUE ...]
+replay log info FILE [--json] [--format NAME] [-O KEY=VALUE ...] [--max-speed M/S]
+replay log convert FILE -o OUT [--force] [--format NAME] [-O KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -22,31 +22,50 @@ from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning
 
 def register(subparsers) -> None:
     """Add the ``log`` command group to the top-level parser."""
-    group = subparsers.add_parser("log", help="inspect and convert simulation logs",
-                                  description="Inspect and convert simulation logs.")
+    group = subparsers.add_parser(
+        "log",
+        help="inspect and convert simulation logs",
+        description="Inspect and convert simulation logs.",
+    )
     sub = group.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
     fmt_help = f"reader to use instead of detecting it ({', '.join(READERS)})"
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--format", choices=READERS, metavar="NAME", help=fmt_help)
-    common.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE",
-                        help="reader option, repeatable (e.g. -O fps=25, "
-                        "-O scenario=run.scenario)")
-    common.add_argument("--max-speed", type=float, default=DEFAULT_MAX_SPEED, metavar="M/S",
-                        help="warn about agents moving faster than this between ticks "
-                        f"(default {DEFAULT_MAX_SPEED:g})")
+    common.add_argument(
+        "-O",
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="reader option, repeatable (e.g. -O fps=25, -O scenario=run.scenario)",
+    )
+    common.add_argument(
+        "--max-speed",
+        type=float,
+        default=DEFAULT_MAX_SPEED,
+        metavar="M/S",
+        help="warn about agents moving faster than this between ticks "
+        f"(default {DEFAULT_MAX_SPEED:g})",
+    )
 
-    info = sub.add_parser("info", parents=[common],
-                          help="summarise a log: agents, ticks, bounds, actions",
-                          description="Summarise a log: format, agents, ticks, time step, "
-                          "duration (first to last tick), bounds, actions, geometry.")
+    info = sub.add_parser(
+        "info",
+        parents=[common],
+        help="summarise a log: agents, ticks, bounds, actions",
+        description="Summarise a log: format, agents, ticks, time step, "
+        "duration (first to last tick), bounds, actions, geometry.",
+    )
     info.add_argument("file", type=Path, metavar="FILE")
     info.add_argument("--json", action="store_true", help="print a JSON object instead")
     info.set_defaults(func=_info)
 
-    convert = sub.add_parser("convert", parents=[common],
-                             help="write a log in the native replay-log format",
-                             description="Read any supported log and write it in the "
-                             "native replay-log format (see docs/log-format.md).")
+    convert = sub.add_parser(
+        "convert",
+        parents=[common],
+        help="write a log in the native replay-log format",
+        description="Read any supported log and write it in the "
+        "native replay-log format (see docs/log-format.md).",
+    )
     convert.add_argument("file", type=Path, metavar="FILE")
     convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
     convert.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
@@ -57,8 +76,9 @@ def _read(args) -> Tracks:
     """Read the log, printing reader warnings as one line each (no Python source lines)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
-        tracks = read_log(args.file, format=args.format, max_speed=args.max_speed,
-                          **_options(args.option))
+        tracks = read_log(
+            args.file, format=args.format, max_speed=args.max_speed, **_options(args.option)
+        )
     for w in caught:
         if issubclass(w.category, LogWarning):
             print(f"replay: warning: {w.message}", file=sys.stderr)
@@ -91,8 +111,7 @@ def summary(tracks: Tracks) -> dict:
     bounds = [float(v) for v in (*pos.min(axis=0), *pos.max(axis=0))] if len(pos) else None
     steps = np.diff(tracks.times)
     codes, counts = np.unique(tracks.actions[tracks.valid], return_counts=True)
-    actions = {tracks.vocabulary[c]: int(n) for c, n in zip(codes, counts, strict=True)
-               if c >= 0}
+    actions = {tracks.vocabulary[c]: int(n) for c, n in zip(codes, counts, strict=True) if c >= 0}
     out = {
         "file": Path(tracks.source).name,
         "format": tracks.format,
@@ -107,8 +126,11 @@ def summary(tracks: Tracks) -> dict:
         "bounds": bounds,
         "actions": actions,
         "actions_derived": bool(tracks.actions_derived),
-        "levels": (sorted(int(v) for v in np.unique(tracks.levels[tracks.valid]))
-                   if tracks.levels is not None else None),
+        "levels": (
+            sorted(int(v) for v in np.unique(tracks.levels[tracks.valid]))
+            if tracks.levels is not None
+            else None
+        ),
         "geometry": _geometry(tracks),
     }
     return out
@@ -121,15 +143,26 @@ def _geometry(tracks: Tracks) -> dict | None:
     grid = net = None
     if geo.grid is not None:
         g = geo.grid
-        grid = {"cell_size": g.cell_size, "origin": list(g.origin), "shape": list(g.shape),
-                "blocked_cells": int(g.blocked.sum()) if g.blocked is not None else 0,
-                "exits": len(g.exits)}
+        grid = {
+            "cell_size": g.cell_size,
+            "origin": list(g.origin),
+            "shape": list(g.shape),
+            "blocked_cells": int(g.blocked.sum()) if g.blocked is not None else 0,
+            "exits": len(g.exits),
+        }
     if geo.network is not None:
         n = geo.network
-        net = {"nodes": len(n.node_ids), "edges": int(len(n.edges)),
-               "levels": sorted(int(v) for v in np.unique(n.levels))}
-    return {"walkable": geo.walkable is not None, "obstacles": len(geo.obstacles),
-            "grid": grid, "network": net}
+        net = {
+            "nodes": len(n.node_ids),
+            "edges": int(len(n.edges)),
+            "levels": sorted(int(v) for v in np.unique(n.levels)),
+        }
+    return {
+        "walkable": geo.walkable is not None,
+        "obstacles": len(geo.obstacles),
+        "grid": grid,
+        "network": net,
+    }
 
 
 def _geometry_text(geo: dict | None) -> str:
@@ -141,8 +174,10 @@ def _geometry_text(geo: dict | None) -> str:
     if geo["obstacles"]:
         parts.append(f"{geo['obstacles']} obstacle(s)")
     if (g := geo["grid"]) is not None:
-        parts.append(f"grid {g['shape'][0]} x {g['shape'][1]} cells of {g['cell_size']:g} m "
-                     f"({g['blocked_cells']} blocked, {g['exits']} exit cells)")
+        parts.append(
+            f"grid {g['shape'][0]} x {g['shape'][1]} cells of {g['cell_size']:g} m "
+            f"({g['blocked_cells']} blocked, {g['exits']} exit cells)"
+        )
     if (n := geo["network"]) is not None:
         parts.append(f"network of {n['nodes']} nodes, {n['edges']} edges")
     return ", ".join(parts) or "none"
@@ -153,14 +188,16 @@ def _text(info: dict) -> str:
     if info["uneven_steps"]:
         step += " (median; steps vary)"
     b = info["bounds"]
-    bounds = (f"x {b[0]:.2f} .. {b[2]:.2f} m, y {b[1]:.2f} .. {b[3]:.2f} m" if b else "-")
-    lines = [f"file:       {info['file']}",
-             f"format:     {info['format']}",
-             f"agents:     {info['agents']}",
-             f"ticks:      {info['ticks']} ({info['agent_ticks']} agent-ticks)",
-             f"time step:  {step}",
-             f"duration:   {info['duration_seconds']:g} s (from t = {info['start_seconds']:g} s)",
-             f"bounds:     {bounds}"]
+    bounds = f"x {b[0]:.2f} .. {b[2]:.2f} m, y {b[1]:.2f} .. {b[3]:.2f} m" if b else "-"
+    lines = [
+        f"file:       {info['file']}",
+        f"format:     {info['format']}",
+        f"agents:     {info['agents']}",
+        f"ticks:      {info['ticks']} ({info['agent_ticks']} agent-ticks)",
+        f"time step:  {step}",
+        f"duration:   {info['duration_seconds']:g} s (from t = {info['start_seconds']:g} s)",
+        f"bounds:     {bounds}",
+    ]
     if info["levels"] is not None:
         lines.append(f"levels:     {', '.join(map(str, info['levels']))}")
     lines.append(f"geometry:   {_geometry_text(info['geometry'])}")

@@ -1,8 +1,8 @@
 """``replay render``, ``replay frame`` and ``replay snapshot``: a scene to pictures.
 
-    replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
-    replay frame SCENE --time T -o frame.png [options]
-    replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
+replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
+replay frame SCENE --time T -o frame.png [options]
+replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
 """
 
 from __future__ import annotations
@@ -20,23 +20,35 @@ from replay.scene import CAMERAS, COLORS, load_scene
 
 def register(subparsers) -> None:
     render = subparsers.add_parser(
-        "render", help="render a scene to an MP4 video or a folder of PNG frames",
+        "render",
+        help="render a scene to an MP4 video or a folder of PNG frames",
         description="Render a scene (or a bare log) to MP4 (a .mp4 path) or numbered PNG "
         "frames (a folder path ending in /). The file appears under its name only once "
-        "complete; Ctrl-C leaves none.")
+        "complete; Ctrl-C leaves none.",
+    )
     render.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    render.add_argument("-o", "--output", required=True, metavar="OUT",
-                        help="renders/NAME.mp4, or DIR/ for PNG frames")
+    render.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT",
+        help="renders/NAME.mp4, or DIR/ for PNG frames",
+    )
     render.add_argument("--start", type=float, metavar="S", help="first second to render")
     render.add_argument("--end", type=float, metavar="S", help="last second to render")
-    render.add_argument("--force", action="store_true",
-                        help="replace an existing OUT (a video, or a folder's frames)")
+    render.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing OUT (a video, or a folder's frames)",
+    )
     _view_options(render)
     render.set_defaults(func=_render)
 
     frame = subparsers.add_parser(
-        "frame", help="render the single frame at a time to PNG",
-        description="Render only the frame nearest --time (seconds on the log's clock).")
+        "frame",
+        help="render the single frame at a time to PNG",
+        description="Render only the frame nearest --time (seconds on the log's clock).",
+    )
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     frame.add_argument("--time", type=float, required=True, metavar="T")
     frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
@@ -45,20 +57,30 @@ def register(subparsers) -> None:
     frame.set_defaults(func=_frame)
 
     snap = subparsers.add_parser(
-        "snapshot", help="compare frames with golden images (image regression tests)",
+        "snapshot",
+        help="compare frames with golden images (image regression tests)",
         description="Render the frames at --times and compare each with the golden image "
         "in --golden (one verdict line per frame, a diff image per mismatch, exit 1 on any "
-        "mismatch). --update (re)writes the golden images.")
+        "mismatch). --update (re)writes the golden images.",
+    )
     snap.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    snap.add_argument("--times", required=True, metavar="T1,T2,...",
-                      help="comma-separated seconds")
+    snap.add_argument("--times", required=True, metavar="T1,T2,...", help="comma-separated seconds")
     snap.add_argument("--golden", type=Path, required=True, metavar="DIR")
     snap.add_argument("--update", action="store_true", help="write the golden images")
-    snap.add_argument("--tolerance", type=float, default=TOLERANCE, metavar="SHARE",
-                      help=f"share of pixels allowed to differ (default {TOLERANCE})")
-    snap.add_argument("--pixel-threshold", type=int, default=PIXEL_THRESHOLD, metavar="N",
-                      help="channel difference (0-255) above which a pixel differs "
-                      f"(default {PIXEL_THRESHOLD})")
+    snap.add_argument(
+        "--tolerance",
+        type=float,
+        default=TOLERANCE,
+        metavar="SHARE",
+        help=f"share of pixels allowed to differ (default {TOLERANCE})",
+    )
+    snap.add_argument(
+        "--pixel-threshold",
+        type=int,
+        default=PIXEL_THRESHOLD,
+        metavar="N",
+        help=f"channel difference (0-255) above which a pixel differs (default {PIXEL_THRESHOLD})",
+    )
     _view_options(snap)
     snap.set_defaults(func=_snapshot)
 
@@ -84,10 +106,18 @@ def _scene(args):
     try:
         if args.fps is not None:
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
-        return with_overrides(scene, width=args.width, height=args.height,
-                              antialias=args.antialias, backend=args.backend,
-                              color=args.color, kind=args.camera, agent=args.agent,
-                              start=getattr(args, "start", None), end=getattr(args, "end", None))
+        return with_overrides(
+            scene,
+            width=args.width,
+            height=args.height,
+            antialias=args.antialias,
+            backend=args.backend,
+            color=args.color,
+            kind=args.camera,
+            agent=args.agent,
+            start=getattr(args, "start", None),
+            end=getattr(args, "end", None),
+        )
     except ValueError as err:  # the options' own checks; name the command-line spelling
         text = str(err).replace("agent = <id>", "--agent ID")
         raise SceneError(f"{args.scene.name}: {text}") from err
@@ -131,21 +161,33 @@ def _render(args) -> int:
     folder = text.endswith(("/", os.sep)) or Path(text).suffix == "" or Path(text).is_dir()
     _check_output(args.output, force=args.force, folder=folder)
     if not folder and Path(text).suffix.lower() != ".mp4":
-        raise RenderError(f"{text}: unknown output type {Path(text).suffix!r}; expected a "
-                          f".mp4 file or a folder (ending in /) for PNG frames")
+        raise RenderError(
+            f"{text}: unknown output type {Path(text).suffix!r}; expected a "
+            f".mp4 file or a folder (ending in /) for PNG frames"
+        )
     with _renderer(args) as r:
         frames = r.frames()
         start = clock.perf_counter()
-        with open_writer(args.output, fps=r.animation.options.fps,
-                         quality=r.options.quality) as writer, \
-                tqdm(total=len(frames), unit="frame", file=sys.stderr, desc="rendering",
-                     # In a log file (no terminal) a line every 30 s, not every frame.
-                     mininterval=0.5 if sys.stderr.isatty() else 30.0) as bar:
+        with (
+            open_writer(
+                args.output, fps=r.animation.options.fps, quality=r.options.quality
+            ) as writer,
+            tqdm(
+                total=len(frames),
+                unit="frame",
+                file=sys.stderr,
+                desc="rendering",
+                # In a log file (no terminal) a line every 30 s, not every frame.
+                mininterval=0.5 if sys.stderr.isatty() else 30.0,
+            ) as bar,
+        ):
             n = r.render_to(writer, frames, progress=bar)
         seconds = clock.perf_counter() - start
-    print(f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
-          f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
-          f"({n / max(seconds, 1e-9):.1f} frames/s)")
+    print(
+        f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
+        f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
+        f"({n / max(seconds, 1e-9):.1f} frames/s)"
+    )
     return 0
 
 
@@ -165,13 +207,11 @@ def _snapshot(args) -> int:
     try:
         times = [float(t) for t in args.times.split(",") if t.strip()]
     except ValueError as err:
-        raise SceneError(f"--times: expected comma-separated seconds, got {args.times!r}") \
-            from err
+        raise SceneError(f"--times: expected comma-separated seconds, got {args.times!r}") from err
     if not times:
         raise SceneError("--times: expected at least one time")
     if not 0 <= args.tolerance <= 1:
-        raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got "
-                         f"{args.tolerance}")
+        raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got {args.tolerance}")
     if not 0 <= args.pixel_threshold <= 255:
         raise SceneError(f"--pixel-threshold: expected 0..255, got {args.pixel_threshold}")
     if args.golden.exists() and not args.golden.is_dir():
@@ -182,8 +222,13 @@ def _snapshot(args) -> int:
     with _renderer(args) as r:
         for t in times:
             image = r.frame(r.frame_index(t))
-            verdict = check(image, args.golden / golden_name(t), update=args.update,
-                            pixel_threshold=args.pixel_threshold, tolerance=args.tolerance)
+            verdict = check(
+                image,
+                args.golden / golden_name(t),
+                update=args.update,
+                pixel_threshold=args.pixel_threshold,
+                tolerance=args.tolerance,
+            )
             print(verdict.message)
             failed += not verdict.ok
     if failed:

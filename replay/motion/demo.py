@@ -34,18 +34,22 @@ def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> joins.
     missing = [name for name in (WALK, JUMP) if not (folder / name).is_file()]
     if missing:
         where = "folder not found" if not folder.is_dir() else f"no {', '.join(missing)} in it"
-        raise ReplayError(f"motion capture folder {folder}: {where}; set REPLAY_MOCAP_DIR "
-                          f"to the folder holding {WALK} and {JUMP}")
+        raise ReplayError(
+            f"motion capture folder {folder}: {where}; set REPLAY_MOCAP_DIR "
+            f"to the folder holding {WALK} and {JUMP}"
+        )
     walk, jump = read_bvh(folder / WALK), read_bvh(folder / JUMP)
-    joined, (seam,) = joins.join_seams(walk, jump, transition=transition,
-                                       labels=[WALK, JUMP])
-    metrics = joins.measure_join(joined, seam.frame, transition_frames=seam.transition_frames,
-                                 sources=(walk, jump))
+    joined, (seam,) = joins.join_seams(walk, jump, transition=transition, labels=[WALK, JUMP])
+    metrics = joins.measure_join(
+        joined, seam.frame, transition_frames=seam.transition_frames, sources=(walk, jump)
+    )
     outdir.mkdir(parents=True, exist_ok=True)
     write_bvh(outdir / OUTPUT, joined)
-    print(f"wrote {outdir / OUTPUT}: {WALK} then {JUMP}, {joined.frames} frames at "
-          f"{joined.fps:.6g} fps ({joined.duration:.2f} s); the jump fades in from "
-          f"{seam.frame / joined.fps:.3f} s over {seam.transition_frames / joined.fps:.3f} s")
+    print(
+        f"wrote {outdir / OUTPUT}: {WALK} then {JUMP}, {joined.frames} frames at "
+        f"{joined.fps:.6g} fps ({joined.duration:.2f} s); the jump fades in from "
+        f"{seam.frame / joined.fps:.3f} s over {seam.transition_frames / joined.fps:.3f} s"
+    )
     print(table(metrics))
     return metrics
 
@@ -54,17 +58,25 @@ def table(m: joins.JoinMetrics) -> str:
     """The seam's figures, the same inside the source clips, and the goal."""
     rows = [
         ("root step (units/frame)", m.root_step_seam, m.root_step_inside_max, "<= inside max"),
-        ("ground speed change (% of walk speed)", 100 * m.speed_change_ratio,
-         100 * m.speed_change_inside_median / max(m.mean_speed_before_seam, 1e-12),
-         "<= 5 (inside: median)"),
-        ("  counting windows straddling fade edges", 100 * m.speed_change_straddling
-         / max(m.mean_speed_before_seam, 1e-12),
-         100 * m.speed_change_inside_max / max(m.mean_speed_before_seam, 1e-12),
-         "(inside: max)"),
-        ("facing step (deg/frame)", m.facing_step_seam_deg, m.facing_step_inside_max_deg,
-         "< 2"),
-        ("joint angular-velocity step (rad/s)", m.angvel_step_seam, m.angvel_step_inside_max,
-         "<= inside max"),
+        (
+            "ground speed change (% of walk speed)",
+            100 * m.speed_change_ratio,
+            100 * m.speed_change_inside_median / max(m.mean_speed_before_seam, 1e-12),
+            "<= 5 (inside: median)",
+        ),
+        (
+            "  counting windows straddling fade edges",
+            100 * m.speed_change_straddling / max(m.mean_speed_before_seam, 1e-12),
+            100 * m.speed_change_inside_max / max(m.mean_speed_before_seam, 1e-12),
+            "(inside: max)",
+        ),
+        ("facing step (deg/frame)", m.facing_step_seam_deg, m.facing_step_inside_max_deg, "< 2"),
+        (
+            "joint angular-velocity step (rad/s)",
+            m.angvel_step_seam,
+            m.angvel_step_inside_max,
+            "<= inside max",
+        ),
     ]
     lines = [f"{'seam continuity':40} {'seam':>9} {'inside':>9}  goal"]
     lines += [f"{name:40} {seam:9.3f} {inside:9.3f}  {goal}" for name, seam, inside, goal in rows]
@@ -72,10 +84,16 @@ def table(m: joins.JoinMetrics) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m replay.motion.demo", description=__doc__.split(
-        "\n")[0])
-    parser.add_argument("outdir", type=Path, nargs="?", default=Path("renders"),
-                        help="folder for walk_jump.bvh (default: renders)")
+    parser = argparse.ArgumentParser(
+        prog="python -m replay.motion.demo", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument(
+        "outdir",
+        type=Path,
+        nargs="?",
+        default=Path("renders"),
+        help="folder for walk_jump.bvh (default: renders)",
+    )
     args = parser.parse_args(argv)
     try:
         run(args.outdir)

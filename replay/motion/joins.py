@@ -39,8 +39,14 @@ VELOCITY_WINDOW = 0.025
 
 
 # ------------------------------------------------------------------------------ loop
-def loop(clip: Clip, n: int | None = None, *, duration: float | None = None,
-         transition: float = DEFAULT_TRANSITION, drop_tpose: bool = True) -> Clip:
+def loop(
+    clip: Clip,
+    n: int | None = None,
+    *,
+    duration: float | None = None,
+    transition: float = DEFAULT_TRANSITION,
+    drop_tpose: bool = True,
+) -> Clip:
     """The clip played ``n`` times, or repeated and trimmed to ``duration`` seconds.
 
     Each repeat is joined with :func:`join` (root carried on, heading aligned, cross-fade
@@ -55,8 +61,9 @@ def loop(clip: Clip, n: int | None = None, *, duration: float | None = None,
         need = _positive(duration, "duration") * clip.fps + 1
         step = clip.frames - overlap
         if step < 1:
-            raise MotionError(f"loop: transition of {overlap} frames leaves nothing of a "
-                              f"{clip.frames}-frame clip")
+            raise MotionError(
+                f"loop: transition of {overlap} frames leaves nothing of a {clip.frames}-frame clip"
+            )
         n = max(1, int(np.ceil((need - clip.frames) / step)) + 1)
     try:
         whole = int(n) == n and n >= 1
@@ -77,15 +84,26 @@ class Seam:
     transition_frames: int
 
 
-def join(a: Clip, b: Clip, *more: Clip, transition: float = DEFAULT_TRANSITION,
-         drop_tpose: bool = True, labels=None) -> Clip:
+def join(
+    a: Clip,
+    b: Clip,
+    *more: Clip,
+    transition: float = DEFAULT_TRANSITION,
+    drop_tpose: bool = True,
+    labels=None,
+) -> Clip:
     """Clip ``b`` (then each of ``more``) after ``a``; see :func:`join_seams`."""
-    return join_seams(a, b, *more, transition=transition, drop_tpose=drop_tpose,
-                      labels=labels)[0]
+    return join_seams(a, b, *more, transition=transition, drop_tpose=drop_tpose, labels=labels)[0]
 
 
-def join_seams(a: Clip, b: Clip, *more: Clip, transition: float = DEFAULT_TRANSITION,
-               drop_tpose: bool = True, labels=None) -> tuple[Clip, tuple[Seam, ...]]:
+def join_seams(
+    a: Clip,
+    b: Clip,
+    *more: Clip,
+    transition: float = DEFAULT_TRANSITION,
+    drop_tpose: bool = True,
+    labels=None,
+) -> tuple[Clip, tuple[Seam, ...]]:
     """Join clips one after another (a left fold) and say where each seam is.
 
     Each next clip is resampled to the first clip's fps, rotated about +Y so its heading
@@ -211,8 +229,12 @@ def blend(clips, weights, *, drop_tpose: bool = True, labels=None) -> Clip:
     w = _blend_weights(weights, len(clips), frames)
     rot = np.stack([c.rotations[:frames] for c in clips], axis=-2)  # (F, J, N, 4)
     pos = np.stack([c.positions[:frames] for c in clips], axis=-2)  # (F, J, N, 3)
-    out = Clip(clips[0].skeleton, quat.log_blend(rot, w[:, None, :]),
-               np.einsum("fn,fjnc->fjc", w, pos), clips[0].fps)
+    out = Clip(
+        clips[0].skeleton,
+        quat.log_blend(rot, w[:, None, :]),
+        np.einsum("fn,fjnc->fjc", w, pos),
+        clips[0].fps,
+    )
     return _with_offsets(out, clips[0].skeleton)
 
 
@@ -222,8 +244,10 @@ def _blend_weights(weights, n: int, frames: int) -> np.ndarray:
     except (TypeError, ValueError) as err:
         raise MotionError(f"blend: weights must be numbers, got {weights!r}") from err
     if w.shape not in ((n,), (frames, n)):
-        raise MotionError(f"blend: expected {n} weights (one per clip) or an array "
-                          f"({frames}, {n}), got shape {w.shape}")
+        raise MotionError(
+            f"blend: expected {n} weights (one per clip) or an array "
+            f"({frames}, {n}), got shape {w.shape}"
+        )
     if not np.all(np.isfinite(w)):
         raise MotionError("blend: weights must be finite numbers")
     if np.any(w < 0):
@@ -243,13 +267,17 @@ def _prepare(clips: list[Clip], *, drop_tpose: bool, labels, minimum: int = 2) -
     """Drop T-pose frames, check topology, resample to the first clip's fps."""
     names = _labels(labels, len(clips))
     if len(clips) < minimum or len(names) != len(clips):
-        raise MotionError(f"expected at least {minimum} clips (and one label each), got "
-                          f"{len(clips)} clips, {len(names)} labels")
+        raise MotionError(
+            f"expected at least {minimum} clips (and one label each), got "
+            f"{len(clips)} clips, {len(names)} labels"
+        )
     first = clips[0].skeleton
     for clip, name in zip(clips[1:], names[1:], strict=True):
         if not first.same_topology(clip.skeleton):
-            raise MotionError(f"{name} has a different skeleton from {names[0]}: "
-                              f"{_topology_diff(first, clip.skeleton)}")
+            raise MotionError(
+                f"{name} has a different skeleton from {names[0]}: "
+                f"{_topology_diff(first, clip.skeleton)}"
+            )
     if drop_tpose:
         clips = [c[1:] if c.frames > 1 and has_tpose_frame(c) else c for c in clips]
     out = [c if c.fps == clips[0].fps else resample(c, clips[0].fps) for c in clips]
@@ -262,19 +290,24 @@ def _prepare(clips: list[Clip], *, drop_tpose: bool, labels, minimum: int = 2) -
 def _topology_diff(a: Skeleton, b: Skeleton) -> str:
     if len(a) != len(b):
         extra = sorted(set(a.names) ^ set(b.names))
-        return (f"{len(a)} vs {len(b)} joints; joints in only one: "
-                f"{', '.join(extra[:8]) or '(none: same names, other order)'}")
-    diff = [f"{x!r} vs {y!r}" if x != y else f"{x!r} (parent)"
-            for x, y, pa, pb in zip(a.names, b.names, a.parents, b.parents, strict=True)
-            if x != y or pa != pb]
+        return (
+            f"{len(a)} vs {len(b)} joints; joints in only one: "
+            f"{', '.join(extra[:8]) or '(none: same names, other order)'}"
+        )
+    diff = [
+        f"{x!r} vs {y!r}" if x != y else f"{x!r} (parent)"
+        for x, y, pa, pb in zip(a.names, b.names, a.parents, b.parents, strict=True)
+        if x != y or pa != pb
+    ]
     more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
     return "joints differ: " + ", ".join(diff[:6]) + more
 
 
 def _with_offsets(clip: Clip, skeleton: Skeleton) -> Clip:
     """Joints without position channels take ``skeleton``'s offsets (the first clip's)."""
-    fixed = np.array([not any(c in POSITION_CHANNELS for c in ch) for ch in skeleton.channels],
-                     dtype=bool)
+    fixed = np.array(
+        [not any(c in POSITION_CHANNELS for c in ch) for ch in skeleton.channels], dtype=bool
+    )
     pos = clip.positions.copy()
     pos[:, fixed] = skeleton.offsets[fixed]
     return replace(clip, positions=pos)
@@ -336,9 +369,16 @@ class JoinMetrics:
         return {**asdict(self), "speed_change_ratio": self.speed_change_ratio}
 
 
-def measure_join(joined: Clip, seam_frame: int, *, transition_frames: int = 0,
-                 sources=None, window: float = VELOCITY_WINDOW, forward=None,
-                 drop_tpose: bool = True) -> JoinMetrics:
+def measure_join(
+    joined: Clip,
+    seam_frame: int,
+    *,
+    transition_frames: int = 0,
+    sources=None,
+    window: float = VELOCITY_WINDOW,
+    forward=None,
+    drop_tpose: bool = True,
+) -> JoinMetrics:
     """Measure a seam of a joined clip (see :class:`JoinMetrics`, docs/motion.md).
 
     Parameters
@@ -371,12 +411,13 @@ def measure_join(joined: Clip, seam_frame: int, *, transition_frames: int = 0,
     f, s, n = joined.frames, int(seam_frame), int(transition_frames)
     h = _window_frames(window, joined.fps)
     if not (1 <= s and s + n < f - h):
-        raise MotionError(f"measure_join: seam frame {s} with a {n}-frame transition does "
-                          f"not leave {h} frames either side inside a {f}-frame clip")
+        raise MotionError(
+            f"measure_join: seam frame {s} with a {n}-frame transition does "
+            f"not leave {h} frames either side inside a {f}-frame clip"
+        )
     series = _continuity(joined, h, forward)
     # A value is "at the seam" if the frames it reads straddle a step the join made ...
-    near = {k: (x.at >= s - x.after) & (x.at <= s + n + x.before - 1)
-            for k, x in series.items()}
+    near = {k: (x.at >= s - x.after) & (x.at <= s + n + x.before - 1) for k, x in series.items()}
     clear = {k: ~m for k, m in near.items()}
     straddling = series["speed"].pick(near["speed"]).max()
     # ... except speed, taken with the two windows meeting at each seam frame: windows
@@ -396,18 +437,22 @@ def measure_join(joined: Clip, seam_frame: int, *, transition_frames: int = 0,
     back = min(h, s - 1)
     names = joined.skeleton.names
     return JoinMetrics(
-        seam_frame=s, transition_frames=n,
+        seam_frame=s,
+        transition_frames=n,
         root_step_seam=seam["root"].max(),
         root_step_inside_max=inside["root"].max(),
         root_step_inside_median=inside["root"].median(),
-        speed_before=float(np.linalg.norm(gr[s - 1] - gr[s - 1 - back]) * joined.fps / back
-                           if back else 0.0),
+        speed_before=float(
+            np.linalg.norm(gr[s - 1] - gr[s - 1 - back]) * joined.fps / back if back else 0.0
+        ),
         speed_after=float(np.linalg.norm(gr[s + n + h] - gr[s + n]) * joined.fps / h),
-        speed_change_seam=seam["speed"].max(), speed_change_straddling=straddling,
+        speed_change_seam=seam["speed"].max(),
+        speed_change_straddling=straddling,
         speed_change_inside_median=inside["speed"].median(),
         speed_change_inside_max=inside["speed"].max(),
-        mean_speed_before_seam=_Series(np.linalg.norm(np.diff(ground, axis=0), axis=1)
-                                       * joined.fps).mean(),
+        mean_speed_before_seam=_Series(
+            np.linalg.norm(np.diff(ground, axis=0), axis=1) * joined.fps
+        ).mean(),
         facing_step_seam_deg=seam["facing"].max(),
         facing_step_inside_max_deg=inside["facing"].max(),
         angvel_step_seam=seam["angvel"].max(),
@@ -429,16 +474,25 @@ class _Series:
     joint: np.ndarray | None = None
 
     def pick(self, mask) -> _Series:
-        return _Series(self.values[mask], self.at[mask], self.before, self.after,
-                       None if self.joint is None else self.joint[mask])
+        return _Series(
+            self.values[mask],
+            self.at[mask],
+            self.before,
+            self.after,
+            None if self.joint is None else self.joint[mask],
+        )
 
     @staticmethod
     def join(parts) -> _Series:
         first = parts[0]
         joints = None if first.joint is None else np.concatenate([p.joint for p in parts])
-        return _Series(np.concatenate([p.values for p in parts]),
-                       np.concatenate([p.at for p in parts]), first.before, first.after,
-                       joints)
+        return _Series(
+            np.concatenate([p.values for p in parts]),
+            np.concatenate([p.at for p in parts]),
+            first.before,
+            first.after,
+            joints,
+        )
 
     # Empty series (clips too short for a window) read as 0 rather than failing.
     def max(self) -> float:
@@ -460,14 +514,14 @@ def _continuity(clip: Clip, h: int, forward) -> dict[str, _Series]:
     frames = np.arange(f)
     root = clip.root_positions
     ground = root[:, [0, 2]]
-    v_before = np.linalg.norm(ground[h:f - h] - ground[:max(f - 2 * h, 0)], axis=1)
-    v_after = np.linalg.norm(ground[2 * h:] - ground[h:f - h], axis=1)
+    v_before = np.linalg.norm(ground[h : f - h] - ground[: max(f - 2 * h, 0)], axis=1)
+    v_after = np.linalg.norm(ground[2 * h :] - ground[h : f - h], axis=1)
     yaw = np.degrees(np.abs(np.diff(heading(clip, forward=forward))))
     dw = np.linalg.norm(np.diff(angular_velocity(clip), axis=0), axis=-1)  # (F - 2, J)
     joint = np.argmax(dw, axis=1) if dw.size else np.zeros(0, dtype=np.int64)
     return {
         "root": _Series(np.linalg.norm(np.diff(root, axis=0), axis=1), frames[1:], 1, 0),
-        "speed": _Series(np.abs(v_after - v_before) * clip.fps / h, frames[h:f - h], h, h),
+        "speed": _Series(np.abs(v_after - v_before) * clip.fps / h, frames[h : f - h], h, h),
         "facing": _Series(yaw, frames[1:], 1, 0),
         "angvel": _Series(dw[np.arange(len(dw)), joint], frames[1:-1], 1, 1, joint),
     }

@@ -24,8 +24,7 @@ from replay.motion import quat
 from replay.motion.skeleton import Clip, Skeleton
 
 # Metres per file unit, tried in turn by detect_units; "cmu" is CMU's (1 / 0.45) inch.
-UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048,
-               "cmu": 2.54 / 45.0}
+UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048, "cmu": 2.54 / 45.0}
 HUMAN_HEIGHT_M = (1.0, 2.3)  # plausible rest-pose heights (children to very tall adults)
 _TYPICAL_HEIGHT_M = 1.7
 
@@ -38,8 +37,9 @@ def _levels(parents: tuple[int, ...]) -> tuple[tuple[np.ndarray, np.ndarray], ..
     for j, p in enumerate(parents):  # parents come before children: one pass suffices
         depth[j] = 0 if p < 0 else depth[p] + 1
     par = np.asarray(parents)
-    return tuple((np.flatnonzero(depth == d), par[depth == d]) for d in range(1, depth.max(
-        initial=0) + 1))
+    return tuple(
+        (np.flatnonzero(depth == d), par[depth == d]) for d in range(1, depth.max(initial=0) + 1)
+    )
 
 
 def forward_kinematics(parents, rotations, positions) -> tuple[np.ndarray, np.ndarray]:
@@ -65,8 +65,10 @@ def forward_kinematics(parents, rotations, positions) -> tuple[np.ndarray, np.nd
     pos = np.asarray(positions, dtype=np.float64)
     j = len(parents)
     if rot.shape[-2:] != (j, 4) or pos.shape[-2:] != (j, 3):
-        raise MotionError(f"forward_kinematics: expected rotations (..., {j}, 4) and "
-                          f"positions (..., {j}, 3), got {rot.shape} and {pos.shape}")
+        raise MotionError(
+            f"forward_kinematics: expected rotations (..., {j}, 4) and "
+            f"positions (..., {j}, 3), got {rot.shape} and {pos.shape}"
+        )
     batch = np.broadcast_shapes(rot.shape[:-2], pos.shape[:-2])
     grot = np.array(np.broadcast_to(rot, batch + (j, 4)))
     gpos = np.array(np.broadcast_to(pos, batch + (j, 3)))
@@ -151,9 +153,11 @@ def detect_units(height) -> tuple[str, float] | None:
     Tries the scales in ``UNIT_SCALES``; of those putting the height within
     ``HUMAN_HEIGHT_M`` the one closest (in ratio) to 1.7 m wins.
     """
-    fits = [(abs(np.log(height * s / _TYPICAL_HEIGHT_M)), name, s)
-            for name, s in UNIT_SCALES.items()
-            if height > 0 and HUMAN_HEIGHT_M[0] <= height * s <= HUMAN_HEIGHT_M[1]]
+    fits = [
+        (abs(np.log(height * s / _TYPICAL_HEIGHT_M)), name, s)
+        for name, s in UNIT_SCALES.items()
+        if height > 0 and HUMAN_HEIGHT_M[0] <= height * s <= HUMAN_HEIGHT_M[1]
+    ]
     return min(fits)[1:] if fits else None
 
 
@@ -182,11 +186,13 @@ def trim(clip: Clip, start_s: float = 0.0, end_s: float | None = None) -> Clip:
     end_s = clip.duration if end_s is None else float(end_s)
     tol = 1e-6
     if not (-tol <= start_s <= end_s <= clip.duration + tol):
-        raise MotionError(f"trim: need 0 <= start <= end <= {clip.duration:.4g} s (the "
-                          f"clip's duration), got start {start_s:.4g} s, end {end_s:.4g} s")
+        raise MotionError(
+            f"trim: need 0 <= start <= end <= {clip.duration:.4g} s (the "
+            f"clip's duration), got start {start_s:.4g} s, end {end_s:.4g} s"
+        )
     i0 = int(np.ceil(start_s * clip.fps - tol))
     i1 = int(np.floor(end_s * clip.fps + tol))
-    return clip[i0:i1 + 1]
+    return clip[i0 : i1 + 1]
 
 
 # ------------------------------------------------------------------------ validation

@@ -98,10 +98,16 @@ def apply(q, v) -> np.ndarray:
 
 def _order_axes(order: str) -> tuple[int, int, int, float]:
     """Axis indices of an intrinsic Tait-Bryan order and its parity (+1 even, -1 odd)."""
-    if not (isinstance(order, str) and len(order) == 3 and set(order) <= set(_AXIS)
-            and len(set(order)) == 3):
-        raise MotionError(f"Euler order must be 3 distinct letters of X, Y, Z (intrinsic, "
-                          f"e.g. 'ZXY'), got {order!r}")
+    if not (
+        isinstance(order, str)
+        and len(order) == 3
+        and set(order) <= set(_AXIS)
+        and len(set(order)) == 3
+    ):
+        raise MotionError(
+            f"Euler order must be 3 distinct letters of X, Y, Z (intrinsic, "
+            f"e.g. 'ZXY'), got {order!r}"
+        )
     i, j, k = (_AXIS[c] for c in order)
     parity = 1.0 if (j - i) % 3 == 1 else -1.0
     return i, j, k, parity
@@ -147,8 +153,7 @@ def to_euler(q, order: str, *, degrees: bool = False) -> np.ndarray:
     last = np.arctan2(-parity * m[..., i, j], m[..., i, i])
     locked = cos_mid < 1e-9
     if np.any(locked):
-        first = np.where(locked, np.arctan2(m[..., j, i] * np.sign(sin_mid), m[..., j, j]),
-                         first)
+        first = np.where(locked, np.arctan2(m[..., j, i] * np.sign(sin_mid), m[..., j, j]), first)
         last = np.where(locked, 0.0, last)
     out = np.stack([first, mid, last], axis=-1)
     return np.degrees(out) if degrees else out
@@ -194,16 +199,25 @@ def from_matrix(m) -> np.ndarray:
     pivots = np.stack([m00 + m11 + m22, m00, m11, m22], axis=-1)
     branch = np.argmax(pivots, axis=-1)
     # Candidate quaternions (unnormalised) for each of the four branches.
-    d10, d02, d21 = m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] - m[..., 2, 0], \
-        m[..., 2, 1] - m[..., 1, 2]
-    s10, s02, s21 = m[..., 1, 0] + m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], \
-        m[..., 2, 1] + m[..., 1, 2]
-    cands = np.stack([
-        np.stack([1 + m00 + m11 + m22, d21, d02, d10], axis=-1),
-        np.stack([d21, 1 + m00 - m11 - m22, s10, s02], axis=-1),
-        np.stack([d02, s10, 1 - m00 + m11 - m22, s21], axis=-1),
-        np.stack([d10, s02, s21, 1 - m00 - m11 + m22], axis=-1),
-    ], axis=-2)
+    d10, d02, d21 = (
+        m[..., 1, 0] - m[..., 0, 1],
+        m[..., 0, 2] - m[..., 2, 0],
+        m[..., 2, 1] - m[..., 1, 2],
+    )
+    s10, s02, s21 = (
+        m[..., 1, 0] + m[..., 0, 1],
+        m[..., 0, 2] + m[..., 2, 0],
+        m[..., 2, 1] + m[..., 1, 2],
+    )
+    cands = np.stack(
+        [
+            np.stack([1 + m00 + m11 + m22, d21, d02, d10], axis=-1),
+            np.stack([d21, 1 + m00 - m11 - m22, s10, s02], axis=-1),
+            np.stack([d02, s10, 1 - m00 + m11 - m22, s21], axis=-1),
+            np.stack([d10, s02, s21, 1 - m00 - m11 + m22], axis=-1),
+        ],
+        axis=-2,
+    )
     q = np.take_along_axis(cands, branch[..., None, None], axis=-2)[..., 0, :]
     q = normalize(q)
     return np.where(q[..., :1] < 0, -q, q)
@@ -297,8 +311,10 @@ def unroll(q, axis: int = 0) -> np.ndarray:
     if q.shape[0] < 2:
         return np.moveaxis(q.copy(), 0, axis)
     flips = np.sum(q[1:] * q[:-1], axis=-1) < 0.0
-    parity = np.concatenate([np.zeros((1,) + flips.shape[1:], dtype=np.int64),
-                             np.cumsum(flips, axis=0)]) % 2
+    parity = (
+        np.concatenate([np.zeros((1,) + flips.shape[1:], dtype=np.int64), np.cumsum(flips, axis=0)])
+        % 2
+    )
     out = np.where(parity[..., None] == 1, -q, q)
     return np.moveaxis(out, 0, axis)
 
@@ -306,8 +322,9 @@ def unroll(q, axis: int = 0) -> np.ndarray:
 def _check_weights(weights, n: int) -> np.ndarray:
     w = np.asarray(weights, dtype=np.float64)
     if w.shape[-1:] != (n,):
-        raise MotionError(f"weights must end in a dimension of {n} (one per input), "
-                          f"got shape {w.shape}")
+        raise MotionError(
+            f"weights must end in a dimension of {n} (one per input), got shape {w.shape}"
+        )
     if not np.all(np.isfinite(w)) or np.any(w < 0):
         raise MotionError("weights must be finite and >= 0")
     total = w.sum(axis=-1, keepdims=True)
@@ -322,8 +339,7 @@ def _nlerp_reference(quats, w) -> np.ndarray:
     signs = np.where(np.sum(quats * heaviest, axis=-1, keepdims=True) < 0, -1.0, 1.0)
     total = np.sum(w[..., None] * signs * quats, axis=-2)
     norm = np.linalg.norm(total, axis=-1, keepdims=True)
-    return np.where(norm > _SMALL, total / np.where(norm > _SMALL, norm, 1.0),
-                    heaviest[..., 0, :])
+    return np.where(norm > _SMALL, total / np.where(norm > _SMALL, norm, 1.0), heaviest[..., 0, :])
 
 
 def _markley_reference(quats, w) -> np.ndarray:
@@ -364,8 +380,9 @@ def log_blend(quats, weights, *, reference="nlerp") -> np.ndarray:
         elif reference == "markley":
             s = _markley_reference(quats, w)
         else:
-            raise MotionError(f"reference must be 'nlerp', 'markley' or quaternions, "
-                              f"got {reference!r}")
+            raise MotionError(
+                f"reference must be 'nlerp', 'markley' or quaternions, got {reference!r}"
+            )
     else:
         s = normalize(reference)
     rel = mul(inv(s)[..., None, :], quats)

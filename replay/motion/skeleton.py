@@ -57,10 +57,12 @@ class Skeleton:
                 f"skeleton arrays disagree: {n} names, parents {parents.shape}, "
                 f"offsets {offsets.shape}, {len(self.channels)} channel lists"
             )
-        if n and (parents[0] != -1 or np.any(parents[1:] >= np.arange(1, n))
-                  or np.any(parents[1:] < 0)):
-            raise MotionError("skeleton parents must list the root first (-1) and each "
-                              "parent before its children")
+        if n and (
+            parents[0] != -1 or np.any(parents[1:] >= np.arange(1, n)) or np.any(parents[1:] < 0)
+        ):
+            raise MotionError(
+                "skeleton parents must list the root first (-1) and each parent before its children"
+            )
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "parents", parents)
         object.__setattr__(self, "offsets", offsets)
@@ -74,8 +76,7 @@ class Skeleton:
         try:
             return self.names.index(name)
         except ValueError:
-            raise MotionError(f"no joint named {name!r}; joints: {', '.join(self.names)}") \
-                from None
+            raise MotionError(f"no joint named {name!r}; joints: {', '.join(self.names)}") from None
 
     def same_topology(self, other: Skeleton) -> bool:
         """Same joint names and nesting (bone lengths may differ)."""
@@ -112,8 +113,9 @@ class Clip:
         if rotations.ndim != 3 or rotations.shape[1:] != (j, 4):
             raise MotionError(f"rotations must have shape (F, {j}, 4), got {rotations.shape}")
         if positions.shape != rotations.shape[:2] + (3,):
-            raise MotionError(f"positions must have shape {rotations.shape[:2] + (3,)}, "
-                              f"got {positions.shape}")
+            raise MotionError(
+                f"positions must have shape {rotations.shape[:2] + (3,)}, got {positions.shape}"
+            )
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise MotionError(f"fps must be a positive number, got {self.fps!r}")
         object.__setattr__(self, "rotations", rotations)

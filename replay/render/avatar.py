@@ -30,13 +30,29 @@ from replay.errors import MotionError, SceneError
 from replay.motion import kinematics
 from replay.motion.skeleton import Skeleton
 
-PART_NAMES = ("torso", "neck", "head", "upper_arm", "forearm", "hand", "thigh", "shin",
-              "foot", "bone", "hair", "pelvis")
+PART_NAMES = (
+    "torso",
+    "neck",
+    "head",
+    "upper_arm",
+    "forearm",
+    "hand",
+    "thigh",
+    "shin",
+    "foot",
+    "bone",
+    "hair",
+    "pelvis",
+)
 MAX_INFLUENCES = 4
 _REFERENCE_HEIGHT = 1.75  # metres; the part sizes below are for a figure this tall
 # Radii in metres for the reference figure: (start, middle, end) of each limb bone.
-_LIMB_RADII = {"thigh": (0.094, 0.082, 0.056), "shin": (0.054, 0.060, 0.036),
-               "upper_arm": (0.050, 0.044, 0.037), "forearm": (0.038, 0.038, 0.027)}
+_LIMB_RADII = {
+    "thigh": (0.094, 0.082, 0.056),
+    "shin": (0.054, 0.060, 0.036),
+    "upper_arm": (0.050, 0.044, 0.037),
+    "forearm": (0.038, 0.038, 0.027),
+}
 _TUBE_AROUND = 16
 
 
@@ -104,8 +120,18 @@ def default_avatar(skeleton: Skeleton, *, scale: float | None = None) -> Avatar:
     joints, joint_weights, dense = _influences(weights)
     bind = np.tile(np.eye(4), (len(skeleton), 1, 1))
     bind[:, :3, 3] = -rig.pos[: len(skeleton)]
-    return Avatar(skeleton, vertices, faces, vertex_normals(vertices, faces), dense, joints,
-                  joint_weights, bind, parts, scale)
+    return Avatar(
+        skeleton,
+        vertices,
+        faces,
+        vertex_normals(vertices, faces),
+        dense,
+        joints,
+        joint_weights,
+        bind,
+        parts,
+        scale,
+    )
 
 
 def _scale(skeleton: Skeleton, scale) -> float:
@@ -115,15 +141,19 @@ def _scale(skeleton: Skeleton, scale) -> float:
     if scale is None:
         found = kinematics.detect_units(height)
         if found is None:
-            raise SceneError(f"cannot tell the skeleton's units from its rest height "
-                             f"{height:.4g}; give the avatar a scale (metres per unit)")
+            raise SceneError(
+                f"cannot tell the skeleton's units from its rest height "
+                f"{height:.4g}; give the avatar a scale (metres per unit)"
+            )
         return float(found[1])
     if not (np.isfinite(scale) and scale > 0):
-        raise SceneError(f"avatar scale must be a positive number of metres per unit, "
-                         f"got {scale!r}")
+        raise SceneError(
+            f"avatar scale must be a positive number of metres per unit, got {scale!r}"
+        )
     if height * scale <= 0:
-        raise MotionError("cannot build an avatar: every joint of the rest pose is at "
-                          "the same point")
+        raise MotionError(
+            "cannot build an avatar: every joint of the rest pose is at the same point"
+        )
     return float(scale)
 
 
@@ -137,12 +167,30 @@ def vertex_normals(vertices, faces) -> np.ndarray:
     return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
-def default_colors(avatar: Avatar, *, shirt=(70, 110, 180), trousers=(55, 60, 75),
-                   skin=(224, 182, 150), shoes=(40, 36, 34), hair=(62, 46, 36)) -> np.ndarray:
+def default_colors(
+    avatar: Avatar,
+    *,
+    shirt=(70, 110, 180),
+    trousers=(55, 60, 75),
+    skin=(224, 182, 150),
+    shoes=(40, 36, 34),
+    hair=(62, 46, 36),
+) -> np.ndarray:
     """Per-vertex RGBA colours, shape (V, 4) uint8: clothes by part."""
-    by_part = {"torso": shirt, "upper_arm": shirt, "forearm": skin, "neck": skin,
-               "head": skin, "hand": skin, "thigh": trousers, "shin": trousers,
-               "foot": shoes, "bone": shirt, "hair": hair, "pelvis": trousers}
+    by_part = {
+        "torso": shirt,
+        "upper_arm": shirt,
+        "forearm": skin,
+        "neck": skin,
+        "head": skin,
+        "hand": skin,
+        "thigh": trousers,
+        "shin": trousers,
+        "foot": shoes,
+        "bone": shirt,
+        "hair": hair,
+        "pelvis": trousers,
+    }
     table = np.array([(*by_part[name], 255) for name in PART_NAMES], dtype=np.uint8)
     return table[avatar.parts]
 
@@ -155,8 +203,9 @@ class _Rig:
         j = len(skeleton)
         self.n_joints = j
         self.pos = kinematics.rest_positions(skeleton) * scale  # (J + E, 3)
-        self.parents = np.concatenate([skeleton.parents,
-                                       [p for p, _ in skeleton.end_sites]]).astype(np.int64)
+        self.parents = np.concatenate(
+            [skeleton.parents, [p for p, _ in skeleton.end_sites]]
+        ).astype(np.int64)
         self.height = kinematics.rest_height(skeleton) * scale
         self.eps = 1e-4 * self.height
         length = np.linalg.norm(self.pos[1:] - self.pos[self.parents[1:]], axis=1)
@@ -208,16 +257,20 @@ class _Chain:
 
     @classmethod
     def along(cls, rig: _Rig, path: list[int]) -> _Chain:
-        keep = [i for i in range(1, len(path))
-                if np.linalg.norm(rig.pos[path[i]] - rig.pos[path[i - 1]]) > rig.eps]
+        keep = [
+            i
+            for i in range(1, len(path))
+            if np.linalg.norm(rig.pos[path[i]] - rig.pos[path[i - 1]]) > rig.eps
+        ]
         points = rig.pos[[path[0]] + [path[i] for i in keep]]
         return cls(points, np.array([rig.parents[path[i]] for i in keep]), [path[i] for i in keep])
 
     @property
     def arc(self) -> np.ndarray:
         """Arc length at each point, shape (n + 1,)."""
-        return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0),
-                                                               axis=1))])
+        return np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))]
+        )
 
     def project(self, x) -> np.ndarray:
         """Arc length of the nearest chain point to each of ``x`` (V, 3), shape (V,).
@@ -261,8 +314,11 @@ def _humanoid(rig: _Rig):
             elif upper and np.linalg.norm(rig.pos[end] - rig.pos[node]) > 0.2 * rig.height:
                 arms.append(rig.path(end)[i:])  # short ones are eyes, a jaw, a prop
     # Limbs need a bone out from the spine, an upper and a lower limb bone.
-    if len(legs) != 2 or len(arms) != 2 or min(len(_Chain.along(rig, p).drivers)
-                                               for p in legs + arms) < 3:
+    if (
+        len(legs) != 2
+        or len(arms) != 2
+        or min(len(_Chain.along(rig, p).drivers) for p in legs + arms) < 3
+    ):
         return None
     return _Body(rig, spine, legs, arms)
 
@@ -319,8 +375,11 @@ def _loft(centres, u, v, half_u, half_v, start, end, *, around: int, power: floa
     cu = np.sign(c) * np.abs(c) ** (2.0 / power)
     sv = np.sign(s) * np.abs(s) ** (2.0 / power)
     u, v = np.broadcast_to(u, centres.shape), np.broadcast_to(v, centres.shape)
-    rings = (centres[:, None] + (half_u[:, None] * cu)[..., None] * u[:, None]
-             + (half_v[:, None] * sv)[..., None] * v[:, None])
+    rings = (
+        centres[:, None]
+        + (half_u[:, None] * cu)[..., None] * u[:, None]
+        + (half_v[:, None] * sv)[..., None] * v[:, None]
+    )
     verts = np.concatenate([rings.reshape(-1, 3), [start, end]])
     k = len(centres)
     i = np.arange(around)
@@ -342,8 +401,9 @@ def _capsule(a, b, radii, hint, *, around=_TUBE_AROUND, cap_rings=3, body_rings=
     t = np.linspace(0.0, 1.0, body_rings)
     r_body = np.interp(t, [0.0, 0.35, 1.0], radii)
     length = np.linalg.norm(b - a)
-    along = np.concatenate([-radii[0] * np.cos(phi), t * length,
-                            length + radii[2] * np.cos(phi[::-1])])
+    along = np.concatenate(
+        [-radii[0] * np.cos(phi), t * length, length + radii[2] * np.cos(phi[::-1])]
+    )
     r = np.concatenate([radii[0] * np.sin(phi), r_body, radii[2] * np.sin(phi[::-1])])
     centres = a + along[:, None] * axis
     return _loft(centres, u, v, r, r, a - radii[0] * axis, b + radii[2] * axis, around=around)
@@ -379,7 +439,7 @@ def _weights(chain: _Chain, x, n_joints: int, widths, *, keep=None, lo=None, hi=
     if keep is not None:
         inside = (breaks > keep[0]) & (breaks < keep[1])
         first = min(int(np.searchsorted(breaks, keep[0], side="right")), len(owners) - 1)
-        owners = owners[first: first + int(inside.sum()) + 1]
+        owners = owners[first : first + int(inside.sum()) + 1]
         breaks, width = breaks[inside], width[inside]
         if lo is not None:
             breaks, width, owners = np.r_[keep[0], breaks], np.r_[lo[1], width], [lo[0], *owners]
@@ -435,20 +495,38 @@ def _leg(rig, body, leg, k):
     i = _limb(leg)
     hip, knee, ankle = leg.points[i], leg.points[i + 1], leg.points[i + 2]
     radii = {name: np.array(r) * k for name, r in _LIMB_RADII.items()}
-    widths = _joint_widths(len(leg.drivers), i, 0.03 * k, (
-        0.7 * radii["thigh"][0], 0.9 * radii["shin"][0], 0.8 * radii["shin"][2]))
+    widths = _joint_widths(
+        len(leg.drivers),
+        i,
+        0.03 * k,
+        (0.7 * radii["thigh"][0], 0.9 * radii["shin"][0], 0.8 * radii["shin"][2]),
+    )
     # Beyond the ankle the joint there leads, never the toe bones ahead of it.
-    tip = dict(keep=(-np.inf, leg.arc[i + 2] - rig.eps),
-               hi=(_joint_at(rig, leg, i + 1), 0.8 * radii["shin"][2]))
+    tip = dict(
+        keep=(-np.inf, leg.arc[i + 2] - rig.eps),
+        hi=(_joint_at(rig, leg, i + 1), 0.8 * radii["shin"][2]),
+    )
     out = []
     for name, a, b in (("thigh", hip, knee), ("shin", knee, ankle)):
         v, f = _capsule(a, b, radii[name], body.forward)
         out.append(_Piece(v, f, name, _weights(leg, v, rig.n_joints, widths, **tip)))
     v, f = _foot(body, leg, i + 2, k)
     # The whole foot, heel included, follows the joint at the ankle; toes may bend.
-    out.append(_Piece(v, f, "foot", _weights(leg, v, rig.n_joints, widths,
-                                             keep=(leg.arc[i + 2], np.inf),
-                                             lo=(_joint_at(rig, leg, i + 1), 1e-9))))
+    out.append(
+        _Piece(
+            v,
+            f,
+            "foot",
+            _weights(
+                leg,
+                v,
+                rig.n_joints,
+                widths,
+                keep=(leg.arc[i + 2], np.inf),
+                lo=(_joint_at(rig, leg, i + 1), 1e-9),
+            ),
+        )
+    )
     return out
 
 
@@ -462,8 +540,11 @@ def _foot(body, leg, ankle_index, k):
     t = np.linspace(0.0, 1.0, 14)[1:-1]
     rise = ankle @ body.up - sole
     t_ankle = heel_back / length
-    height = np.interp(t, [0.0, t_ankle, t_ankle + 0.3 * (1 - t_ankle), 1.0],
-                       [0.75 * rise, 1.15 * rise, 0.6 * rise, 0.35 * rise])
+    height = np.interp(
+        t,
+        [0.0, t_ankle, t_ankle + 0.3 * (1 - t_ankle), 1.0],
+        [0.75 * rise, 1.15 * rise, 0.6 * rise, 0.35 * rise],
+    )
     half_w = 0.046 * k * np.interp(t, [0.0, 0.3, 0.7, 1.0], [0.72, 0.82, 1.0, 0.85])
     close = _rounded(t, 4.0)
     floor_point = ankle - body.up * (ankle @ body.up - sole)
@@ -472,18 +553,33 @@ def _foot(body, leg, ankle_index, k):
     centres = base + half_h[:, None] * body.up
     start = floor_point - heel_back * body.forward + 0.35 * rise * body.up
     end = floor_point + tip * body.forward + 0.15 * rise * body.up
-    return _loft(centres, body.left, np.cross(body.forward, body.left),
-                 half_w * close, half_h, start, end, around=20, power=3.0)
+    return _loft(
+        centres,
+        body.left,
+        np.cross(body.forward, body.left),
+        half_w * close,
+        half_h,
+        start,
+        end,
+        around=20,
+        power=3.0,
+    )
 
 
 def _arm(rig, body, arm, k):
     i = _limb(arm)
     shoulder, elbow, wrist = arm.points[i], arm.points[i + 1], arm.points[i + 2]
     radii = {name: np.array(r) * k for name, r in _LIMB_RADII.items()}
-    widths = _joint_widths(len(arm.drivers), i, 0.02 * k, (
-        0.8 * radii["upper_arm"][0], 0.9 * radii["forearm"][0], 0.6 * radii["forearm"][2]))
-    tip = dict(keep=(-np.inf, arm.arc[i + 2] - rig.eps),
-               hi=(_joint_at(rig, arm, i + 1), 0.5 * radii["forearm"][2]))
+    widths = _joint_widths(
+        len(arm.drivers),
+        i,
+        0.02 * k,
+        (0.8 * radii["upper_arm"][0], 0.9 * radii["forearm"][0], 0.6 * radii["forearm"][2]),
+    )
+    tip = dict(
+        keep=(-np.inf, arm.arc[i + 2] - rig.eps),
+        hi=(_joint_at(rig, arm, i + 1), 0.5 * radii["forearm"][2]),
+    )
     out = []
     for name, a, b in (("upper_arm", shoulder, elbow), ("forearm", elbow, wrist)):
         v, f = _capsule(a, b, radii[name], body.forward)
@@ -507,8 +603,7 @@ def _hand(body, arm, wrist_index, k):
     half_t = 0.021 * k * np.interp(t, [0.0, 0.4, 1.0], [1.0, 0.95, 0.6]) * close
     start = wrist - 0.01 * k * axis
     centres = start + (t * length)[:, None] * axis
-    return _loft(centres, u, v, half_w, half_t, start, start + length * axis,
-                 around=16, power=2.4)
+    return _loft(centres, u, v, half_w, half_t, start, start + length * axis, around=16, power=2.4)
 
 
 def _torso_and_head(rig, body, k):
@@ -523,26 +618,58 @@ def _torso_and_head(rig, body, k):
     y0 = float(rig.pos[0] @ up)
     # (height, half width, half depth) down to up: crotch, hip joints, pelvis top, waist,
     # chest, armpits, shoulder tops, base of the neck.
-    ys = np.array([y_hip - 1.0 * r_thigh, y_hip, y0 + 0.12 * (y_sh - y0),
-                   y0 + 0.45 * (y_sh - y0), y0 + 0.78 * (y_sh - y0), y_sh - 0.35 * r_arm,
-                   y_sh + 0.7 * r_arm, y_sh + 1.2 * r_arm])
+    ys = np.array(
+        [
+            y_hip - 1.0 * r_thigh,
+            y_hip,
+            y0 + 0.12 * (y_sh - y0),
+            y0 + 0.45 * (y_sh - y0),
+            y0 + 0.78 * (y_sh - y0),
+            y_sh - 0.35 * r_arm,
+            y_sh + 0.7 * r_arm,
+            y_sh + 1.2 * r_arm,
+        ]
+    )
     # The shoulder line reaches out over the top of the upper arm (the deltoid).
-    hw = np.array([0.42 * hip_w, 0.98 * hip_w, 0.95 * hip_w, 0.74 * max(hip_w, sh_w),
-                   0.9 * sh_w, sh_w, sh_w - 0.3 * r_arm, 0.34 * sh_w])
+    hw = np.array(
+        [
+            0.42 * hip_w,
+            0.98 * hip_w,
+            0.95 * hip_w,
+            0.74 * max(hip_w, sh_w),
+            0.9 * sh_w,
+            sh_w,
+            sh_w - 0.3 * r_arm,
+            0.34 * sh_w,
+        ]
+    )
     hd = k * np.array([0.075, 0.105, 0.1, 0.092, 0.115, 0.095, 0.07, 0.05])
     y = np.linspace(ys[0], ys[-1], 18)
     centres = _spine_at(spine, y, up)
-    v, f = _loft(centres, body.left, np.cross(up, body.left), np.interp(y, ys, hw),
-                 np.interp(y, ys, hd), centres[0] - 0.02 * k * up, centres[-1] + 0.01 * k * up,
-                 around=28, power=2.6)
+    v, f = _loft(
+        centres,
+        body.left,
+        np.cross(up, body.left),
+        np.interp(y, ys, hw),
+        np.interp(y, ys, hd),
+        centres[0] - 0.02 * k * up,
+        centres[-1] + 0.01 * k * up,
+        around=28,
+        power=2.6,
+    )
     # The torso follows the spine up to the neck base (where the arms branch), not the neck.
     s_top = float(spine.project(np.array([arm.points[0] for arm in body.arms])).min()) - rig.eps
     widths = 0.06 * k
     # Trousers come up to the top of the pelvis; below the spine's first joint (the
     # pelvis) the root joint leads.
     labels = np.where(v @ up < ys[2], PART_NAMES.index("pelvis"), PART_NAMES.index("torso"))
-    torso = _Piece(v, f, "torso", _weights(spine, v, rig.n_joints, widths, keep=(0.0, s_top),
-                                           lo=(0, widths)), labels)
+    torso = _Piece(
+        v,
+        f,
+        "torso",
+        _weights(spine, v, rig.n_joints, widths, keep=(0.0, s_top), lo=(0, widths)),
+        labels,
+    )
     return [torso, *_neck_and_head(rig, body, k, y_sh, r_arm)]
 
 
@@ -574,29 +701,61 @@ def _neck_and_head(rig, body, k, y_sh, r_arm):
     phi = np.pi * t
     centres = centre + (-np.cos(phi) * half_h)[:, None] * up
     jaw = np.interp(t, [0.0, 0.3, 1.0], [0.8, 1.0, 1.0])
-    v, f = _loft(centres, body.left, np.cross(up, body.left),
-                 0.074 * k * np.sin(phi) * jaw, 0.094 * k * np.sin(phi),
-                 centre - half_h * up, centre + half_h * up, around=22)
+    v, f = _loft(
+        centres,
+        body.left,
+        np.cross(up, body.left),
+        0.074 * k * np.sin(phi) * jaw,
+        0.094 * k * np.sin(phi),
+        centre - half_h * up,
+        centre + half_h * up,
+        around=22,
+    )
     # Hair: over the crown, down to the hairline in front and the nape behind.
     d = v - centre
-    hairline = half_h * np.interp(d @ fwd / (0.094 * k), [-1.0, -0.2, 0.4, 1.0],
-                                  [-0.45, -0.3, 0.3, 0.42])
+    hairline = half_h * np.interp(
+        d @ fwd / (0.094 * k), [-1.0, -0.2, 0.4, 1.0], [-0.45, -0.3, 0.3, 0.42]
+    )
     labels = np.where(d @ up > hairline, PART_NAMES.index("hair"), PART_NAMES.index("head"))
-    head = _Piece(v, f, "head", _weights(spine, v, rig.n_joints, widths,
-                                         keep=(-np.inf, s_chin), hi=(head_driver, widths)),
-                  labels)
+    head = _Piece(
+        v,
+        f,
+        "head",
+        _weights(spine, v, rig.n_joints, widths, keep=(-np.inf, s_chin), hi=(head_driver, widths)),
+        labels,
+    )
     # A nose shows which way the figure faces.
     tip = centre + 0.09 * k * fwd - 0.12 * half_h * up
-    nose = _capsule(tip - 0.018 * k * up + 0.004 * k * fwd, tip + 0.012 * k * up - 0.006 * k * fwd,
-                    np.array([0.011, 0.01, 0.007]) * k, body.left, around=10, cap_rings=2,
-                    body_rings=3)
+    nose = _capsule(
+        tip - 0.018 * k * up + 0.004 * k * fwd,
+        tip + 0.012 * k * up - 0.006 * k * fwd,
+        np.array([0.011, 0.01, 0.007]) * k,
+        body.left,
+        around=10,
+        cap_rings=2,
+        body_rings=3,
+    )
     base = _spine_at(spine, np.array([y_sh - r_arm]), up)[0]
-    neck = _capsule(base, chin + 0.3 * half_h * up, np.array([0.058, 0.05, 0.05]) * k, fwd,
-                    around=14, cap_rings=2, body_rings=4)
-    return [head] + [_Piece(nv, nf, name, _weights(spine, nv, rig.n_joints, widths,
-                                                   keep=(-np.inf, s_chin),
-                                                   hi=(head_driver, widths)))
-                     for name, (nv, nf) in (("head", nose), ("neck", neck))]
+    neck = _capsule(
+        base,
+        chin + 0.3 * half_h * up,
+        np.array([0.058, 0.05, 0.05]) * k,
+        fwd,
+        around=14,
+        cap_rings=2,
+        body_rings=4,
+    )
+    return [head] + [
+        _Piece(
+            nv,
+            nf,
+            name,
+            _weights(
+                spine, nv, rig.n_joints, widths, keep=(-np.inf, s_chin), hi=(head_driver, widths)
+            ),
+        )
+        for name, (nv, nf) in (("head", nose), ("neck", neck))
+    ]
 
 
 def _bone_parts(rig: _Rig, segments, *, radius_scale: float = 1.0) -> list[_Piece]:
@@ -606,12 +765,22 @@ def _bone_parts(rig: _Rig, segments, *, radius_scale: float = 1.0) -> list[_Piec
         a, b = rig.pos[parent], rig.pos[node]
         length = np.linalg.norm(b - a)
         r = radius_scale * np.clip(0.16 * length, 0.008 * rig.height, 0.05 * rig.height)
-        v, f = _capsule(a, b, np.array([r, 0.9 * r, 0.8 * r]), np.array([0.0, 0.0, 1.0]),
-                        around=12, cap_rings=2, body_rings=3)
+        v, f = _capsule(
+            a,
+            b,
+            np.array([r, 0.9 * r, 0.8 * r]),
+            np.array([0.0, 0.0, 1.0]),
+            around=12,
+            cap_rings=2,
+            body_rings=3,
+        )
         after = node if node < rig.n_joints else parent
         # Before the bone its parent bone's joint leads, after it the node's own joint.
-        chain = _Chain(np.stack([2 * a - b, a, b, 2 * b - a]),
-                       np.array([rig.incoming(parent), parent, after]), [parent, node, -1])
+        chain = _Chain(
+            np.stack([2 * a - b, a, b, 2 * b - a]),
+            np.array([rig.incoming(parent), parent, after]),
+            [parent, node, -1],
+        )
         out.append(_Piece(v, f, "bone", _weights(chain, v, rig.n_joints, 0.8 * r)))
     return out
 
@@ -623,10 +792,14 @@ def _merge(pieces: list[_Piece], n_joints: int):
     offsets = np.cumsum([0] + [len(p.vertices) for p in pieces])
     vertices = np.concatenate([p.vertices for p in pieces])
     faces = np.concatenate([p.faces + o for p, o in zip(pieces, offsets, strict=False)])
-    parts = np.concatenate([
-        np.full(len(p.vertices), PART_NAMES.index(p.part), np.int8) if p.labels is None
-        else p.labels.astype(np.int8)
-        for p in pieces])
+    parts = np.concatenate(
+        [
+            np.full(len(p.vertices), PART_NAMES.index(p.part), np.int8)
+            if p.labels is None
+            else p.labels.astype(np.int8)
+            for p in pieces
+        ]
+    )
     weights = np.concatenate([p.weights for p in pieces]).reshape(-1, n_joints)
     return vertices, faces.astype(np.int32), parts, weights
 

@@ -42,10 +42,9 @@ OBSTACLE_COLOR = (120, 128, 140, 255)
 FLOOR_THICKNESS = 0.05  # metres below h = 0, so the floor is a closed slab
 NETWORK_MARGIN = 1.0  # metres of floor beyond a network's outermost nodes
 # Plane (x, y, z=h) -> world (x, h, -y): a proper rotation, so face winding is kept.
-PLANE_TO_WORLD = np.array([[1.0, 0.0, 0.0, 0.0],
-                           [0.0, 0.0, 1.0, 0.0],
-                           [0.0, -1.0, 0.0, 0.0],
-                           [0.0, 0.0, 0.0, 1.0]])
+PLANE_TO_WORLD = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
 _UP_AXES = {"y": np.eye(4), "z": PLANE_TO_WORLD}
 
 
@@ -71,12 +70,13 @@ def load_building(path, *, units: float = 1.0, up: str = "y") -> trimesh.Trimesh
     if up not in _UP_AXES:
         raise SceneError(f"{place(path)}: up axis must be 'y' or 'z', got {up!r}")
     if not (np.isfinite(units) and units > 0):
-        raise SceneError(f"{place(path)}: units must be a positive number of metres, "
-                         f"got {units!r}")
+        raise SceneError(f"{place(path)}: units must be a positive number of metres, got {units!r}")
     kind = path.suffix.lower().lstrip(".")
     if kind not in MESH_FORMATS:
-        raise SceneError(f"{place(path)}: building mesh must be one of "
-                         f"{', '.join(MESH_FORMATS)}, got {path.suffix or 'no extension'!r}")
+        raise SceneError(
+            f"{place(path)}: building mesh must be one of "
+            f"{', '.join(MESH_FORMATS)}, got {path.suffix or 'no extension'!r}"
+        )
     if not path.is_file():
         raise SceneError(f"{place(path)}: building mesh not found ({path})")
     mesh = _read_mesh(path, kind)
@@ -90,8 +90,9 @@ def _read_mesh(path: Path, kind: str) -> trimesh.Trimesh:
         loaded = trimesh.load(path, file_type=kind, force="scene", process=False)
         mesh = loaded.to_geometry() if isinstance(loaded, trimesh.Scene) else loaded
     except Exception as err:  # trimesh raises many types for broken files
-        raise SceneError(f"{place(path)}: cannot read the {kind.upper()} file: "
-                         f"{type(err).__name__}: {err}") from err
+        raise SceneError(
+            f"{place(path)}: cannot read the {kind.upper()} file: {type(err).__name__}: {err}"
+        ) from err
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise SceneError(f"{place(path)}: expected a triangle mesh, found no triangles")
     if not np.all(np.isfinite(mesh.vertices)):
@@ -100,10 +101,16 @@ def _read_mesh(path: Path, kind: str) -> trimesh.Trimesh:
 
 
 # ------------------------------------------------------------- built from a log
-def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
-                           obstacle_height: float | None = None,
-                           wall_thickness: float = 0.2, floor: bool = True,
-                           openings=(), source: str = "") -> trimesh.Trimesh:
+def building_from_geometry(
+    geometry: Geometry,
+    *,
+    wall_height: float = 2.5,
+    obstacle_height: float | None = None,
+    wall_thickness: float = 0.2,
+    floor: bool = True,
+    openings=(),
+    source: str = "",
+) -> trimesh.Trimesh:
     """A floor, walls and obstacles built from a log's geometry (see module docstring).
 
     Parameters
@@ -129,11 +136,13 @@ def building_from_geometry(geometry: Geometry, *, wall_height: float = 2.5,
     """
     where = place(source) if source else "geometry"
     obstacle_height = wall_height if obstacle_height is None else obstacle_height
-    for name, value in (("wall_height", wall_height), ("wall_thickness", wall_thickness),
-                        ("obstacle_height", obstacle_height)):
+    for name, value in (
+        ("wall_height", wall_height),
+        ("wall_thickness", wall_thickness),
+        ("obstacle_height", obstacle_height),
+    ):
         if not (np.isfinite(value) and value > 0):
-            raise SceneError(f"{where}: {name} must be a positive number of metres, "
-                             f"got {value!r}")
+            raise SceneError(f"{where}: {name} must be a positive number of metres, got {value!r}")
     walls, solids, ground = _plan(geometry, wall_thickness, _openings(openings, where), where)
     parts = []
     if floor:
@@ -149,10 +158,12 @@ def _plan(geometry: Geometry, thickness: float, doors: BaseGeometry, where: str)
     if geometry.walkable is not None:
         area = _polygonal(geometry.walkable, f"{where}: walkable area")
         walls.append(_boundary_walls(area, thickness, doors))
-        solids.extend(shapely.Polygon(ring) for poly in _polygons(area)
-                      for ring in poly.interiors)
-        floors.append(shapely.union_all([shapely.Polygon(p.exterior) for p in _polygons(area)])
-                      .buffer(thickness, join_style="mitre"))
+        solids.extend(shapely.Polygon(ring) for poly in _polygons(area) for ring in poly.interiors)
+        floors.append(
+            shapely.union_all([shapely.Polygon(p.exterior) for p in _polygons(area)]).buffer(
+                thickness, join_style="mitre"
+            )
+        )
     for i, obstacle in enumerate(geometry.obstacles):
         solids.append(_solid(obstacle, thickness, f"{where}: obstacle {i}"))
     if geometry.grid is not None:
@@ -164,12 +175,17 @@ def _plan(geometry: Geometry, thickness: float, doors: BaseGeometry, where: str)
     if not floors and geometry.network is not None:
         floors.append(_network_floor(geometry.network, where))
     if not floors:
-        raise SceneError(f"{where}: the log has no walkable area, obstacles, grid or network "
-                         "to build a building from; give the scene a building mesh")
+        raise SceneError(
+            f"{where}: the log has no walkable area, obstacles, grid or network "
+            "to build a building from; give the scene a building mesh"
+        )
     solid = shapely.union_all(solids) if solids else shapely.Polygon()
     # Obstacles touching a wall are drawn once, as obstacle, never as two coincident solids.
-    return (shapely.union_all(walls).difference(solid) if walls else shapely.Polygon(),
-            solid, shapely.union_all(floors))
+    return (
+        shapely.union_all(walls).difference(solid) if walls else shapely.Polygon(),
+        solid,
+        shapely.union_all(floors),
+    )
 
 
 def _boundary_walls(area, thickness: float, doors: BaseGeometry):
@@ -189,16 +205,20 @@ def _grid_plan(grid: Grid, where: str):
     cols, rows = grid.shape
     size = float(grid.cell_size)
     if not (np.isfinite(size) and size > 0) or cols <= 0 or rows <= 0:
-        raise SceneError(f"{where}: grid needs a positive cell size and shape, got "
-                         f"cell_size={grid.cell_size!r}, shape={grid.shape!r}")
+        raise SceneError(
+            f"{where}: grid needs a positive cell size and shape, got "
+            f"cell_size={grid.cell_size!r}, shape={grid.shape!r}"
+        )
     ox, oy = grid.origin
     floor = shapely.box(ox, oy, ox + cols * size, oy + rows * size)
     if grid.blocked is None:
         return shapely.Polygon(), floor
     blocked = np.array(grid.blocked, dtype=bool)
     if blocked.shape != (rows, cols):
-        raise SceneError(f"{where}: grid blocked mask must have shape (rows, columns) = "
-                         f"{(rows, cols)}, got {blocked.shape}")
+        raise SceneError(
+            f"{where}: grid blocked mask must have shape (rows, columns) = "
+            f"{(rows, cols)}, got {blocked.shape}"
+        )
     exits = np.asarray(grid.exits, dtype=np.int64).reshape(-1, 2)
     inside = (exits[:, 0] >= 0) & (exits[:, 0] < cols) & (exits[:, 1] >= 0) & (exits[:, 1] < rows)
     blocked[exits[inside, 1], exits[inside, 0]] = False
@@ -213,8 +233,9 @@ def _network_floor(network: Network, where: str):
     if len(xy) == 0 or not np.all(np.isfinite(xy)):
         raise SceneError(f"{where}: network has no usable node coordinates")
     (x0, y0), (x1, y1) = xy.min(axis=0), xy.max(axis=0)
-    return shapely.box(x0 - NETWORK_MARGIN, y0 - NETWORK_MARGIN,
-                       x1 + NETWORK_MARGIN, y1 + NETWORK_MARGIN)
+    return shapely.box(
+        x0 - NETWORK_MARGIN, y0 - NETWORK_MARGIN, x1 + NETWORK_MARGIN, y1 + NETWORK_MARGIN
+    )
 
 
 # ------------------------------------------------------------------ shapely helpers
@@ -234,8 +255,11 @@ def _polygons(geom) -> list:
     """The polygons with area inside any geometry (collections flattened)."""
     parts = shapely.get_parts(geom)
     return [p for p in parts if isinstance(p, shapely.Polygon) and p.area > 0] + [
-        q for p in parts if isinstance(p, shapely.MultiPolygon | shapely.GeometryCollection)
-        for q in _polygons(p)]
+        q
+        for p in parts
+        if isinstance(p, shapely.MultiPolygon | shapely.GeometryCollection)
+        for q in _polygons(p)
+    ]
 
 
 def _solid(geom, thickness: float, what: str):
@@ -251,8 +275,9 @@ def _openings(openings, where: str) -> BaseGeometry:
     items = [openings] if isinstance(openings, BaseGeometry) else list(openings)
     for i, item in enumerate(items):
         if not isinstance(item, BaseGeometry):
-            raise SceneError(f"{where}: opening {i} must be a shapely geometry, "
-                             f"got {type(item).__name__}")
+            raise SceneError(
+                f"{where}: opening {i} must be a shapely geometry, got {type(item).__name__}"
+            )
     return shapely.union_all(items) if items else shapely.Polygon()
 
 
@@ -267,8 +292,10 @@ def _extrude(geom, bottom: float, top: float) -> trimesh.Trimesh | None:
     except ValueError as err:
         if "triangulation engine" not in str(err):
             raise
-        raise SceneError("building a mesh from log geometry needs a polygon triangulator: "
-                         "pip install mapbox-earcut") from err
+        raise SceneError(
+            "building a mesh from log geometry needs a polygon triangulator: "
+            "pip install mapbox-earcut"
+        ) from err
     if not prisms:
         return None
     mesh = trimesh.util.concatenate(prisms)
@@ -282,8 +309,7 @@ def _assemble(parts, source: str) -> trimesh.Trimesh:
     for name, mesh, color in parts:
         if mesh is None:
             continue
-        mesh.visual.face_colors = np.broadcast_to(np.asarray(color, np.uint8),
-                                                  (len(mesh.faces), 4))
+        mesh.visual.face_colors = np.broadcast_to(np.asarray(color, np.uint8), (len(mesh.faces), 4))
         meshes.append(mesh)
         ranges[name] = (start, start + len(mesh.faces))
         start += len(mesh.faces)

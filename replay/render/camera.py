@@ -123,8 +123,9 @@ def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 1
     return Camera(pose, yfov=None, xmag=ymag * aspect, ymag=ymag, znear=0.01, zfar=depth)
 
 
-def overview(bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float = 0.9,
-             azimuth: float = 0.6) -> Camera:
+def overview(
+    bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float = 0.9, azimuth: float = 0.6
+) -> Camera:
     """Perspective camera that keeps the whole of `bounds` in view.
 
     Parameters
@@ -143,7 +144,16 @@ def overview(bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float
     centre, radius = (lo + hi) / 2, max(np.linalg.norm(hi - lo) / 2, 0.5)
     half_fov = min(yfov, 2 * np.arctan(np.tan(yfov / 2) * aspect)) / 2
     distance = radius / np.sin(half_fov)
-    direction = np.array([np.cos(elevation) * np.sin(azimuth), np.sin(elevation),
-                          np.cos(elevation) * np.cos(azimuth)])
-    return Camera(look_at(centre + distance * direction, centre), yfov=yfov,
-                  znear=max(distance - radius, 0.01) * 0.5, zfar=(distance + radius) * 2)
+    direction = np.array(
+        [
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+            np.cos(elevation) * np.cos(azimuth),
+        ]
+    )
+    return Camera(
+        look_at(centre + distance * direction, centre),
+        yfov=yfov,
+        znear=max(distance - radius, 0.01) * 0.5,
+        zfar=(distance + radius) * 2,
+    )

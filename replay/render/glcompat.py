@@ -188,8 +188,7 @@ def _import_opengl(backend: str) -> None:
         import OpenGL.GL  # noqa: F401  (loads the platform's libraries now)
     except ImportError as err:
         raise RenderError(
-            f"{backend} backend: cannot import PyOpenGL ({err}); {_PYPI}, "
-            f"and {_INSTALL[backend]}"
+            f"{backend} backend: cannot import PyOpenGL ({err}); {_PYPI}, and {_INSTALL[backend]}"
         ) from err
     version = tuple(int(p) for p in OpenGL.__version__.split(".")[:3] if p.isdigit())
     if version < (3, 1, 9):

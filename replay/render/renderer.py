@@ -28,8 +28,17 @@ from replay.errors import RenderError
 from replay.render import glcompat
 from replay.render.camera import Camera, look_at, overview, top_down
 
-__all__ = ["Camera", "Lighting", "Renderer", "downsample", "look_at", "overview",
-           "top_down", "vertex_normals", "vertex_normals_operator"]
+__all__ = [
+    "Camera",
+    "Lighting",
+    "Renderer",
+    "downsample",
+    "look_at",
+    "overview",
+    "top_down",
+    "vertex_normals",
+    "vertex_normals_operator",
+]
 
 
 @dataclass(frozen=True)
@@ -136,8 +145,9 @@ def _import_pyrender():
     try:
         import pyrender
     except ImportError as err:
-        raise RenderError(f"cannot import pyrender ({err}); pip install pyrender2 "
-                          f"'PyOpenGL>=3.1.9'") from err
+        raise RenderError(
+            f"cannot import pyrender ({err}); pip install pyrender2 'PyOpenGL>=3.1.9'"
+        ) from err
     return pyrender
 
 
@@ -173,14 +183,26 @@ class Renderer:
     lighting : Lighting
     """
 
-    def __init__(self, building=None, faces=None, colors=None, *, width: int = 640,
-                 height: int = 360, backend: str | None = None, antialias: int = 2,
-                 background=(1.0, 1.0, 1.0), shadows: bool = False,
-                 camera: Camera | None = None, lighting: Lighting | None = None):
+    def __init__(
+        self,
+        building=None,
+        faces=None,
+        colors=None,
+        *,
+        width: int = 640,
+        height: int = 360,
+        backend: str | None = None,
+        antialias: int = 2,
+        background=(1.0, 1.0, 1.0),
+        shadows: bool = False,
+        camera: Camera | None = None,
+        lighting: Lighting | None = None,
+    ):
         if int(width) < 1 or int(height) < 1 or int(antialias) < 1:
             raise RenderError(
                 f"renderer: width, height and antialias must be >= 1, got "
-                f"{width}x{height}, antialias {antialias}")
+                f"{width}x{height}, antialias {antialias}"
+            )
         self.width, self.height, self.antialias = int(width), int(height), int(antialias)
         background = _rgba(background, 1, "background")[0, :3]
         self._offscreen = None
@@ -191,8 +213,9 @@ class Renderer:
         self._pyrender = pyrender = _import_pyrender()
         self._flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if shadows else 0
         lighting = lighting or Lighting()
-        self._scene = pyrender.Scene(bg_color=(*background, 1.0),
-                                     ambient_light=(lighting.ambient,) * 3)
+        self._scene = pyrender.Scene(
+            bg_color=(*background, 1.0), ambient_light=(lighting.ambient,) * 3
+        )
         self._building_bounds = None
         if building is not None:
             self._add_building(building)
@@ -206,20 +229,23 @@ class Renderer:
     # ----------------------------------------------------------------- set-up
     def _open_context(self):
         try:
-            return self._pyrender.OffscreenRenderer(self.width * self.antialias,
-                                                    self.height * self.antialias)
+            return self._pyrender.OffscreenRenderer(
+                self.width * self.antialias, self.height * self.antialias
+            )
         except Exception as err:  # GL errors arrive as many unrelated types
             raise RenderError(
                 f"{self.backend} backend: cannot create a {self.width}x{self.height} GL "
                 f"context ({type(err).__name__}: {err}); check the GL libraries "
-                f"({glcompat.install_hint(self.backend)}) or try the other backend") from err
+                f"({glcompat.install_hint(self.backend)}) or try the other backend"
+            ) from err
 
     def _add_building(self, building) -> None:
         import trimesh
 
         if not isinstance(building, trimesh.Trimesh) or len(building.faces) == 0:
             raise RenderError(
-                f"building: expected a non-empty trimesh.Trimesh, got {type(building).__name__}")
+                f"building: expected a non-empty trimesh.Trimesh, got {type(building).__name__}"
+            )
         mesh = self._pyrender.Mesh.from_trimesh(building, smooth=False)
         self._scene.add(mesh, name="building")
         self._building_bounds = np.asarray(building.bounds, dtype=np.float64)
@@ -230,11 +256,14 @@ class Renderer:
         n = len(np.asarray(colors))
         faces = np.asarray(faces)
         if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
-            raise RenderError(f"avatars: expected (F, 3) integer faces, got {faces.shape} "
-                              f"{faces.dtype}")
+            raise RenderError(
+                f"avatars: expected (F, 3) integer faces, got {faces.shape} {faces.dtype}"
+            )
         if faces.size and (faces.min() < 0 or faces.max() >= n):
-            raise RenderError(f"avatars: face indices must lie in 0..{n - 1} (V = {n} "
-                              f"colours), found {faces.min()}..{faces.max()}")
+            raise RenderError(
+                f"avatars: face indices must lie in 0..{n - 1} (V = {n} "
+                f"colours), found {faces.min()}..{faces.max()}"
+            )
         self._colors = _rgba(colors, n, "avatars")
         # Positions and normals, each contiguous: sent to GL as they are every frame.
         self._stream = np.zeros((2, n, 3), dtype=np.float32)
@@ -245,16 +274,19 @@ class Renderer:
         if n == 0 or len(faces) == 0:
             return  # nothing to draw; render() still checks V == 0
         self._avatar = self._pyrender.Primitive(
-            positions=self._stream[0], normals=self._stream[1], color_0=self._colors,
+            positions=self._stream[0],
+            normals=self._stream[1],
+            color_0=self._colors,
             indices=self._faces,
             material=self._pyrender.MetallicRoughnessMaterial(
-                metallicFactor=0.0, roughnessFactor=0.8))
+                metallicFactor=0.0, roughnessFactor=0.8
+            ),
+        )
         self._avatar_node = self._scene.add(self._pyrender.Mesh([self._avatar]), name="avatars")
 
     def _add_sun(self, lighting: Lighting) -> None:
         direction = np.asarray(lighting.direction, dtype=np.float64)
-        light = self._pyrender.DirectionalLight(color=lighting.color,
-                                                intensity=lighting.intensity)
+        light = self._pyrender.DirectionalLight(color=lighting.color, intensity=lighting.intensity)
         up = (0.0, 0.0, 1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else None
         pose = look_at(-direction, (0, 0, 0), **({"up": up} if up else {}))
         self._scene.add(light, pose=pose)
@@ -277,15 +309,16 @@ class Renderer:
     @camera.setter
     def camera(self, camera: Camera) -> None:
         if not isinstance(camera, Camera):
-            raise RenderError(f"camera: expected a replay.render.renderer.Camera, got "
-                              f"{type(camera).__name__}")
+            raise RenderError(
+                f"camera: expected a replay.render.renderer.Camera, got {type(camera).__name__}"
+            )
         pr = self._pyrender
         if camera.orthographic:
-            gl_camera = pr.OrthographicCamera(xmag=camera.xmag, ymag=camera.ymag,
-                                              znear=camera.znear, zfar=camera.zfar)
+            gl_camera = pr.OrthographicCamera(
+                xmag=camera.xmag, ymag=camera.ymag, znear=camera.znear, zfar=camera.zfar
+            )
         else:
-            gl_camera = pr.PerspectiveCamera(yfov=camera.yfov, znear=camera.znear,
-                                             zfar=camera.zfar)
+            gl_camera = pr.PerspectiveCamera(yfov=camera.yfov, znear=camera.znear, zfar=camera.zfar)
         # Swapping the node's camera object creates no GL state.
         self._camera_node.camera = gl_camera
         self._scene.set_pose(self._camera_node, camera.pose)
@@ -325,8 +358,9 @@ class Renderer:
         try:
             color, _ = self._offscreen.render(self._scene, flags=self._flags)
         except Exception as err:  # PyOpenGL raises GLError, EGLError, ctypes errors ...
-            raise RenderError(f"{self.backend} backend: drawing failed "
-                              f"({type(err).__name__}: {err})") from err
+            raise RenderError(
+                f"{self.backend} backend: drawing failed ({type(err).__name__}: {err})"
+            ) from err
         if self._streams is None and self._avatar is not None:
             self._adopt_buffers()
         return self._downsample(color)
@@ -335,8 +369,9 @@ class Renderer:
         n = self.n_vertices
         if vertices is None:
             if n and self._avatar is not None and self._avatar._vaid is None:
-                raise RenderError(f"render: expected ({n}, 3) avatar vertices for the first "
-                                  f"frame, got None")
+                raise RenderError(
+                    f"render: expected ({n}, 3) avatar vertices for the first frame, got None"
+                )
             return
         v = self._checked(vertices, n, "vertices")
         if self._avatar is None:
@@ -385,8 +420,9 @@ class Renderer:
         for location, (name, data) in enumerate(zip(names, arrays, strict=True)):
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, name)
             GL.glBufferData(GL.GL_ARRAY_BUFFER, data.nbytes, data, GL.GL_DYNAMIC_DRAW)
-            GL.glVertexAttribPointer(location, data.shape[1], GL.GL_FLOAT, GL.GL_FALSE, 0,
-                                     ctypes.c_void_p(0))
+            GL.glVertexAttribPointer(
+                location, data.shape[1], GL.GL_FLOAT, GL.GL_FALSE, 0, ctypes.c_void_p(0)
+            )
         GL.glBindVertexArray(0)
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[0])
         GL.glBufferData(GL.GL_ARRAY_BUFFER, 0, None, GL.GL_STATIC_DRAW)  # free the old copy
@@ -445,8 +481,10 @@ class Renderer:
             key = OpenGL.contextdata.getContext()
             offscreen.delete()
         except Exception as err:
-            raise RenderError(f"{self.backend} backend: closing the GL context failed "
-                              f"({type(err).__name__}: {err})") from err
+            raise RenderError(
+                f"{self.backend} backend: closing the GL context failed "
+                f"({type(err).__name__}: {err})"
+            ) from err
         # PyOpenGL keeps arrays per context; drop them so a new context reusing the
         # address starts clean and nothing accumulates over many renderers.
         OpenGL.contextdata.cleanupContext(key)

@@ -49,8 +49,9 @@ def skinning_transforms(rotations, positions, bind_matrices) -> np.ndarray:
     rot = quat.to_matrix(np.asarray(rotations, dtype=np.float64))
     global_ = np.concatenate([rot, np.asarray(positions, dtype=np.float64)[..., None]], -1)
     bind = np.asarray(bind_matrices, dtype=np.float64)
-    return global_[..., :3] @ bind[:, :3, :] + \
-        np.concatenate([np.zeros(global_.shape[:-1] + (3,)), global_[..., 3:]], -1)
+    return global_[..., :3] @ bind[:, :3, :] + np.concatenate(
+        [np.zeros(global_.shape[:-1] + (3,)), global_[..., 3:]], -1
+    )
 
 
 def vertex_major_faces(faces, n_agents: int) -> np.ndarray:
@@ -80,18 +81,20 @@ class Skinner:
     def __init__(self, avatar, *, method: str = "linear", unit_normals: bool = True):
         self.unit_normals = unit_normals
         if method not in METHODS:
-            raise MotionError(f"skinning method must be one of {', '.join(METHODS)}, "
-                              f"got {method!r}")
+            raise MotionError(
+                f"skinning method must be one of {', '.join(METHODS)}, got {method!r}"
+            )
         self.method = method
         self.vertices = np.asarray(avatar.vertices, dtype=np.float64)
         self.normals = np.asarray(avatar.normals, dtype=np.float64)
         weights = np.asarray(avatar.weights, dtype=np.float64)
         self.bind = np.asarray(avatar.bind_matrices, dtype=np.float64)
         self.n_vertices, self.n_joints = weights.shape
-        if self.bind.shape != (self.n_joints, 4, 4) or self.vertices.shape != (
-                self.n_vertices, 3):
-            raise MotionError(f"avatar arrays disagree: weights {weights.shape}, vertices "
-                              f"{self.vertices.shape}, bind matrices {self.bind.shape}")
+        if self.bind.shape != (self.n_joints, 4, 4) or self.vertices.shape != (self.n_vertices, 3):
+            raise MotionError(
+                f"avatar arrays disagree: weights {weights.shape}, vertices "
+                f"{self.vertices.shape}, bind matrices {self.bind.shape}"
+            )
         homogeneous = np.concatenate([self.vertices, np.ones((self.n_vertices, 1))], 1)
         # At most 4 of J weights are non-zero, so K is stored sparse: the same single
         # product, measured 4.6x faster than dense BLAS for the default avatar.
@@ -134,8 +137,9 @@ class Skinner:
         """
         m = np.asarray(matrices, dtype=np.float64)
         if m.shape[-2:] != (4, 4) or m.ndim not in (3, 4):
-            raise MotionError(f"skinning expects global joint matrices (A, {self.n_joints}, "
-                              f"4, 4), got {m.shape}")
+            raise MotionError(
+                f"skinning expects global joint matrices (A, {self.n_joints}, 4, 4), got {m.shape}"
+            )
         return self(quat.from_matrix(m[..., :3, :3]), m[..., :3, 3], normals=normals)
 
     # ------------------------------------------------------------------ LBS
@@ -143,8 +147,7 @@ class Skinner:
         """``transforms`` (A, J, 3, 4) -> vertices, normals (A, V, 3)."""
         a = transforms.shape[0]
         # Rows (joint, homogeneous coordinate), columns (agent, output axis).
-        t = transforms.astype(np.float32).transpose(1, 3, 0, 2).reshape(self.n_joints, 4,
-                                                                        3 * a)
+        t = transforms.astype(np.float32).transpose(1, 3, 0, 2).reshape(self.n_joints, 4, 3 * a)
         vertices = (self._k @ t.reshape(4 * self.n_joints, 3 * a)).reshape(-1, a, 3)
         if not with_normals:
             return vertices.swapaxes(0, 1), None
@@ -169,20 +172,22 @@ class Skinner:
         keep = w > 0
         self._blend = scipy.sparse.csr_matrix(
             (w[keep], (rows[keep], cols[keep])),
-            shape=(len(joints), len(self._dominant) * self.n_joints), dtype=np.float32)
+            shape=(len(joints), len(self._dominant) * self.n_joints),
+            dtype=np.float32,
+        )
         self._bind_q = quat.from_matrix(self.bind[:, :3, :3])
         self._bind_t = self.bind[:, :3, 3]
         self._mixed_v = self.vertices[self._mixed].astype(np.float32)
         self._mixed_n = self.normals[self._mixed].astype(np.float32)
 
     def _dual_quaternion(self, rot, pos, with_normals: bool):
-        vertices, normals = self._linear(skinning_transforms(rot, pos, self.bind),
-                                         with_normals, unit=False)
+        vertices, normals = self._linear(
+            skinning_transforms(rot, pos, self.bind), with_normals, unit=False
+        )
         # Skinning transform per joint as a unit dual quaternion (real, dual).
         real = quat.mul(rot, self._bind_q)
         trans = pos + quat.apply(rot, self._bind_t)
-        dual = 0.5 * quat.mul(np.concatenate([np.zeros(trans.shape[:-1] + (1,)), trans], -1),
-                              real)
+        dual = 0.5 * quat.mul(np.concatenate([np.zeros(trans.shape[:-1] + (1,)), trans], -1), real)
         dq = np.concatenate([real, dual], -1)  # (A, J, 8)
         # Sign of joint j in the blend of a vertex whose heaviest joint is d.
         sign = np.sign(np.einsum("ajk,adk->adj", real, real[:, self._dominant]))
@@ -192,8 +197,9 @@ class Skinner:
         # Columns (component, agent): each component comes out as a contiguous (V, A).
         table = table.transpose(1, 2, 3, 0).reshape(-1, 8 * a)
         blended = np.asarray(self._blend @ table).reshape(len(self._mixed), 8, a)
-        mixed_v, mixed_n = _apply_dq(blended.transpose(1, 0, 2), self._mixed_v,
-                                     self._mixed_n if with_normals else None)
+        mixed_v, mixed_n = _apply_dq(
+            blended.transpose(1, 0, 2), self._mixed_v, self._mixed_n if with_normals else None
+        )
         # Written into the vertex-major buffers the (A, V, 3) results are views of.
         vertices.swapaxes(0, 1)[self._mixed] = mixed_v
         if with_normals:
@@ -208,9 +214,11 @@ class Skinner:
         rot, pos = (rot[None], pos[None]) if single else (rot, pos)
         j = self.n_joints
         if rot.ndim != 3 or rot.shape[1:] != (j, 4) or pos.shape != rot.shape[:2] + (3,):
-            raise MotionError(f"skinning expects rotations (A, {j}, 4) and positions "
-                              f"(A, {j}, 3) for this avatar's {j} joints, got "
-                              f"{np.shape(rotations)} and {np.shape(positions)}")
+            raise MotionError(
+                f"skinning expects rotations (A, {j}, 4) and positions "
+                f"(A, {j}, 3) for this avatar's {j} joints, got "
+                f"{np.shape(rotations)} and {np.shape(positions)}"
+            )
         return rot, pos, single
 
 
@@ -220,8 +228,10 @@ def _premultiplied(weights, values) -> scipy.sparse.csr_matrix:
     c = values.shape[1]
     data = (weights[rows, joints][:, None] * values[rows]).ravel()
     cols = (joints[:, None] * c + np.arange(c)).ravel()
-    return scipy.sparse.csr_matrix((data.astype(np.float32), (np.repeat(rows, c), cols)),
-                                   shape=(weights.shape[0], c * weights.shape[1]))
+    return scipy.sparse.csr_matrix(
+        (data.astype(np.float32), (np.repeat(rows, c), cols)),
+        shape=(weights.shape[0], c * weights.shape[1]),
+    )
 
 
 def _apply_dq(blended, vertices, normals):
@@ -231,8 +241,11 @@ def _apply_dq(blended, vertices, normals):
     inv = 1.0 / np.maximum(np.sqrt(w * w + x * x + y * y + z * z), 1e-12)
     w, x, y, z, dw, dx, dy, dz = (c * inv for c in (w, x, y, z, dw, dx, dy, dz))
     # Translation 2 (w d - dw r + r x d), then rotation p + 2 r x (r x p + w p).
-    t = (2.0 * (w * dx - dw * x + y * dz - z * dy), 2.0 * (w * dy - dw * y + z * dx - x * dz),
-         2.0 * (w * dz - dw * z + x * dy - y * dx))
+    t = (
+        2.0 * (w * dx - dw * x + y * dz - z * dy),
+        2.0 * (w * dy - dw * y + z * dx - x * dz),
+        2.0 * (w * dz - dw * z + x * dy - y * dx),
+    )
     posed = _rotate((w, x, y, z), vertices, t)
     return posed, None if normals is None else _rotate((w, x, y, z), normals)
 

@@ -55,26 +55,36 @@ def write_png(path, image) -> None:
         raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
-def compare(image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD,
-            tolerance: float = TOLERANCE) -> tuple[float, np.ndarray]:
+def compare(
+    image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD, tolerance: float = TOLERANCE
+) -> tuple[float, np.ndarray]:
     """Share of differing pixels and the (H, W) mask of them."""
     image, golden = np.asarray(image), np.asarray(golden)
     if image.shape != golden.shape:
-        raise RenderError(f"image is {image.shape[1]}x{image.shape[0]}, golden is "
-                          f"{golden.shape[1]}x{golden.shape[0]}")
+        raise RenderError(
+            f"image is {image.shape[1]}x{image.shape[0]}, golden is "
+            f"{golden.shape[1]}x{golden.shape[0]}"
+        )
     differ = np.abs(image.astype(np.int16) - golden.astype(np.int16)).max(axis=-1)
     mask = differ > pixel_threshold
     return float(mask.mean()), mask
 
 
-def check(image, golden_path: Path, *, update: bool = False,
-          pixel_threshold: int = PIXEL_THRESHOLD, tolerance: float = TOLERANCE) -> Verdict:
+def check(
+    image,
+    golden_path: Path,
+    *,
+    update: bool = False,
+    pixel_threshold: int = PIXEL_THRESHOLD,
+    tolerance: float = TOLERANCE,
+) -> Verdict:
     """Compare ``image`` with the golden file (or (re)write it when ``update``)."""
     name = golden_path.name
     if update or not golden_path.exists():
         if not update:
-            return Verdict(name, False, 1.0, f"{name}: no golden image (run with --update "
-                           f"to create it)")
+            return Verdict(
+                name, False, 1.0, f"{name}: no golden image (run with --update to create it)"
+            )
         write_png(golden_path, image)
         return Verdict(name, True, 0.0, f"{name}: written")
     golden = read_png(golden_path)
@@ -89,5 +99,11 @@ def check(image, golden_path: Path, *, update: bool = False,
     overlay = (golden * 0.4).astype(np.uint8)
     overlay[mask] = (255, 0, 0)
     write_png(diff, overlay)
-    return Verdict(name, False, share, f"{name}: MISMATCH, {share:.3%} of pixels differ "
-                   f"(tolerance {tolerance:.3%}); diff in {diff}", diff)
+    return Verdict(
+        name,
+        False,
+        share,
+        f"{name}: MISMATCH, {share:.3%} of pixels differ "
+        f"(tolerance {tolerance:.3%}); diff in {diff}",
+        diff,
+    )

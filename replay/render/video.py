@@ -28,8 +28,9 @@ def _check_frame(frame, size, where: str) -> np.ndarray:
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
         raise RenderError(f"{where}: expected an (H, W, 3) uint8 frame, got {a.shape} {a.dtype}")
     if size is not None and a.shape[:2] != size:
-        raise RenderError(f"{where}: frame size changed from {size[1]}x{size[0]} to "
-                          f"{a.shape[1]}x{a.shape[0]}")
+        raise RenderError(
+            f"{where}: frame size changed from {size[1]}x{size[0]} to {a.shape[1]}x{a.shape[0]}"
+        )
     return a
 
 
@@ -91,8 +92,7 @@ class MP4Writer(_Writer):
     is never changed behind your back (``macro_block_size=1``).
     """
 
-    def __init__(self, path, *, fps: float = 25.0, quality: float = 7.0,
-                 codec: str = "libx264"):
+    def __init__(self, path, *, fps: float = 25.0, quality: float = 7.0, codec: str = "libx264"):
         super().__init__(path)
         if not fps > 0:
             raise RenderError(f"{place(path)}: fps must be > 0, got {fps}")
@@ -113,26 +113,38 @@ class MP4Writer(_Writer):
         try:
             self._writer.append_data(a)
         except Exception as err:
-            raise RenderError(f"{place(self.path)}: ffmpeg failed at frame {self.count} "
-                              f"({err})") from err
+            raise RenderError(
+                f"{place(self.path)}: ffmpeg failed at frame {self.count} ({err})"
+            ) from err
         self.count += 1
 
     def _open(self, size) -> None:
         height, width = size
         if width % 2 or height % 2:
-            raise RenderError(f"{place(self.path)}: MP4 (yuv420p) needs an even width and "
-                              f"height, got {width}x{height}")
+            raise RenderError(
+                f"{place(self.path)}: MP4 (yuv420p) needs an even width and "
+                f"height, got {width}x{height}"
+            )
         import imageio.v2 as imageio
 
         self._size = size
         try:
             self._writer = imageio.get_writer(
-                self._tmp, format="FFMPEG", mode="I", fps=self.fps, codec=self.codec,
-                quality=self.quality, macro_block_size=1, pixelformat="yuv420p",
-                ffmpeg_log_level="error")
+                self._tmp,
+                format="FFMPEG",
+                mode="I",
+                fps=self.fps,
+                codec=self.codec,
+                quality=self.quality,
+                macro_block_size=1,
+                pixelformat="yuv420p",
+                ffmpeg_log_level="error",
+            )
         except (ImportError, RuntimeError, ValueError) as err:
-            raise RenderError(f"{place(self.path)}: cannot start the MP4 writer ({err}); "
-                              f"pip install imageio imageio-ffmpeg") from err
+            raise RenderError(
+                f"{place(self.path)}: cannot start the MP4 writer ({err}); "
+                f"pip install imageio imageio-ffmpeg"
+            ) from err
 
     def _finish(self) -> None:
         if self._writer is None:
@@ -147,15 +159,32 @@ class MP4Writer(_Writer):
         import imageio_ffmpeg
 
         probe = subprocess.run(
-            [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-i",
-             str(self._tmp), "-map", "0:v:0", "-c", "copy", "-f", "null", "-"],
-            capture_output=True, text=True, timeout=600)
+            [
+                imageio_ffmpeg.get_ffmpeg_exe(),
+                "-hide_banner",
+                "-nostdin",
+                "-i",
+                str(self._tmp),
+                "-map",
+                "0:v:0",
+                "-c",
+                "copy",
+                "-f",
+                "null",
+                "-",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         counts = re.findall(r"frame=\s*(\d+)", probe.stderr)
         found = int(counts[-1]) if counts else 0
         if probe.returncode != 0 or found != self.count:
             last = (probe.stderr.strip().splitlines() or ["no output"])[-1]
-            raise RenderError(f"{place(self.path)}: ffmpeg wrote {found} of {self.count} "
-                              f"frames ({self.codec}: {last})")
+            raise RenderError(
+                f"{place(self.path)}: ffmpeg wrote {found} of {self.count} "
+                f"frames ({self.codec}: {last})"
+            )
 
     def _discard(self) -> None:
         try:
@@ -237,6 +266,8 @@ def open_writer(path, *, fps: float = 25.0, quality: float = 7.0) -> _Writer:
     if p.suffix.lower() == ".mp4" and not text.endswith(("/", os.sep)):
         return MP4Writer(p, fps=fps, quality=quality)
     if p.suffix and not text.endswith(("/", os.sep)) and not p.is_dir():
-        raise RenderError(f"{place(p)}: unknown output type {p.suffix!r}; expected a .mp4 "
-                          f"file or a folder (ending in /) for PNG frames")
+        raise RenderError(
+            f"{place(p)}: unknown output type {p.suffix!r}; expected a .mp4 "
+            f"file or a folder (ending in /) for PNG frames"
+        )
     return PNGWriter(p)

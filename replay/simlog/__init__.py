@@ -21,8 +21,19 @@ from replay.simlog.native import write_native
 from replay.simlog.tracks import Geometry, Grid, Network, Tracks
 from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning, check_structure, warn_teleports
 
-__all__ = ["READERS", "DERIVED_VOCABULARY", "Geometry", "Grid", "LogWarning", "Network",
-           "SpeedThresholds", "Tracks", "detect_format", "read_log", "write_native"]
+__all__ = [
+    "READERS",
+    "DERIVED_VOCABULARY",
+    "Geometry",
+    "Grid",
+    "LogWarning",
+    "Network",
+    "SpeedThresholds",
+    "Tracks",
+    "detect_format",
+    "read_log",
+    "write_native",
+]
 
 #: Reader modules, in the order auto-detection tries them.
 READERS = ("native", "jupedsim", "jpscore", "vadere", "pedpy")
@@ -60,14 +71,21 @@ def detect_format(path) -> str:
     for name in READERS:
         if _reader(name).sniff(path, head):
             return name
-    raise LogError(f"{place(path)}: not a simulation log this version can read; known "
-                   f"formats: {', '.join(READERS)} (force one with --format NAME, or "
-                   f"format= in Python)")
+    raise LogError(
+        f"{place(path)}: not a simulation log this version can read; known "
+        f"formats: {', '.join(READERS)} (force one with --format NAME, or "
+        f"format= in Python)"
+    )
 
 
-def read_log(path, *, format: str | None = None,
-             thresholds: SpeedThresholds | dict | None = None,
-             max_speed: float = DEFAULT_MAX_SPEED, **options) -> Tracks:
+def read_log(
+    path,
+    *,
+    format: str | None = None,
+    thresholds: SpeedThresholds | dict | None = None,
+    max_speed: float = DEFAULT_MAX_SPEED,
+    **options,
+) -> Tracks:
     """Read any supported simulation log.
 
     Parameters
@@ -98,14 +116,17 @@ def read_log(path, *, format: str | None = None,
     if format is None:
         format = detect_format(path)
     elif format not in READERS:
-        raise LogError(f"{place(path)}: unknown log format {format!r}; known formats: "
-                       f"{', '.join(READERS)}")
+        raise LogError(
+            f"{place(path)}: unknown log format {format!r}; known formats: {', '.join(READERS)}"
+        )
     reader = _reader(format)
     try:
         inspect.signature(reader.read).bind(path, **options)
     except TypeError as err:
-        raise LogError(f"{place(path)}: the {format} reader does not take option(s) "
-                       f"{', '.join(options)} ({err})") from err
+        raise LogError(
+            f"{place(path)}: the {format} reader does not take option(s) "
+            f"{', '.join(options)} ({err})"
+        ) from err
     try:
         tracks = reader.read(path, **options)
     except OSError as err:
@@ -114,9 +135,7 @@ def read_log(path, *, format: str | None = None,
     if isinstance(thresholds, dict):  # e.g. a scene file's [actions] table
         thresholds = SpeedThresholds.from_dict(thresholds)
     if not tracks.vocabulary:
-        codes = derive_actions(tracks.times, tracks.positions, tracks.valid,
-                               thresholds=thresholds)
-        tracks = replace(tracks, actions=codes, vocabulary=DERIVED_VOCABULARY,
-                         actions_derived=True)
+        codes = derive_actions(tracks.times, tracks.positions, tracks.valid, thresholds=thresholds)
+        tracks = replace(tracks, actions=codes, vocabulary=DERIVED_VOCABULARY, actions_derived=True)
     warn_teleports(tracks, max_speed=max_speed)
     return tracks

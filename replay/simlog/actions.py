@@ -41,21 +41,26 @@ class SpeedThresholds:
     min_dwell: float = 0.5
 
     def __post_init__(self):
-        values = {k: getattr(self, k) for k in
-                  ("window", "walk_enter", "walk_exit", "run_enter", "run_exit", "min_dwell")}
+        values = {
+            k: getattr(self, k)
+            for k in ("window", "walk_enter", "walk_exit", "run_enter", "run_exit", "min_dwell")
+        }
         for key, value in values.items():
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise LogError(f"speed threshold {key} must be a number >= 0, got {value!r}")
         if self.window <= 0:
             raise LogError(f"speed threshold window must be > 0 seconds, got {self.window!r}")
         if not (self.walk_exit <= self.walk_enter and self.run_exit <= self.run_enter):
-            raise LogError("speed thresholds: each exit must not exceed its enter "
-                           f"(walk {self.walk_exit} <= {self.walk_enter}, "
-                           f"run {self.run_exit} <= {self.run_enter})")
+            raise LogError(
+                "speed thresholds: each exit must not exceed its enter "
+                f"(walk {self.walk_exit} <= {self.walk_enter}, "
+                f"run {self.run_exit} <= {self.run_enter})"
+            )
         if not self.walk_enter < self.run_exit:
-            raise LogError(f"speed thresholds: walk_enter ({self.walk_enter}) must be below "
-                           f"run_exit ({self.run_exit})")
-
+            raise LogError(
+                f"speed thresholds: walk_enter ({self.walk_enter}) must be below "
+                f"run_exit ({self.run_exit})"
+            )
 
     @classmethod
     def from_dict(cls, values: dict) -> SpeedThresholds:
@@ -63,8 +68,10 @@ class SpeedThresholds:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise LogError(f"unknown speed threshold(s) {', '.join(unknown)}; known: "
-                           f"{', '.join(sorted(known))}")
+            raise LogError(
+                f"unknown speed threshold(s) {', '.join(unknown)}; known: "
+                f"{', '.join(sorted(known))}"
+            )
         return cls(**values)
 
 
@@ -192,8 +199,9 @@ def absorb_short(states, times, valid, *, min_dwell: float) -> np.ndarray:
     return out.reshape(n_agents, n_ticks).T.copy()
 
 
-def derive_actions(times, positions, valid, *, thresholds: SpeedThresholds | None = None
-                   ) -> np.ndarray:
+def derive_actions(
+    times, positions, valid, *, thresholds: SpeedThresholds | None = None
+) -> np.ndarray:
     """Action codes into :data:`DERIVED_VOCABULARY` from speed, with hysteresis.
 
     Parameters

@@ -61,10 +61,15 @@ _GEOMETRY = re.compile(r"^#\s*geometry\s*[:=]\s*(\S.*?)\s*$", re.I | re.M)
 _UNIT_KEY = re.compile(r"^#\s*units?\s*[:=]\s*(m|cm|mm)\b", re.I | re.M)
 _UNIT_SUFFIX = re.compile(r"\b[xy]\s*/\s*(m|cm|mm)\b", re.I)
 # "in cm" only on a line about the coordinates: "#V: speed (in m/s)" says nothing of X.
-_UNIT_TEXT = re.compile(r"^#.*(?:coordinat|\bx\s*[,:]).*?\bin\s+"
-                        r"(metres|meters|m|cm|centimet(?:re|er)s|mm)\b", re.I | re.M)
-_SNIFF = (re.compile(rb"^#\s*framerate\s*[:=]", re.I | re.M),
-          re.compile(rb"^#\s*ID\s+FR\s+X\s+Y", re.I | re.M))
+_UNIT_TEXT = re.compile(
+    r"^#.*(?:coordinat|\bx\s*[,:]).*?\bin\s+"
+    r"(metres|meters|m|cm|centimet(?:re|er)s|mm)\b",
+    re.I | re.M,
+)
+_SNIFF = (
+    re.compile(rb"^#\s*framerate\s*[:=]", re.I | re.M),
+    re.compile(rb"^#\s*ID\s+FR\s+X\s+Y", re.I | re.M),
+)
 _NUMBER_START = re.compile(rb"^[-+]?(\d|\.\d)")
 # Names a column header may use for the four fields replay reads.
 _ALIASES = {"id": ("id", "pid", "ped"), "frame": ("fr", "frame"), "x": ("x",), "y": ("y",)}
@@ -116,8 +121,10 @@ def _columns(head: str) -> tuple[tuple[int, ...], tuple[str, ...], int | None]:
     for key, aliases in _ALIASES.items():
         hits = [i for i, w in enumerate(header) if w in aliases]
         if not hits:
-            raise LogError(f"no column {key.upper()} in the column header "
-                           f"({' '.join(header)}); expected ID FR X Y ...")
+            raise LogError(
+                f"no column {key.upper()} in the column header "
+                f"({' '.join(header)}); expected ID FR X Y ..."
+            )
         cols.append(hits[0])
     return tuple(cols), tuple(w.upper() for w in header), len(header)
 
@@ -131,23 +138,28 @@ def _framerate(head: str, path: Path, fps) -> float:
     else:
         match = _FRAMERATE.search(head)
         if not match:
-            raise LogError(f"{place(path)}: no '#framerate: <frames per second>' line in the "
-                           "header; add one or pass fps=")
+            raise LogError(
+                f"{place(path)}: no '#framerate: <frames per second>' line in the "
+                "header; add one or pass fps="
+            )
         try:
             value = float(match.group(1))
         except ValueError:
             value = float("nan")
     if not np.isfinite(value) or value <= 0:
-        raise LogError(f"{place(path)}: framerate {fps if fps is not None else match.group(1)!r}"
-                       " is not a positive number of frames per second")
+        raise LogError(
+            f"{place(path)}: framerate {fps if fps is not None else match.group(1)!r}"
+            " is not a positive number of frames per second"
+        )
     return value
 
 
 def _parts(path: Path, parts) -> list[Path]:
     if parts is None:
         pattern = re.compile(re.escape(path.stem) + r"_(\d+)" + re.escape(path.suffix) + "$")
-        found = sorted((int(m.group(1)), p) for p in path.parent.iterdir()
-                       if (m := pattern.match(p.name)))
+        found = sorted(
+            (int(m.group(1)), p) for p in path.parent.iterdir() if (m := pattern.match(p.name))
+        )
         return [path] + [p for _, p in found]
     if isinstance(parts, str):
         found = sorted(path.parent.glob(parts))
@@ -169,11 +181,13 @@ def _read_part(path: Path, head: str, scale: float, *, joined: bool):
         usecols, names, n_fields = _columns(head)
     except LogError as err:
         raise LogError(f"{place(path)}: {err}") from None
-    values, lines = read_table(path, usecols=usecols, names=[names[c] for c in usecols],
-                               n_fields=n_fields)
+    values, lines = read_table(
+        path, usecols=usecols, names=[names[c] for c in usecols], n_fields=n_fields
+    )
     # Per agent: jpscore writes frame by frame, PeTrack exports agent by agent.
-    require_increasing_ticks(values[:, 1], source=str(path), rows=lines, what="frame",
-                             agents=values[:, 0])
+    require_increasing_ticks(
+        values[:, 1], source=str(path), rows=lines, what="frame", agents=values[:, 0]
+    )
     if joined:  # parts hold disjoint frames: a repeat can only be within one part
         require_unique_rows(values[:, 1], values[:, 0], source=str(path), rows=lines)
     return values[:, 0], values[:, 1], values[:, 2:4] * scale, lines
@@ -186,8 +200,10 @@ def _segments(element, where: str) -> list:
         try:
             points = [(float(v.attrib["px"]), float(v.attrib["py"])) for v in poly.iter("vertex")]
         except (KeyError, ValueError) as err:
-            raise LogError(f"{where}: expected vertices with numeric px and py, got "
-                           f"{[v.attrib for v in poly.iter('vertex')][:2]} ({err})") from None
+            raise LogError(
+                f"{where}: expected vertices with numeric px and py, got "
+                f"{[v.attrib for v in poly.iter('vertex')][:2]} ({err})"
+            ) from None
         if len(points) >= 2:
             lines.append(shapely.LineString(points))
     return lines
@@ -225,12 +241,22 @@ def read_geometry(path) -> Geometry:
     obstacle_area = shapely.union_all(obstacles) if obstacles else None
     cells = _faces(walls + doors)
     # Obstacle outlines are walls too: their own faces are holes, not walkable cells.
-    walkable = shapely.union_all([c for c in cells if obstacle_area is None
-                                  or not obstacle_area.contains(c.representative_point())])
-    transform = (lambda g: affinity.scale(g, scale, scale, origin=(0, 0))
-                 ) if scale != 1.0 else (lambda g: g)
-    return Geometry(walkable=None if walkable.is_empty else transform(walkable),
-                    obstacles=tuple(transform(o) for o in obstacles))
+    walkable = shapely.union_all(
+        [
+            c
+            for c in cells
+            if obstacle_area is None or not obstacle_area.contains(c.representative_point())
+        ]
+    )
+    transform = (
+        (lambda g: affinity.scale(g, scale, scale, origin=(0, 0)))
+        if scale != 1.0
+        else (lambda g: g)
+    )
+    return Geometry(
+        walkable=None if walkable.is_empty else transform(walkable),
+        obstacles=tuple(transform(o) for o in obstacles),
+    )
 
 
 def _find_geometry(path: Path, head: str, geometry) -> Path | None:
@@ -246,8 +272,9 @@ def _find_geometry(path: Path, head: str, geometry) -> Path | None:
     return None
 
 
-def read(path: Path, *, fps: float | None = None, unit: str | None = None,
-         parts=None, geometry=None) -> Tracks:
+def read(
+    path: Path, *, fps: float | None = None, unit: str | None = None, parts=None, geometry=None
+) -> Tracks:
     """Read jpscore TXT trajectories (one file or all its parts).
 
     Parameters
@@ -273,35 +300,48 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None,
     """
     path = Path(path)
     if unit is not None and unit not in UNITS:
-        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of "
-                       f"{', '.join(UNITS)}")
+        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
     files = _parts(path, parts)
     heads = [_head(f) for f in files]
     order = _order(files, heads)
     files, heads = [files[i] for i in order], [heads[i] for i in order]
     rates = [_framerate(h, f, fps) for f, h in zip(files, heads, strict=True)]
     if len(set(rates)) > 1:
-        raise LogError(f"{place(files[rates.index(rates[-1])])}: framerate {rates[-1]:g} "
-                       f"differs from {place(files[0])} ({rates[0]:g}); parts must agree")
+        raise LogError(
+            f"{place(files[rates.index(rates[-1])])}: framerate {rates[-1]:g} "
+            f"differs from {place(files[0])} ({rates[0]:g}); parts must agree"
+        )
     columns, last = [], None
     for f, h in zip(files, heads, strict=True):
         scale = UNITS[unit] if unit else _unit(h)
         ids, frames, xy, lines = _read_part(f, h, scale, joined=len(files) > 1)
         if last is not None and frames[0] <= last[0]:
-            raise LogError(f"{place(f, int(lines[0]))}: part starts at frame {frames[0]:.0f}, "
-                           f"expected frames after {last[0]:.0f} where {last[1]} ends")
+            raise LogError(
+                f"{place(f, int(lines[0]))}: part starts at frame {frames[0]:.0f}, "
+                f"expected frames after {last[0]:.0f} where {last[1]} ends"
+            )
         last = (frames[-1], place(f))
         columns.append((ids, frames, xy, lines))
     ids, frames, xy, lines = (np.concatenate(c) for c in zip(*columns, strict=True))
     geometry_path = _find_geometry(path, heads[0], geometry)
-    tracks = tracks_from_rows(frames, ids, xy, tick_seconds=1.0 / rates[0], source=str(path),
-                              format=NAME, rows=lines if len(files) == 1 else None,
-                              geometry=read_geometry(geometry_path) if geometry_path else None)
+    tracks = tracks_from_rows(
+        frames,
+        ids,
+        xy,
+        tick_seconds=1.0 / rates[0],
+        source=str(path),
+        format=NAME,
+        rows=lines if len(files) == 1 else None,
+        geometry=read_geometry(geometry_path) if geometry_path else None,
+    )
     named = _GEOMETRY.search(heads[0])
-    tracks.metadata.update(fps=rates[0], unit=unit or _unit_name(heads[0]),
-                           parts=[f.name for f in files],
-                           geometry_file=named.group(1) if named else None,
-                           geometry_read=str(geometry_path) if geometry_path else None)
+    tracks.metadata.update(
+        fps=rates[0],
+        unit=unit or _unit_name(heads[0]),
+        parts=[f.name for f in files],
+        geometry_file=named.group(1) if named else None,
+        geometry_read=str(geometry_path) if geometry_path else None,
+    )
     return tracks
 
 

@@ -61,18 +61,24 @@ def sniff(path: Path, head: bytes) -> bool:
 def _metadata(con, name: str) -> tuple[int, float]:
     meta = dict(con.execute("SELECT key, value FROM metadata").fetchall())
     if "version" not in meta:
-        raise LogError(f"{name}: metadata has no 'version'; expected a JuPedSim schema "
-                       f"version ({KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]})")
+        raise LogError(
+            f"{name}: metadata has no 'version'; expected a JuPedSim schema "
+            f"version ({KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]})"
+        )
     try:
         version = int(str(meta["version"]).strip())
     except ValueError:
         raise LogError(f"{name}: metadata version {meta['version']!r} is not an integer") from None
     if version > KNOWN_VERSIONS[-1]:
-        raise LogError(f"{name}: schema version {version} is newer than this reader "
-                       f"({KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]})")
+        raise LogError(
+            f"{name}: schema version {version} is newer than this reader "
+            f"({KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]})"
+        )
     if version not in KNOWN_VERSIONS:
-        raise LogError(f"{name}: schema version {version} is unknown; this reader knows "
-                       f"{KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]}")
+        raise LogError(
+            f"{name}: schema version {version} is unknown; this reader knows "
+            f"{KNOWN_VERSIONS[0]}-{KNOWN_VERSIONS[-1]}"
+        )
     if "fps" not in meta:
         raise LogError(f"{name}: metadata has no 'fps'; expected the frames per second")
     try:
@@ -88,18 +94,23 @@ def _check_columns(con, name: str) -> None:
     have = [r[1] for r in con.execute("PRAGMA table_info(trajectory_data)").fetchall()]
     missing = [c for c in _COLUMNS if c not in have]
     if missing:
-        raise LogError(f"{name}: trajectory_data has no column {', '.join(missing)}; expected "
-                       f"{', '.join(_COLUMNS)} (found {', '.join(have)})")
+        raise LogError(
+            f"{name}: trajectory_data has no column {', '.join(missing)}; expected "
+            f"{', '.join(_COLUMNS)} (found {', '.join(have)})"
+        )
 
 
 def _bad_value(con, name: str) -> LogError:
     """Find the first row holding a non-number (only called once a conversion failed)."""
     for col in _COLUMNS:
-        row = con.execute(f"SELECT rowid, {col} FROM trajectory_data "
-                          f"WHERE typeof({col}) NOT IN ('integer', 'real') LIMIT 1").fetchone()
+        row = con.execute(
+            f"SELECT rowid, {col} FROM trajectory_data "
+            f"WHERE typeof({col}) NOT IN ('integer', 'real') LIMIT 1"
+        ).fetchone()
         if row is not None:
-            return LogError(f"{name}: trajectory_data row {row[0]}: expected a number in "
-                            f"{col}, got {row[1]!r}")
+            return LogError(
+                f"{name}: trajectory_data row {row[0]}: expected a number in {col}, got {row[1]!r}"
+            )
     return LogError(f"{name}: trajectory_data holds values that are not numbers")
 
 
@@ -123,8 +134,10 @@ def _walkable(con, name: str, tables: set[str]):
         try:
             shapes.append(shapely.from_wkt(wkt))
         except (shapely.errors.GEOSException, TypeError) as err:
-            raise LogError(f"{name}: geometry row {i}: expected WKT of the walkable area, "
-                           f"got {str(wkt)[:40]!r} ({err})") from None
+            raise LogError(
+                f"{name}: geometry row {i}: expected WKT of the walkable area, "
+                f"got {str(wkt)[:40]!r} ({err})"
+            ) from None
     return shapely.union_all(shapes) if shapes else None
 
 
@@ -144,8 +157,9 @@ def read(path: Path, **options) -> Tracks:
         ``frame / fps``; ``metadata`` holds ``schema_version`` and ``fps``.
     """
     if options:
-        raise LogError(f"{place(path)}: the jupedsim reader takes no options, got "
-                       f"{', '.join(sorted(options))}")
+        raise LogError(
+            f"{place(path)}: the jupedsim reader takes no options, got {', '.join(sorted(options))}"
+        )
     name = place(path)
     try:
         con = _connect(path)
@@ -155,8 +169,10 @@ def read(path: Path, **options) -> Tracks:
         tables = _tables(con)
         for table in ("metadata", "trajectory_data"):
             if table not in tables:
-                raise LogError(f"{name}: no table '{table}'; expected a JuPedSim trajectory "
-                               f"file (found {', '.join(sorted(tables)) or 'no tables'})")
+                raise LogError(
+                    f"{name}: no table '{table}'; expected a JuPedSim trajectory "
+                    f"file (found {', '.join(sorted(tables)) or 'no tables'})"
+                )
         version, fps = _metadata(con, name)
         _check_columns(con, name)
         data = _trajectory(con, name)
@@ -165,8 +181,15 @@ def read(path: Path, **options) -> Tracks:
         raise LogError(f"{name}: damaged SQLite file ({err})") from None
     finally:
         con.close()
-    tracks = tracks_from_rows(data[:, 1], data[:, 2], data[:, 3:5], tick_seconds=1.0 / fps,
-                              geometry=Geometry(walkable=walkable), source=str(path),
-                              format=NAME, rows=data[:, 0].astype(np.int64))
+    tracks = tracks_from_rows(
+        data[:, 1],
+        data[:, 2],
+        data[:, 3:5],
+        tick_seconds=1.0 / fps,
+        geometry=Geometry(walkable=walkable),
+        source=str(path),
+        format=NAME,
+        rows=data[:, 0].astype(np.int64),
+    )
     tracks.metadata.update(schema_version=version, fps=fps)
     return tracks

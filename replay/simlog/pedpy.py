@@ -32,11 +32,14 @@ from replay.simlog.tracks import Tracks
 
 NAME = "pedpy"
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-_ALIASES = {"id": ("id", "ped_id", "pid", "person", "agent", "agent_id"),
-            "frame": ("frame", "fr"), "x": ("x",), "y": ("y",)}
+_ALIASES = {
+    "id": ("id", "ped_id", "pid", "person", "agent", "agent_id"),
+    "frame": ("frame", "fr"),
+    "x": ("x",),
+    "y": ("y",),
+}
 _NAME = re.compile(r"^\s*\"?([A-Za-z_]+)\s*(?:[/\[(]\s*(m|cm|mm)\s*[\])]?)?\"?\s*$", re.I)
-_FPS = re.compile(r"^#.*?\b(?:fps|frame\s*rate|framerate)\b\s*[:=]?\s*([-+0-9.eE]+)",
-                  re.I | re.M)
+_FPS = re.compile(r"^#.*?\b(?:fps|frame\s*rate|framerate)\b\s*[:=]?\s*([-+0-9.eE]+)", re.I | re.M)
 _HEAD_BYTES = 65536
 
 
@@ -52,7 +55,7 @@ def _header(head: str) -> tuple[int, str, str | None]:
 
 def _fields(text: str, sep: str | None) -> list[tuple[str, str | None]]:
     out = []
-    for field in (text.split(sep) if sep else text.split()):
+    for field in text.split(sep) if sep else text.split():
         m = _NAME.match(field)
         out.append((m.group(1).lower(), m.group(2)) if m else (field.strip().lower(), None))
     return out
@@ -72,8 +75,10 @@ def _columns(fields, path: Path, line: int) -> tuple[int, ...]:
         hits = [i for i, (n, _) in enumerate(fields) if n in aliases]
         if not hits:
             found = ", ".join(n for n, _ in fields) or "nothing"
-            raise LogError(f"{place(path, line or None)}: no column {key!r} in the header; "
-                           f"expected id, frame, x, y (found {found})")
+            raise LogError(
+                f"{place(path, line or None)}: no column {key!r} in the header; "
+                f"expected id, frame, x, y (found {found})"
+            )
         cols.append(hits[0])
     return tuple(cols)
 
@@ -82,8 +87,10 @@ def _frame_rate(head: str, path: Path, fps) -> float:
     if fps is None:
         match = _FPS.search(head)
         if not match:
-            raise LogError(f"{place(path)}: no frame rate; add a comment line "
-                           "'# fps: <frames per second>' or give the fps option (fps=25)")
+            raise LogError(
+                f"{place(path)}: no frame rate; add a comment line "
+                "'# fps: <frames per second>' or give the fps option (fps=25)"
+            )
         fps = match.group(1)
     try:
         value = float(fps)
@@ -123,12 +130,23 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tr
     found_unit = fields[cols[2]][1] or fields[cols[3]][1]
     unit = unit or (found_unit.lower() if found_unit else "m")
     if unit not in UNITS:
-        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of "
-                       f"{', '.join(UNITS)}")
-    values, lines = read_table(path, usecols=cols, names=("id", "frame", "x", "y"),
-                               delimiter=sep, skip_lines=line, n_fields=len(fields))
-    tracks = tracks_from_rows(values[:, 1], values[:, 0], values[:, 2:4] * UNITS[unit],
-                              tick_seconds=1.0 / rate, source=str(path), format=NAME,
-                              rows=lines)
+        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
+    values, lines = read_table(
+        path,
+        usecols=cols,
+        names=("id", "frame", "x", "y"),
+        delimiter=sep,
+        skip_lines=line,
+        n_fields=len(fields),
+    )
+    tracks = tracks_from_rows(
+        values[:, 1],
+        values[:, 0],
+        values[:, 2:4] * UNITS[unit],
+        tick_seconds=1.0 / rate,
+        source=str(path),
+        format=NAME,
+        rows=lines,
+    )
     tracks.metadata.update(fps=rate, unit=unit)
     return tracks

@@ -45,8 +45,9 @@ def _where(source: str, rows: np.ndarray | None, i: int) -> str:
 def _as_column(name: str, values, n: int, source: str) -> np.ndarray:
     arr = np.asarray(values)
     if arr.shape != (n,):
-        raise LogError(f"{place(source or None)}: {name} has shape {arr.shape}, "
-                       f"expected ({n},) like the ticks")
+        raise LogError(
+            f"{place(source or None)}: {name} has shape {arr.shape}, expected ({n},) like the ticks"
+        )
     return arr
 
 
@@ -58,8 +59,9 @@ def _agent_column(agent_ids, n: int, source: str, rows) -> np.ndarray:
         bad = ~np.isfinite(ids) | (ids != np.round(ids))
         if bad.any():
             i = int(np.argmax(bad))
-            raise LogError(f"{_where(source, rows, i)}: expected an integer agent id, "
-                           f"got {ids[i].item()!r}")
+            raise LogError(
+                f"{_where(source, rows, i)}: expected an integer agent id, got {ids[i].item()!r}"
+            )
         return ids.astype(np.int64)
     return ids  # words as ids (e.g. a native log naming agents); kept as given
 
@@ -72,8 +74,9 @@ def _tick_column(ticks, source: str, rows) -> np.ndarray:
         bad = ~np.isfinite(arr) | (arr != np.round(arr))
         if bad.any():
             i = int(np.argmax(bad))
-            raise LogError(f"{_where(source, rows, i)}: expected an integer tick, "
-                           f"got {arr[i].item()!r}")
+            raise LogError(
+                f"{_where(source, rows, i)}: expected an integer tick, got {arr[i].item()!r}"
+            )
     elif arr.dtype.kind not in "iu":
         raise LogError(f"{place(source or None)}: ticks must be integers, got dtype {arr.dtype}")
     return arr.astype(np.int64, copy=False)
@@ -89,18 +92,22 @@ def _check_duplicates(ti, ai, n_ticks, n_agents, tick_values, agent_values, sour
     also = f"line {int(rows[first])}" if rows is not None else f"row {first + 1}"
     raise LogError(
         f"{_where(source, rows, second)}: agent {agent_values[ai[second]]} appears twice at "
-        f"tick {tick_values[ti[second]]} (also at {also}); expected one row per tick and agent")
+        f"tick {tick_values[ti[second]]} (also at {also}); expected one row per tick and agent"
+    )
 
 
 def _tick_times(ti, n_ticks, tick_values, tick_seconds, times, source, rows) -> np.ndarray:
     if times is None:
         if tick_seconds is None:
-            raise LogError(f"{place(source or None)}: no time step: give tick_seconds "
-                           "(or per-row times)")
+            raise LogError(
+                f"{place(source or None)}: no time step: give tick_seconds (or per-row times)"
+            )
         step = float(tick_seconds)
         if not np.isfinite(step) or step <= 0:
-            raise LogError(f"{place(source or None)}: tick duration must be a positive number "
-                           f"of seconds, got {tick_seconds!r}")
+            raise LogError(
+                f"{place(source or None)}: tick duration must be a positive number "
+                f"of seconds, got {tick_seconds!r}"
+            )
         return tick_values.astype(np.float64) * step
     t = _as_column("times", times, ti.shape[0], source).astype(np.float64)
     if not np.isfinite(t).all():
@@ -112,28 +119,35 @@ def _tick_times(ti, n_ticks, tick_values, tick_seconds, times, source, rows) -> 
     off = np.abs(t - per_tick[ti]) > _TIME_TOLERANCE * np.maximum(1.0, np.abs(t))
     if off.any():
         i = int(np.argmax(off))
-        raise LogError(f"{_where(source, rows, i)}: time {t[i]} s differs from other rows of "
-                       f"tick {tick_values[ti[i]]} ({per_tick[ti[i]]} s)")
+        raise LogError(
+            f"{_where(source, rows, i)}: time {t[i]} s differs from other rows of "
+            f"tick {tick_values[ti[i]]} ({per_tick[ti[i]]} s)"
+        )
     back = np.diff(per_tick) <= 0
     if back.any():
         k = int(np.argmax(back)) + 1
         i = int(np.argmax(ti == k))
-        raise LogError(f"{_where(source, rows, i)}: tick {tick_values[k]} has time "
-                       f"{per_tick[k]} s, expected later than tick {tick_values[k - 1]} "
-                       f"({per_tick[k - 1]} s)")
+        raise LogError(
+            f"{_where(source, rows, i)}: tick {tick_values[k]} has time "
+            f"{per_tick[k]} s, expected later than tick {tick_values[k - 1]} "
+            f"({per_tick[k - 1]} s)"
+        )
     return per_tick
 
 
 def _position_column(xy, n: int, source: str, rows) -> np.ndarray:
     pos = np.asarray(xy, dtype=np.float64)
     if pos.shape != (n, 2):
-        raise LogError(f"{place(source or None)}: positions have shape {pos.shape}, "
-                       f"expected ({n}, 2)")
+        raise LogError(
+            f"{place(source or None)}: positions have shape {pos.shape}, expected ({n}, 2)"
+        )
     finite = np.isfinite(pos).all(axis=1)
     if not finite.all():
         i = int(np.argmax(~finite))
-        raise LogError(f"{_where(source, rows, i)}: expected a finite position in metres, "
-                       f"got ({pos[i, 0]}, {pos[i, 1]})")
+        raise LogError(
+            f"{_where(source, rows, i)}: expected a finite position in metres, "
+            f"got ({pos[i, 0]}, {pos[i, 1]})"
+        )
     return pos
 
 
@@ -144,8 +158,10 @@ def _dense_actions(ti, ai, shape, actions, vocabulary, source, rows) -> np.ndarr
     bad = (codes < 0) | (codes >= len(vocabulary))
     if bad.any():
         i = int(np.argmax(bad))
-        raise LogError(f"{_where(source, rows, i)}: action code {codes[i]} is outside the "
-                       f"vocabulary of {len(vocabulary)} words")
+        raise LogError(
+            f"{_where(source, rows, i)}: action code {codes[i]} is outside the "
+            f"vocabulary of {len(vocabulary)} words"
+        )
     return _dense(ti, ai, shape, codes, -1, np.int16)
 
 
@@ -170,10 +186,21 @@ def _dense(ti, ai, shape, values, fill, dtype) -> np.ndarray:
     return out
 
 
-def tracks_from_rows(ticks, agent_ids, xy, *, tick_seconds: float | None = None,
-                     times=None, actions=None, vocabulary: tuple[str, ...] = (),
-                     levels=None, geometry: Geometry | None = None, source: str = "",
-                     format: str = "", rows=None) -> Tracks:
+def tracks_from_rows(
+    ticks,
+    agent_ids,
+    xy,
+    *,
+    tick_seconds: float | None = None,
+    times=None,
+    actions=None,
+    vocabulary: tuple[str, ...] = (),
+    levels=None,
+    geometry: Geometry | None = None,
+    source: str = "",
+    format: str = "",
+    rows=None,
+) -> Tracks:
     """Build ``Tracks`` from long-form rows, one per (tick, agent).
 
     Parameters
@@ -217,8 +244,10 @@ def tracks_from_rows(ticks, agent_ids, xy, *, tick_seconds: float | None = None,
     if rows is not None and rows.shape != (n,):
         raise LogError(f"{place(source or None)}: rows has shape {rows.shape}, expected ({n},)")
     if n == 0:
-        raise LogError(f"{place(source or None)}: no trajectory rows; expected at least one "
-                       "(tick, agent, x, y) record")
+        raise LogError(
+            f"{place(source or None)}: no trajectory rows; expected at least one "
+            "(tick, agent, x, y) record"
+        )
     ids = _agent_column(agent_ids, n, source, rows)
     pos = _position_column(xy, n, source, rows)
     tick_values, ti = _distinct(tick_col)
@@ -236,9 +265,19 @@ def tracks_from_rows(ticks, agent_ids, xy, *, tick_seconds: float | None = None,
     if levels is not None:
         lev = _as_column("levels", levels, n, source)
         dense_levels = _dense(ti, ai, shape, lev, -1, np.int64)
-    return Tracks(agent_values, tick_times, positions, valid, dense_actions, vocabulary,
-                  levels=dense_levels, geometry=geometry, source=str(source), format=format,
-                  metadata={"ticks": tick_values})
+    return Tracks(
+        agent_values,
+        tick_times,
+        positions,
+        valid,
+        dense_actions,
+        vocabulary,
+        levels=dense_levels,
+        geometry=geometry,
+        source=str(source),
+        format=format,
+        metadata={"ticks": tick_values},
+    )
 
 
 def require_unique_rows(ticks, agent_ids, *, source: str = "", rows=None) -> None:
@@ -250,12 +289,14 @@ def require_unique_rows(ticks, agent_ids, *, source: str = "", rows=None) -> Non
     rows = None if rows is None else np.asarray(rows)
     tick_values, ti = _distinct(_tick_column(ticks, source, rows))
     agent_values, ai = _distinct(_agent_column(agent_ids, len(ti), source, rows))
-    _check_duplicates(ti, ai, tick_values.size, agent_values.size, tick_values, agent_values,
-                      source, rows)
+    _check_duplicates(
+        ti, ai, tick_values.size, agent_values.size, tick_values, agent_values, source, rows
+    )
 
 
-def require_increasing_ticks(ticks, *, source: str = "", rows=None, what: str = "tick",
-                             agents=None) -> None:
+def require_increasing_ticks(
+    ticks, *, source: str = "", rows=None, what: str = "tick", agents=None
+) -> None:
     """Raise ``LogError`` at the first row whose tick is smaller than the one before it.
 
     For formats written tick by tick (jpscore, the native log), where a tick going
@@ -275,8 +316,10 @@ def require_increasing_ticks(ticks, *, source: str = "", rows=None, what: str = 
         i, j = int(order[k]), int(order[k - 1])
         rows = None if rows is None else np.asarray(rows)
         who = "" if agents is None else f" for agent {np.asarray(agents)[i]:g}"
-        raise LogError(f"{_where(source, rows, i)}: {what} {t[i]:g} comes after {what} "
-                       f"{t[j]:g}{who}; expected {what}s in increasing order")
+        raise LogError(
+            f"{_where(source, rows, i)}: {what} {t[i]:g} comes after {what} "
+            f"{t[j]:g}{who}; expected {what}s in increasing order"
+        )
 
 
 # --- Numeric text tables ------------------------------------------------------------
@@ -331,26 +374,42 @@ def _find_bad_line(path: Path, usecols, names, delimiter, skip_lines, comment) -
             continue
         fields = _split(text, delimiter)
         if len(fields) < need:
-            return LogError(f"{place(path, number)}: expected at least {need} fields, "
-                            f"got {len(fields)} ({text[:60]!r})")
+            return LogError(
+                f"{place(path, number)}: expected at least {need} fields, "
+                f"got {len(fields)} ({text[:60]!r})"
+            )
         for col, name in zip(usecols, names, strict=False):
             try:
                 float(fields[col].strip('"'))
             except ValueError:
-                return LogError(f"{place(path, number)}: expected a number for {name}, "
-                                f"got {fields[col][:30]!r}")
+                return LogError(
+                    f"{place(path, number)}: expected a number for {name}, got {fields[col][:30]!r}"
+                )
     return LogError(f"{place(path)}: could not read the numeric table")
 
 
 def _slow_line_numbers(path: Path, skip_lines: int, comment: str) -> np.ndarray:
     """Data-line numbers for files the byte scan misjudges (indented comments, lone CR)."""
-    return np.array([n for n, line in _text_lines(path)
-                     if n > skip_lines and line.strip() and not line.strip().startswith(comment)],
-                    dtype=np.int64)
+    return np.array(
+        [
+            n
+            for n, line in _text_lines(path)
+            if n > skip_lines and line.strip() and not line.strip().startswith(comment)
+        ],
+        dtype=np.int64,
+    )
 
 
-def read_table(path, *, usecols, names, delimiter: str | None = None, skip_lines: int = 0,
-               comment: str = "#", n_fields: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def read_table(
+    path,
+    *,
+    usecols,
+    names,
+    delimiter: str | None = None,
+    skip_lines: int = 0,
+    comment: str = "#",
+    n_fields: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Parse the numbers of a text log at numpy speed.
 
     Parameters
@@ -399,14 +458,23 @@ def read_table(path, *, usecols, names, delimiter: str | None = None, skip_lines
     if lines.size == 0:
         raise LogError(f"{place(path)}: no data rows; expected lines of {' '.join(names)}")
     try:
-        values = np.loadtxt(source, usecols=usecols, delimiter=delimiter, comments=comment,
-                            skiprows=skip_lines, ndmin=2, quotechar='"', encoding="utf-8",
-                            dtype=np.float64)
+        values = np.loadtxt(
+            source,
+            usecols=usecols,
+            delimiter=delimiter,
+            comments=comment,
+            skiprows=skip_lines,
+            ndmin=2,
+            quotechar='"',
+            encoding="utf-8",
+            dtype=np.float64,
+        )
     except (ValueError, UnicodeDecodeError) as err:
         raise _find_bad_line(path, usecols, names, delimiter, skip_lines, comment) from err
     if values.shape[0] != lines.size:
         lines = _slow_line_numbers(path, skip_lines, comment)[: values.shape[0]]
     if cut:
-        warnings.warn(f"{cut}; read the {values.shape[0]} whole rows before it", LogWarning,
-                      stacklevel=3)
+        warnings.warn(
+            f"{cut}; read the {values.shape[0]} whole rows before it", LogWarning, stacklevel=3
+        )
     return values, lines

@@ -25,8 +25,13 @@ class Grid:
     def cell_centres(self, cols, rows) -> np.ndarray:
         """Plane coordinates (..., 2) of the centres of cells (cols, rows)."""
         ox, oy = self.origin
-        return np.stack([ox + (np.asarray(cols) + 0.5) * self.cell_size,
-                         oy + (np.asarray(rows) + 0.5) * self.cell_size], axis=-1)
+        return np.stack(
+            [
+                ox + (np.asarray(cols) + 0.5) * self.cell_size,
+                oy + (np.asarray(rows) + 0.5) * self.cell_size,
+            ],
+            axis=-1,
+        )
 
 
 @dataclass(frozen=True, eq=False)

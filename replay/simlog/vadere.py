@@ -53,9 +53,11 @@ def _column_indices(header: str, path: Path) -> tuple[int, ...]:
     for want in COLUMNS:
         hits = [i for i, n in enumerate(names) if n == want or n.startswith(want + "-")]
         if not hits:
-            raise LogError(f"{place(path, 1)}: no column {want}; expected "
-                           f"{' '.join(COLUMNS)} (suffixes like -PID1 allowed), "
-                           f"found {' '.join(names)}")
+            raise LogError(
+                f"{place(path, 1)}: no column {want}; expected "
+                f"{' '.join(COLUMNS)} (suffixes like -PID1 allowed), "
+                f"found {' '.join(names)}"
+            )
         found.append(hits[0])
     return tuple(found)
 
@@ -64,15 +66,19 @@ def _check_steps(agent, start, end, lines, path):
     bad = ~(end >= start - _EPS)
     if bad.any():
         i = int(np.argmax(bad))
-        raise LogError(f"{place(path, int(lines[i]))}: footstep ends at {end[i]:g} s, before it "
-                       f"starts ({start[i]:g} s); expected endTime >= simTime")
+        raise LogError(
+            f"{place(path, int(lines[i]))}: footstep ends at {end[i]:g} s, before it "
+            f"starts ({start[i]:g} s); expected endTime >= simTime"
+        )
     same = agent[1:] == agent[:-1]
     overlap = same & (start[1:] < end[:-1] - 1e-6)
     if overlap.any():
         i = int(np.argmax(overlap)) + 1
-        raise LogError(f"{place(path, int(lines[i]))}: footstep of agent {agent[i]:.0f} starts "
-                       f"at {start[i]:g} s, before its previous footstep ends "
-                       f"({end[i - 1]:g} s)")
+        raise LogError(
+            f"{place(path, int(lines[i]))}: footstep of agent {agent[i]:.0f} starts "
+            f"at {start[i]:g} s, before its previous footstep ends "
+            f"({end[i - 1]:g} s)"
+        )
 
 
 def _grid_samples(agent, start, end, p0, p1, fps):
@@ -91,8 +97,13 @@ def _grid_samples(agent, start, end, p0, p1, fps):
     knots_t = (np.stack([start, end], axis=1) + shift).ravel()
     knots_t = np.maximum.accumulate(knots_t)  # absorb _EPS overlaps so np.interp sees order
     query = np.clip(ticks / fps, t0[owner], t1[owner]) + owner * band
-    xy = np.stack([np.interp(query, knots_t, np.stack([p0[:, d], p1[:, d]], axis=1).ravel())
-                   for d in range(2)], axis=1)
+    xy = np.stack(
+        [
+            np.interp(query, knots_t, np.stack([p0[:, d], p1[:, d]], axis=1).ravel())
+            for d in range(2)
+        ],
+        axis=1,
+    )
     return ticks, ids[owner], xy
 
 
@@ -109,8 +120,9 @@ def _shape(shape: dict, where: str):
             return shapely.Point(centre["x"], centre["y"]).buffer(shape["radius"])
     except (KeyError, TypeError) as err:
         raise LogError(f"{where}: {kind} shape lacks {err}") from None
-    raise LogError(f"{where}: shape type {kind or 'missing'!r}; expected POLYGON, RECTANGLE "
-                   "or CIRCLE")
+    raise LogError(
+        f"{where}: shape type {kind or 'missing'!r}; expected POLYGON, RECTANGLE or CIRCLE"
+    )
 
 
 def read_scenario(path: Path) -> tuple[Geometry, list]:
@@ -124,10 +136,14 @@ def read_scenario(path: Path) -> tuple[Geometry, list]:
     topo = (doc.get("scenario") or {}).get("topography") if isinstance(doc, dict) else None
     if not isinstance(topo, dict):
         raise LogError(f"{place(path)}: no scenario.topography; expected a Vadere scenario")
-    obstacles = tuple(_shape(o.get("shape", {}), f"{place(path)}: obstacle {o.get('id', i)}")
-                      for i, o in enumerate(topo.get("obstacles", [])))
-    targets = [_shape(t.get("shape", {}), f"{place(path)}: target {t.get('id', i)}")
-               for i, t in enumerate(topo.get("targets", []))]
+    obstacles = tuple(
+        _shape(o.get("shape", {}), f"{place(path)}: obstacle {o.get('id', i)}")
+        for i, o in enumerate(topo.get("obstacles", []))
+    )
+    targets = [
+        _shape(t.get("shape", {}), f"{place(path)}: target {t.get('id', i)}")
+        for i, t in enumerate(topo.get("targets", []))
+    ]
     bounds = (topo.get("attributes") or {}).get("bounds")
     walkable = None
     if bounds:
@@ -165,8 +181,9 @@ def read(path: Path, *, fps: float = DEFAULT_FPS, scenario=None) -> Tracks:
     with open(path, encoding="utf-8", errors="replace") as f:
         header = f.readline()
     cols = _column_indices(header, path)
-    values, lines = read_table(path, usecols=cols, names=COLUMNS, skip_lines=1,
-                               n_fields=len(header.split()))
+    values, lines = read_table(
+        path, usecols=cols, names=COLUMNS, skip_lines=1, n_fields=len(header.split())
+    )
     order = np.lexsort((values[:, 1], values[:, 0]))  # by agent, then start time
     values, lines = values[order], lines[order]
     agent, start, end = values[:, 0], values[:, 1], values[:, 2]
@@ -174,8 +191,13 @@ def read(path: Path, *, fps: float = DEFAULT_FPS, scenario=None) -> Tracks:
     ticks, ids, xy = _grid_samples(agent, start, end, values[:, 3:5], values[:, 5:7], fps)
     scenario_path = _find_scenario(path, scenario)
     geometry, targets = read_scenario(scenario_path) if scenario_path else (None, [])
-    tracks = tracks_from_rows(ticks, ids, xy, tick_seconds=1.0 / fps, geometry=geometry,
-                              source=str(path), format=NAME)
-    tracks.metadata.update(fps=fps, footsteps=int(values.shape[0]), targets=targets,
-                           scenario=str(scenario_path) if scenario_path else None)
+    tracks = tracks_from_rows(
+        ticks, ids, xy, tick_seconds=1.0 / fps, geometry=geometry, source=str(path), format=NAME
+    )
+    tracks.metadata.update(
+        fps=fps,
+        footsteps=int(values.shape[0]),
+        targets=targets,
+        scenario=str(scenario_path) if scenario_path else None,
+    )
     return tracks

@@ -57,17 +57,23 @@ def check_structure(tracks: Tracks) -> None:
     far = np.abs(np.where(tracks.valid[..., None], tracks.positions, 0.0)) > MAX_COORDINATE
     if far.any():
         t, a, _ = np.argwhere(far)[0]
-        raise LogError(f"{name}: agent {tracks.agent_ids[a]} at tick {t} is at "
-                       f"{tracks.positions[t, a].tolist()} m; expected coordinates within "
-                       f"+-{MAX_COORDINATE:g} m (wrong units?)")
+        raise LogError(
+            f"{name}: agent {tracks.agent_ids[a]} at tick {t} is at "
+            f"{tracks.positions[t, a].tolist()} m; expected coordinates within "
+            f"+-{MAX_COORDINATE:g} m (wrong units?)"
+        )
     if n_ticks > 1 and not np.all(np.diff(tracks.times) > 0):
         bad = int(np.argmin(np.diff(tracks.times) > 0)) + 1
-        raise LogError(f"{name}: times must increase; tick {bad} is at "
-                       f"{tracks.times[bad]:g} s after {tracks.times[bad - 1]:g} s")
+        raise LogError(
+            f"{name}: times must increase; tick {bad} is at "
+            f"{tracks.times[bad]:g} s after {tracks.times[bad - 1]:g} s"
+        )
     codes = tracks.actions[tracks.valid]
     if codes.size and (codes.max() >= len(tracks.vocabulary) or codes.min() < -1):
-        raise LogError(f"{name}: action codes run to {int(codes.max())} but the "
-                       f"vocabulary has {len(tracks.vocabulary)} words")
+        raise LogError(
+            f"{name}: action codes run to {int(codes.max())} but the "
+            f"vocabulary has {len(tracks.vocabulary)} words"
+        )
 
 
 def find_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> np.ndarray:
@@ -116,12 +122,15 @@ def warn_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> i
     for tick, agent in jumps[:_MAX_LISTED]:
         dist = np.linalg.norm(tracks.positions[tick, agent] - tracks.positions[tick - 1, agent])
         dt = tracks.times[tick] - tracks.times[tick - 1]
-        listed.append(f"agent {tracks.agent_ids[agent]} at tick {numbers[tick]} "
-                      f"(t={tracks.times[tick]:g} s) moved {dist:.2f} m in {dt:g} s")
+        listed.append(
+            f"agent {tracks.agent_ids[agent]} at tick {numbers[tick]} "
+            f"(t={tracks.times[tick]:g} s) moved {dist:.2f} m in {dt:g} s"
+        )
     more = f" and {len(jumps) - _MAX_LISTED} more" if len(jumps) > _MAX_LISTED else ""
     warnings.warn(
         f"{place(tracks.source or None)}: {len(jumps)} jump(s) faster than {max_speed:g} m/s: "
-        + "; ".join(listed) + more,
+        + "; ".join(listed)
+        + more,
         LogWarning,
         stacklevel=3,
     )

@@ -57,8 +57,12 @@ def _distance_field(blocked, exits):
         c, r = queue.popleft()
         for dc, dr in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             nc, nr = c + dc, r + dr
-            if 0 <= nc < cols and 0 <= nr < rows and not blocked[nr, nc] \
-                    and dist[nr, nc] > dist[r, c] + 1:
+            if (
+                0 <= nc < cols
+                and 0 <= nr < rows
+                and not blocked[nr, nc]
+                and dist[nr, nc] > dist[r, c] + 1
+            ):
                 dist[nr, nc] = dist[r, c] + 1
                 queue.append((nc, nr))
     return dist
@@ -72,8 +76,15 @@ def grid_example(path: Path) -> None:
     free = [(c, r) for r in range(1, 9) for c in range(1, 7)]
     agents = {i + 1: free[k] for i, k in enumerate(rng.choice(len(free), 12, replace=False))}
     stepped = dict.fromkeys(agents, -CRAWL_TICKS)  # tick of each agent's last step
-    lines = ["# replay-log 1", "## example: a cellular evacuation model",
-             "# space: grid", "# tick: 0.3", "# cell: 0.4", "# origin: 0 0", "# grid: 16 10"]
+    lines = [
+        "# replay-log 1",
+        "## example: a cellular evacuation model",
+        "# space: grid",
+        "# tick: 0.3",
+        "# cell: 0.4",
+        "# origin: 0 0",
+        "# grid: 16 10",
+    ]
     for r, line in enumerate(PLAN):  # one '# blocked: C0 R C1 R' line per run of wall
         c = 0
         while c < len(line):
@@ -111,24 +122,39 @@ def grid_example(path: Path) -> None:
 
 
 NODES = [  # id, x, y, level, kind
-    ("office1", 2.0, 8.0, 1, "room"), ("office2", 8.0, 8.0, 1, "room"),
-    ("corridor1", 5.0, 5.0, 1, "corridor"), ("stair_top", 10.0, 5.0, 1, "stair"),
-    ("stair_bottom", 10.0, 1.0, 0, "stair"), ("hall", 5.0, 1.0, 0, "room"),
+    ("office1", 2.0, 8.0, 1, "room"),
+    ("office2", 8.0, 8.0, 1, "room"),
+    ("corridor1", 5.0, 5.0, 1, "corridor"),
+    ("stair_top", 10.0, 5.0, 1, "stair"),
+    ("stair_bottom", 10.0, 1.0, 0, "stair"),
+    ("hall", 5.0, 1.0, 0, "room"),
     ("exit", 0.0, 1.0, 0, "door"),
 ]
-EDGES = [("office1", "corridor1"), ("office2", "corridor1"), ("corridor1", "stair_top"),
-         ("stair_top", "stair_bottom"), ("stair_bottom", "hall"), ("hall", "exit")]
+EDGES = [
+    ("office1", "corridor1"),
+    ("office2", "corridor1"),
+    ("corridor1", "stair_top"),
+    ("stair_top", "stair_bottom"),
+    ("stair_bottom", "hall"),
+    ("hall", "exit"),
+]
 
 
 def network_example(path: Path) -> None:
     xy = {n: np.array([x, y]) for n, x, y, _, _ in NODES}
-    routes = {1: ["office1", "corridor1", "stair_top", "stair_bottom", "hall", "exit"],
-              2: ["office2", "corridor1", "stair_top", "stair_bottom", "hall", "exit"],
-              3: ["office2", "corridor1", "stair_top", "stair_bottom", "hall", "exit"]}
+    routes = {
+        1: ["office1", "corridor1", "stair_top", "stair_bottom", "hall", "exit"],
+        2: ["office2", "corridor1", "stair_top", "stair_bottom", "hall", "exit"],
+        3: ["office2", "corridor1", "stair_top", "stair_bottom", "hall", "exit"],
+    }
     speed = {1: 1.3, 2: 1.2, 3: 2.6}  # m/s; agent 3 runs
     start = {1: 0, 2: 2, 3: 6}  # ticks waited in the room before leaving
-    lines = ["# replay-log 1", "## example: a network (node graph) evacuation model",
-             "# space: network", "# tick: 0.5"]
+    lines = [
+        "# replay-log 1",
+        "## example: a network (node graph) evacuation model",
+        "# space: network",
+        "# tick: 0.5",
+    ]
     lines += [f"# node: {n} {x} {y} {level} {kind}" for n, x, y, level, kind in NODES]
     lines += [f"# edge: {a} {b}" for a, b in EDGES]
     lines.append("tick,agent,node,to,fraction,action")
@@ -155,11 +181,15 @@ def continuous_example(path: Path) -> None:
     starts = np.array([[1.0, 1.0], [1.0, 3.0], [1.0, 5.0], [2.5, 2.0], [2.5, 4.0]])
     speeds = np.array([1.3, 1.1, 1.4, 3.0, 1.2])
     door = np.array([10.0, 3.0])
-    lines = ["# replay-log 1", "## example: continuous space, no actions (derived by replay)",
-             "# space: continuous", "# tick: 0.1",
-             "# walkable: POLYGON ((0 0, 10 0, 10 2.5, 11 2.5, 11 3.5, 10 3.5, 10 6, 0 6, 0 0))",
-             "# obstacle: POLYGON ((5 4.4, 5.6 4.4, 5.6 5.2, 5 5.2, 5 4.4))",
-             "tick,agent,x,y"]
+    lines = [
+        "# replay-log 1",
+        "## example: continuous space, no actions (derived by replay)",
+        "# space: continuous",
+        "# tick: 0.1",
+        "# walkable: POLYGON ((0 0, 10 0, 10 2.5, 11 2.5, 11 3.5, 10 3.5, 10 6, 0 6, 0 0))",
+        "# obstacle: POLYGON ((5 4.4, 5.6 4.4, 5.6 5.2, 5 5.2, 5 4.4))",
+        "tick,agent,x,y",
+    ]
     pos = starts.copy()
     for tick in range(120):
         for agent in range(len(starts)):

@@ -5,5 +5,13 @@ from replay.motion.bvh.channels import channels_from_clip, clip_from_channels, h
 from replay.motion.bvh.reader import parse_bvh, read_bvh, read_bvh_channels
 from replay.motion.bvh.writer import format_bvh, write_bvh
 
-__all__ = ["channels_from_clip", "clip_from_channels", "format_bvh", "has_tpose_frame",
-           "parse_bvh", "read_bvh", "read_bvh_channels", "write_bvh"]
+__all__ = [
+    "channels_from_clip",
+    "clip_from_channels",
+    "format_bvh",
+    "has_tpose_frame",
+    "parse_bvh",
+    "read_bvh",
+    "read_bvh_channels",
+    "write_bvh",
+]

@@ -46,9 +46,16 @@ def _layout(skeleton: Skeleton) -> _Layout:
             order = "".join(axes) + "".join(a for a in "XYZ" if a not in axes)
             groups.setdefault(order, []).append((j, cols + [-1] * (3 - len(cols))))
     pos_arr = np.array(pos, dtype=np.int64).reshape(-1, 3)
-    return _Layout(col, pos_arr[:, 0], pos_arr[:, 1], pos_arr[:, 2],
-                   {order: (np.array([j for j, _ in g]), np.array([c for _, c in g]))
-                    for order, g in groups.items()})
+    return _Layout(
+        col,
+        pos_arr[:, 0],
+        pos_arr[:, 1],
+        pos_arr[:, 2],
+        {
+            order: (np.array([j for j, _ in g]), np.array([c for _, c in g]))
+            for order, g in groups.items()
+        },
+    )
 
 
 def clip_from_channels(skeleton: Skeleton, channels, fps: float) -> Clip:
@@ -73,9 +80,8 @@ def clip_from_channels(skeleton: Skeleton, channels, fps: float) -> Clip:
         values = np.concatenate([values, np.zeros((n, 1))], axis=1)
     if len(lay.groups) == 1 and len(next(iter(lay.groups.values()))[0]) == n_joints:
         # Every joint rotates in the same order (most files): no scatter copy.
-        (order, (_, cols)), = lay.groups.items()
-        return Clip(skeleton, quat.from_euler(values[:, cols], order, degrees=True),
-                    positions, fps)
+        ((order, (_, cols)),) = lay.groups.items()
+        return Clip(skeleton, quat.from_euler(values[:, cols], order, degrees=True), positions, fps)
     rotations = np.zeros((n, n_joints, 4))
     rotations[..., 0] = 1.0
     for order, (joints, cols) in lay.groups.items():
@@ -103,8 +109,7 @@ def _wrap(deg):
 
 def _other_branch(euler):
     """The second Euler triple of the same rotation: (a + 180, 180 - b, c + 180)."""
-    return np.stack([euler[..., 0] + 180.0, 180.0 - euler[..., 1], euler[..., 2] + 180.0],
-                    axis=-1)
+    return np.stack([euler[..., 0] + 180.0, 180.0 - euler[..., 1], euler[..., 2] + 180.0], axis=-1)
 
 
 def _continuous_branch(euler):
@@ -141,8 +146,9 @@ def has_tpose_frame(clip: Clip, *, min_change_deg: float = 20.0) -> bool:
     if clip.frames < 2:
         return False
     angles = channels_from_clip(clip[:2])
-    rot_cols = [c for c, name in enumerate(_flat_channels(clip.skeleton))
-                if name in ROTATION_CHANNELS]
+    rot_cols = [
+        c for c, name in enumerate(_flat_channels(clip.skeleton)) if name in ROTATION_CHANNELS
+    ]
     if not rot_cols:
         return False
     frac = np.abs(angles[:, rot_cols] - np.round(angles[:, rot_cols]))

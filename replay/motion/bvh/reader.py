@@ -122,16 +122,19 @@ def _parse(data: bytes, source: str) -> tuple[Skeleton, np.ndarray, float]:
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
     if _BINARY.search(data, 0, 4096):
-        raise BVHError(f"{_place(source)}: expected a BVH text file, got binary data "
-                       f"(starts {data[:8]!r})")
+        raise BVHError(
+            f"{_place(source)}: expected a BVH text file, got binary data (starts {data[:8]!r})"
+        )
     tokens = _Tokens(data, source)
     skeleton = _parse_hierarchy(tokens)
     n_frames, frame_time, frames_line = _parse_motion_header(tokens)
     n_channels = sum(len(c) for c in skeleton.channels)
     values = _parse_frames(data, tokens.pos, tokens.line + 1, n_channels, source)
     if len(values) != n_frames:
-        raise BVHError(f"{_place(source, frames_line)}: expected {n_frames} frames as "
-                       f"'Frames:' says, got {len(values)} data lines")
+        raise BVHError(
+            f"{_place(source, frames_line)}: expected {n_frames} frames as "
+            f"'Frames:' says, got {len(values)} data lines"
+        )
     return skeleton, values, 1.0 / frame_time
 
 
@@ -169,7 +172,7 @@ class _Tokens:
             return False
         eol = _EOL.search(self.data, self.pos)
         end, after = (eol.start(), eol.end()) if eol else (len(self.data), len(self.data))
-        raw = self.data[self.pos:end]
+        raw = self.data[self.pos : end]
         self.pos, self.line = after, self.line + 1
         self._toks = _decode(raw).replace("{", " { ").replace("}", " } ").split()
         return True
@@ -244,8 +247,10 @@ def _parse_hierarchy(tok: _Tokens) -> Skeleton:
         word = tok.peek()
         if word is None or word.upper() in ("MOTION", "ROOT"):
             got = "end of file" if word is None else repr(word)
-            raise tok.error(f"unbalanced braces: expected '}}' to close {block.label} "
-                            f"(opened at line {block.line}), got {got}")
+            raise tok.error(
+                f"unbalanced braces: expected '}}' to close {block.label} "
+                f"(opened at line {block.line}), got {got}"
+            )
         tok.next("a keyword")
         key = word.upper()
         if word == "}":
@@ -256,8 +261,7 @@ def _parse_hierarchy(tok: _Tokens) -> Skeleton:
             block.offset = _read_offset(tok)
         elif key == "CHANNELS" and block.kind != "End Site":
             if block.channels is not None:
-                raise tok.error(f"expected one CHANNELS line in {block.label}, got a "
-                                "second one")
+                raise tok.error(f"expected one CHANNELS line in {block.label}, got a second one")
             block.channels = _read_channels(tok)
             h.channels[block.index] = block.channels
         elif key == "JOINT" and block.kind != "End Site":
@@ -265,16 +269,21 @@ def _parse_hierarchy(tok: _Tokens) -> Skeleton:
         elif key == "END" and block.kind != "End Site":
             stack.append(_open_end_site(tok, block.index, block.name))
         else:
-            allowed = "OFFSET or '}'" if block.kind == "End Site" else \
-                "OFFSET, CHANNELS, JOINT, End Site or '}'"
+            allowed = (
+                "OFFSET or '}'"
+                if block.kind == "End Site"
+                else "OFFSET, CHANNELS, JOINT, End Site or '}'"
+            )
             raise tok.error(f"expected {allowed} in {block.label}, got {word!r}")
     if tok.peek() == "}":
-        raise tok.error("unbalanced braces: expected 'MOTION' after the ROOT block, got an "
-                        "extra '}'")
+        raise tok.error(
+            "unbalanced braces: expected 'MOTION' after the ROOT block, got an extra '}'"
+        )
     if not any(h.channels):
         raise tok.error("expected CHANNELS on at least one joint, got none", root_line)
-    return Skeleton(h.names, np.array(h.parents), np.array(h.offsets), h.channels,
-                    tuple(h.end_sites))
+    return Skeleton(
+        h.names, np.array(h.parents), np.array(h.offsets), h.channels, tuple(h.end_sites)
+    )
 
 
 def _open_block(tok: _Tokens, h: _Hierarchy, kind: str, *, parent: int) -> _Block:
@@ -284,8 +293,10 @@ def _open_block(tok: _Tokens, h: _Hierarchy, kind: str, *, parent: int) -> _Bloc
         got = repr(tok.take_line()[0]) if tok.peek_line() else "end of line"
         raise tok.error(f"expected a joint name after {kind}, got {got}")
     if name in h.names:
-        raise tok.error(f"expected unique joint names, got {name!r} twice "
-                        f"(first at joint {h.names.index(name)})")
+        raise tok.error(
+            f"expected unique joint names, got {name!r} twice "
+            f"(first at joint {h.names.index(name)})"
+        )
     _expect_open_brace(tok, f"{kind} {name}")
     h.names.append(name)
     h.parents.append(parent)
@@ -311,8 +322,7 @@ def _expect_open_brace(tok: _Tokens, what: str) -> None:
 
 def _close_block(tok: _Tokens, h: _Hierarchy, block: _Block) -> None:
     if block.offset is None:
-        raise tok.error(f"expected OFFSET in {block.label} (opened at line {block.line}), "
-                        "got '}'")
+        raise tok.error(f"expected OFFSET in {block.label} (opened at line {block.line}), got '}}'")
     if block.kind == "End Site":
         h.end_sites.append((block.index, block.offset))
     else:
@@ -322,8 +332,7 @@ def _close_block(tok: _Tokens, h: _Hierarchy, block: _Block) -> None:
 def _read_offset(tok: _Tokens) -> np.ndarray:
     words = tok.rest_of_line()
     if len(words) != 3:
-        raise tok.error(f"expected 3 numbers after OFFSET, got {len(words)} "
-                        f"({' '.join(words)!r})")
+        raise tok.error(f"expected 3 numbers after OFFSET, got {len(words)} ({' '.join(words)!r})")
     return np.array([_number(tok, w, "after OFFSET") for w in words])
 
 
@@ -340,8 +349,10 @@ def _read_channels(tok: _Tokens) -> tuple[str, ...]:
         raise tok.error(f"expected a channel count after CHANNELS, got {got}")
     count, names = int(words[0]), words[1:]
     if len(names) != count:
-        raise tok.error(f"expected {count} channel names after CHANNELS {count}, got "
-                        f"{len(names)} ({' '.join(names)!r})")
+        raise tok.error(
+            f"expected {count} channel names after CHANNELS {count}, got "
+            f"{len(names)} ({' '.join(names)!r})"
+        )
     out = []
     for name in names:
         canonical = _CHANNEL_NAMES.get(name.lower())
@@ -382,12 +393,15 @@ def _header_line(tok: _Tokens, pattern: re.Pattern, expected: str) -> str:
     return match.group(1).strip()
 
 
-def _parse_frames(data: bytes, start: int, first_line: int, n_channels: int,
-                  source: str) -> np.ndarray:
+def _parse_frames(
+    data: bytes, start: int, first_line: int, n_channels: int, source: str
+) -> np.ndarray:
     """MOTION numbers (F, C) from ``data[start:]``; F comes from the data, never the header."""
     if _NON_BLANK.search(data, start) is None:
-        raise BVHError(f"{_place(source, first_line - 1)}: expected frame data after "
-                       "'Frame Time:', got no frames (empty MOTION section)")
+        raise BVHError(
+            f"{_place(source, first_line - 1)}: expected frame data after "
+            "'Frame Time:', got no frames (empty MOTION section)"
+        )
     block = io.BytesIO(data)
     block.seek(start)
     try:
@@ -413,8 +427,9 @@ def _lf(data: bytes) -> bytes:
     return data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
 
 
-def _frames_error(data: bytes, start: int, first_line: int, n_channels: int, source: str,
-                  err: Exception | None) -> BVHError:
+def _frames_error(
+    data: bytes, start: int, first_line: int, n_channels: int, source: str, err: Exception | None
+) -> BVHError:
     """Slow path, only after the fast parse failed: the error for the first bad line."""
     frame = 0
     lines = _lf(data[start:]).decode("latin-1").split("\n")
@@ -427,11 +442,12 @@ def _frames_error(data: bytes, start: int, first_line: int, n_channels: int, sou
         for col, word in enumerate(words, 1):
             if not (_NUMBER.fullmatch(word) and np.isfinite(float(word))):
                 kind = "a finite number" if _non_finite(word) else "a number"
-                return BVHError(f"{at} {kind} on frame line {frame}, got {word!r} "
-                                f"(value {col})")
+                return BVHError(f"{at} {kind} on frame line {frame}, got {word!r} (value {col})")
         if len(words) != n_channels:
-            return BVHError(f"{at} {n_channels} numbers on frame line {frame} (one per "
-                            f"channel), got {len(words)}")
+            return BVHError(
+                f"{at} {n_channels} numbers on frame line {frame} (one per "
+                f"channel), got {len(words)}"
+            )
     return BVHError(f"{_place(source)}: cannot read the MOTION numbers: {err}")
 
 

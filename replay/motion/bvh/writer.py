@@ -45,11 +45,16 @@ def format_bvh(clip: Clip, *, decimals: int = 6) -> str:
     bad = ~(np.isfinite(clip.rotations).all(axis=-1) & np.isfinite(clip.positions).all(axis=-1))
     if bad.any():
         frame, joint = np.argwhere(bad)[0]
-        raise BVHError(f"expected finite rotations and positions, got NaN or inf at frame "
-                       f"{frame}, joint {skel.names[joint]!r}")
+        raise BVHError(
+            f"expected finite rotations and positions, got NaN or inf at frame "
+            f"{frame}, joint {skel.names[joint]!r}"
+        )
     order = _depth_first(skel)
-    lines = ["HIERARCHY"] + _hierarchy_lines(skel, order) + [
-        "MOTION", f"Frames: {clip.frames}", f"Frame Time: {_num(1.0 / clip.fps, 12)}"]
+    lines = (
+        ["HIERARCHY"]
+        + _hierarchy_lines(skel, order)
+        + ["MOTION", f"Frames: {clip.frames}", f"Frame Time: {_num(1.0 / clip.fps, 12)}"]
+    )
     values = channels_from_clip(clip)
     starts = np.cumsum([0] + [len(c) for c in skel.channels])
     cols = np.concatenate([np.arange(starts[j], starts[j + 1]) for j in order])
@@ -84,12 +89,17 @@ def _hierarchy_lines(skel: Skeleton, order: list[int]) -> list[str]:
         name = skel.names[j]
         # The reader joins a name's words with single spaces and splits off braces.
         if not name or name != " ".join(name.split()) or "{" in name or "}" in name:
-            raise BVHError(f"expected joint names that read back the same (single spaces, "
-                           f"no braces, tabs or line breaks), got {name!r}")
+            raise BVHError(
+                f"expected joint names that read back the same (single spaces, "
+                f"no braces, tabs or line breaks), got {name!r}"
+            )
         ind = "\t" * int(depth[j])
-        lines += [f"{ind}{'ROOT' if j == 0 else 'JOINT'} {name}", f"{ind}{{",
-                  f"{ind}\tOFFSET {_vec(skel.offsets[j])}",
-                  f"{ind}\tCHANNELS {' '.join((str(len(skel.channels[j])),) + skel.channels[j])}"]
+        lines += [
+            f"{ind}{'ROOT' if j == 0 else 'JOINT'} {name}",
+            f"{ind}{{",
+            f"{ind}\tOFFSET {_vec(skel.offsets[j])}",
+            f"{ind}\tCHANNELS {' '.join((str(len(skel.channels[j])),) + skel.channels[j])}",
+        ]
         open_stack.append(j)
     while open_stack:
         _close_joint(skel, open_stack.pop(), lines)
@@ -100,8 +110,12 @@ def _close_joint(skel: Skeleton, j: int, lines: list[str]) -> None:
     ind = "\t" * _depth(skel, j)
     for parent, offset in skel.end_sites:
         if parent == j:
-            lines += [f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {_vec(offset)}",
-                      f"{ind}\t}}"]
+            lines += [
+                f"{ind}\tEnd Site",
+                f"{ind}\t{{",
+                f"{ind}\t\tOFFSET {_vec(offset)}",
+                f"{ind}\t}}",
+            ]
     lines.append(f"{ind}}}")
 
 
@@ -120,5 +134,6 @@ def _num(x: float, precision: int | None = None) -> str:
     """Shortest exact decimal, never in exponent form (some BVH readers reject it)."""
     if precision is None:
         return np.format_float_positional(float(x) + 0.0, trim="-")
-    return np.format_float_positional(float(x), precision=precision, unique=False,
-                                      fractional=False, trim="-")
+    return np.format_float_positional(
+        float(x), precision=precision, unique=False, fractional=False, trim="-"
+    )

@@ -28,21 +28,35 @@ CHUNK_LINES = 16_384
 _WORD = 64
 
 _INT, _FLOAT, _WORDCOL = "i8", "f8", f"U{_WORD}"
-COLUMN_TYPES = {"tick": _INT, "agent": _INT, "time": _FLOAT, "col": _INT, "row": _INT,
-                "x": _FLOAT, "y": _FLOAT, "node": _WORDCOL, "to": _WORDCOL,
-                "fraction": _WORDCOL, "action": _WORDCOL, "level": _INT}
-REQUIRED = {"grid": ("tick", "agent", "col", "row"),
-            "network": ("tick", "agent", "node"),
-            "continuous": ("tick", "agent", "x", "y")}
-ALLOWED = {"grid": {"time", "action", "level"},
-           "network": {"time", "action", "to", "fraction"},
-           "continuous": {"time", "action", "level"}}
+COLUMN_TYPES = {
+    "tick": _INT,
+    "agent": _INT,
+    "time": _FLOAT,
+    "col": _INT,
+    "row": _INT,
+    "x": _FLOAT,
+    "y": _FLOAT,
+    "node": _WORDCOL,
+    "to": _WORDCOL,
+    "fraction": _WORDCOL,
+    "action": _WORDCOL,
+    "level": _INT,
+}
+REQUIRED = {
+    "grid": ("tick", "agent", "col", "row"),
+    "network": ("tick", "agent", "node"),
+    "continuous": ("tick", "agent", "x", "y"),
+}
+ALLOWED = {
+    "grid": {"time", "action", "level"},
+    "network": {"time", "action", "to", "fraction"},
+    "continuous": {"time", "action", "level"},
+}
 
 
 # ---------------------------------------------------------------- header
 
-SINGLE_KEYS = ("space", "tick", "actions", "actions-derived", "cell", "origin", "grid",
-               "walkable")
+SINGLE_KEYS = ("space", "tick", "actions", "actions-derived", "cell", "origin", "grid", "walkable")
 REPEATED_KEYS = ("blocked", "exit", "node", "edge", "obstacle")
 SPACES = tuple(REQUIRED)
 
@@ -73,13 +87,16 @@ class _Header:
             self.repeated[key].append((value, line))
         elif key in SINGLE_KEYS:
             if key in self.values:
-                raise LogError(f"{where}: header key {key!r} given twice "
-                               f"(first on line {self.values[key][1]})")
+                raise LogError(
+                    f"{where}: header key {key!r} given twice (first on line {self.values[key][1]})"
+                )
             self.values[key] = (value, line)
         else:
             known = ", ".join(SINGLE_KEYS + REPEATED_KEYS)
-            raise LogError(f"{where}: unknown header key {key!r}; known: {known} "
-                           "(or x-anything for your own metadata)")
+            raise LogError(
+                f"{where}: unknown header key {key!r}; known: {known} "
+                "(or x-anything for your own metadata)"
+            )
 
     def _where(self, key: str) -> str:
         return place(self.name, self.values[key][1])
@@ -87,24 +104,31 @@ class _Header:
     def finish(self) -> None:
         """Check and convert the collected values (called at the column line)."""
         if "space" not in self.values:
-            raise LogError(f"{self.name}: missing header line '# space: ...'; expected one of "
-                           f"{', '.join(SPACES)}")
+            raise LogError(
+                f"{self.name}: missing header line '# space: ...'; expected one of "
+                f"{', '.join(SPACES)}"
+            )
         self.space = self.values["space"][0]
         if self.space not in SPACES:
-            raise LogError(f"{self._where('space')}: space {self.space!r} is unknown; "
-                           f"expected one of {', '.join(SPACES)}")
+            raise LogError(
+                f"{self._where('space')}: space {self.space!r} is unknown; "
+                f"expected one of {', '.join(SPACES)}"
+            )
         if "tick" in self.values:
             (self.tick,) = _numbers(self.values["tick"][0], (1,), "tick", self._where("tick"))
             if not (np.isfinite(self.tick) and self.tick > 0):
-                raise LogError(f"{self._where('tick')}: tick: expected a positive number of "
-                               f"seconds, got {self.values['tick'][0]!r}")
+                raise LogError(
+                    f"{self._where('tick')}: tick: expected a positive number of "
+                    f"seconds, got {self.values['tick'][0]!r}"
+                )
         if "actions" in self.values:
             self.actions = tuple(self.values["actions"][0].split())
         if "actions-derived" in self.values:
             flag = self.values["actions-derived"][0].lower()
             if flag not in ("yes", "no", "true", "false"):
-                raise LogError(f"{self._where('actions-derived')}: expected yes or no, "
-                               f"got {flag!r}")
+                raise LogError(
+                    f"{self._where('actions-derived')}: expected yes or no, got {flag!r}"
+                )
             self.actions_derived = flag in ("yes", "true")
         self._finish_grid()
         self._finish_network()
@@ -114,36 +138,44 @@ class _Header:
         keys = [k for k in ("cell", "grid") if k in self.values]
         if not keys:
             if self.space == "grid":
-                raise LogError(f"{self.name}: a grid log needs '# cell: SIZE' and "
-                               "'# grid: COLUMNS ROWS' header lines")
+                raise LogError(
+                    f"{self.name}: a grid log needs '# cell: SIZE' and "
+                    "'# grid: COLUMNS ROWS' header lines"
+                )
             for key in ("origin", "blocked", "exit"):
                 if self.values.get(key) or self.repeated.get(key):
-                    raise LogError(f"{self.name}: header key {key!r} needs a grid "
-                                   "('# cell:' and '# grid:')")
+                    raise LogError(
+                        f"{self.name}: header key {key!r} needs a grid ('# cell:' and '# grid:')"
+                    )
             return
         if len(keys) == 1:
             other = "grid" if keys[0] == "cell" else "cell"
-            raise LogError(f"{self._where(keys[0])}: '{keys[0]}' without '{other}'; "
-                           "a grid needs both")
+            raise LogError(
+                f"{self._where(keys[0])}: '{keys[0]}' without '{other}'; a grid needs both"
+            )
         (size,) = _numbers(self.values["cell"][0], (1,), "cell", self._where("cell"))
         if not (np.isfinite(size) and size > 0):
             raise LogError(f"{self._where('cell')}: cell: expected a positive size in metres")
         shape = _numbers(self.values["grid"][0], (2,), "grid", self._where("grid"), int)
         if min(shape) < 1:
-            raise LogError(f"{self._where('grid')}: grid: expected COLUMNS ROWS >= 1, "
-                           f"got {shape[0]} {shape[1]}")
+            raise LogError(
+                f"{self._where('grid')}: grid: expected COLUMNS ROWS >= 1, "
+                f"got {shape[0]} {shape[1]}"
+            )
         origin = (0.0, 0.0)
         if "origin" in self.values:
-            origin = tuple(_numbers(self.values["origin"][0], (2,), "origin",
-                                    self._where("origin")))
+            origin = tuple(
+                _numbers(self.values["origin"][0], (2,), "origin", self._where("origin"))
+            )
         blocked = self._cells("blocked", shape)
         exits = self._cells("exit", shape)
         mask = None
         if blocked.size:
             mask = np.zeros((shape[1], shape[0]), dtype=bool)
             mask[blocked[:, 1], blocked[:, 0]] = True
-        exit_cells = tuple((int(c), int(r)) for c, r in np.unique(exits, axis=0)) \
-            if exits.size else ()
+        exit_cells = (
+            tuple((int(c), int(r)) for c, r in np.unique(exits, axis=0)) if exits.size else ()
+        )
         self.grid = Grid(float(size), origin, (shape[0], shape[1]), mask, exit_cells)
 
     def _cells(self, key: str, shape) -> np.ndarray:
@@ -153,12 +185,19 @@ class _Header:
             where = place(self.name, line)
             v = _numbers(text, (2, 4), key, where, int)
             c0, r0, c1, r1 = v if len(v) == 4 else v + v
-            if not (0 <= min(c0, c1) and max(c0, c1) < shape[0] and 0 <= min(r0, r1)
-                    and max(r0, r1) < shape[1]):
-                raise LogError(f"{where}: {key}: cells {text!r} are outside the grid; "
-                               f"expected col 0-{shape[0] - 1}, row 0-{shape[1] - 1}")
-            cc, rr = np.meshgrid(np.arange(min(c0, c1), max(c0, c1) + 1),
-                                 np.arange(min(r0, r1), max(r0, r1) + 1))
+            if not (
+                0 <= min(c0, c1)
+                and max(c0, c1) < shape[0]
+                and 0 <= min(r0, r1)
+                and max(r0, r1) < shape[1]
+            ):
+                raise LogError(
+                    f"{where}: {key}: cells {text!r} are outside the grid; "
+                    f"expected col 0-{shape[0] - 1}, row 0-{shape[1] - 1}"
+                )
+            cc, rr = np.meshgrid(
+                np.arange(min(c0, c1), max(c0, c1) + 1), np.arange(min(r0, r1), max(r0, r1) + 1)
+            )
             cells.append(np.stack([cc.ravel(), rr.ravel()], axis=-1))
         return np.concatenate(cells) if cells else np.zeros((0, 2), dtype=int)
 
@@ -166,8 +205,9 @@ class _Header:
         nodes, edges = self.repeated["node"], self.repeated["edge"]
         if not nodes:
             if self.space == "network":
-                raise LogError(f"{self.name}: a network log needs '# node: ID X Y [LEVEL "
-                               "[KIND]]' header lines")
+                raise LogError(
+                    f"{self.name}: a network log needs '# node: ID X Y [LEVEL [KIND]]' header lines"
+                )
             if edges:
                 raise LogError(f"{place(self.name, edges[0][1])}: edge without any nodes")
             return
@@ -178,8 +218,9 @@ class _Header:
             if len(parts) < 3 or len(parts) > 5:
                 raise LogError(f"{where}: node: expected 'ID X Y [LEVEL [KIND]]', got {text!r}")
             if parts[0] in seen:
-                raise LogError(f"{where}: node {parts[0]!r} declared twice "
-                               f"(first on line {seen[parts[0]]})")
+                raise LogError(
+                    f"{where}: node {parts[0]!r} declared twice (first on line {seen[parts[0]]})"
+                )
             seen[parts[0]] = line
             x, y = _numbers(" ".join(parts[1:3]), (2,), "node coordinates", where)
             level = _numbers(parts[3], (1,), "node level", where, int)[0] if len(parts) > 3 else 0
@@ -195,26 +236,37 @@ class _Header:
                 raise LogError(f"{place(self.name, line)}: edge: expected 'A B', got {text!r}")
             for node in parts:
                 if node not in index:
-                    raise LogError(f"{place(self.name, line)}: edge names unknown node "
-                                   f"{node!r}; declare it with '# node:' first")
+                    raise LogError(
+                        f"{place(self.name, line)}: edge names unknown node "
+                        f"{node!r}; declare it with '# node:' first"
+                    )
             pairs.append((index[parts[0]], index[parts[1]]))
-        self.network = Network(tuple(ids), np.asarray(coords, dtype=float),
-                               np.asarray(levels, dtype=np.int64),
-                               np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
-                               tuple(kinds) if any(kinds) else ())
+        self.network = Network(
+            tuple(ids),
+            np.asarray(coords, dtype=float),
+            np.asarray(levels, dtype=np.int64),
+            np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
+            tuple(kinds) if any(kinds) else (),
+        )
 
     def _finish_shapes(self) -> None:
         if "walkable" in self.values:
             self.walkable = _wkt(*self.values["walkable"], self.name)
-        self.obstacles = tuple(_wkt(text, line, self.name)
-                               for text, line in self.repeated["obstacle"])
+        self.obstacles = tuple(
+            _wkt(text, line, self.name) for text, line in self.repeated["obstacle"]
+        )
 
     def geometry(self) -> Geometry | None:
-        if self.grid is None and self.network is None and self.walkable is None \
-                and not self.obstacles:
+        if (
+            self.grid is None
+            and self.network is None
+            and self.walkable is None
+            and not self.obstacles
+        ):
             return None
-        return Geometry(walkable=self.walkable, obstacles=self.obstacles, grid=self.grid,
-                        network=self.network)
+        return Geometry(
+            walkable=self.walkable, obstacles=self.obstacles, grid=self.grid, network=self.network
+        )
 
 
 def _wkt(text: str, line: int, name: str):
@@ -223,8 +275,10 @@ def _wkt(text: str, line: int, name: str):
     try:
         return shapely.from_wkt(text)
     except Exception as err:  # shapely raises its own GEOSException type
-        raise LogError(f"{place(name, line)}: expected WKT geometry such as "
-                       f"'POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))', got {text[:60]!r}") from err
+        raise LogError(
+            f"{place(name, line)}: expected WKT geometry such as "
+            f"'POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))', got {text[:60]!r}"
+        ) from err
 
 
 def _numbers(text, count, what, where, kind=float):
@@ -242,17 +296,20 @@ def _numbers(text, count, what, where, kind=float):
 
 def _version(first: str, name: str) -> int:
     if not first.startswith(MAGIC):
-        raise LogError(f"{place(name, 1)}: expected '{MAGIC} {KNOWN_VERSIONS[-1]}' on the "
-                       f"first line, got {first.strip()[:60]!r}")
-    text = first[len(MAGIC):].strip()
+        raise LogError(
+            f"{place(name, 1)}: expected '{MAGIC} {KNOWN_VERSIONS[-1]}' on the "
+            f"first line, got {first.strip()[:60]!r}"
+        )
+    text = first[len(MAGIC) :].strip()
     if not text.isdigit():
-        raise LogError(f"{place(name, 1)}: expected a version number after '{MAGIC}', "
-                       f"got {text!r}")
+        raise LogError(f"{place(name, 1)}: expected a version number after '{MAGIC}', got {text!r}")
     version = int(text)
     if version not in KNOWN_VERSIONS:
         newer = "newer than this reader" if version > KNOWN_VERSIONS[-1] else "unknown"
-        raise LogError(f"{place(name, 1)}: replay-log version {version} is {newer} "
-                       f"(knows {', '.join(map(str, KNOWN_VERSIONS))})")
+        raise LogError(
+            f"{place(name, 1)}: replay-log version {version} is {newer} "
+            f"(knows {', '.join(map(str, KNOWN_VERSIONS))})"
+        )
     return version
 
 
@@ -273,8 +330,12 @@ def _parse_header(fh, name: str) -> tuple[_Header, list[str], int]:
         key, colon, value = text[1:].partition(":")
         key = key.strip()
         if not colon:
-            raise LogError(f"{place(name, number)}: expected '# key: value' (or '## comment'), "
-                           f"got {text[:60]!r}")
+            raise LogError(
+                f"{place(name, number)}: expected '# key: value' (or '## comment'), "
+                f"got {text[:60]!r}"
+            )
         head.add(key, value.strip(), number)
-    raise LogError(f"{name}: the header never ends; expected a column line such as "
-                   f"'{','.join(REQUIRED['continuous'])}' after the '#' lines")
+    raise LogError(
+        f"{name}: the header never ends; expected a column line such as "
+        f"'{','.join(REQUIRED['continuous'])}' after the '#' lines"
+    )

@@ -57,13 +57,14 @@ def read(path: Path, *, chunk_lines: int = CHUNK_LINES) -> Tracks:
     """
     path = Path(path)
     if not isinstance(chunk_lines, int) or chunk_lines < 1:
-        raise LogError(f"{path.name}: chunk_lines must be a whole number >= 1, "
-                       f"got {chunk_lines!r}")
+        raise LogError(f"{path.name}: chunk_lines must be a whole number >= 1, got {chunk_lines!r}")
     try:
         return _fill(path, _scan(path, chunk=chunk_lines), chunk=chunk_lines)
     except UnicodeDecodeError as err:
-        raise LogError(f"{place(path.name, _first_bad_line(path))}: expected UTF-8 text, got "
-                       f"byte {err.object[err.start]:#04x} ({err.reason})") from err
+        raise LogError(
+            f"{place(path.name, _first_bad_line(path))}: expected UTF-8 text, got "
+            f"byte {err.object[err.start]:#04x} ({err.reason})"
+        ) from err
 
 
 def _first_bad_line(path: Path) -> int | None:
@@ -88,9 +89,11 @@ class _Ids:
         new = self.ids[idx] != ids
         if new.any():
             i = int(np.argmax(new))
-            raise LogError(f"{place(self.name, int(numbers[i]))}: agent {ids[i]} was not in the "
-                           "file a moment ago; it changed while being read (read it again "
-                           "once the simulation has finished)")
+            raise LogError(
+                f"{place(self.name, int(numbers[i]))}: agent {ids[i]} was not in the "
+                "file a moment ago; it changed while being read (read it again "
+                "once the simulation has finished)"
+            )
         return idx
 
 
@@ -106,8 +109,11 @@ class _Ticks:
         if self.last is None:
             require_increasing_ticks(ticks, source=self.name, rows=numbers)
         else:
-            require_increasing_ticks(np.concatenate([[self.last[0]], ticks]), source=self.name,
-                                     rows=np.concatenate([[self.last[1]], numbers]))
+            require_increasing_ticks(
+                np.concatenate([[self.last[0]], ticks]),
+                source=self.name,
+                rows=np.concatenate([[self.last[1]], numbers]),
+            )
         self.last = (int(ticks[-1]), int(numbers[-1]))
         starts = np.flatnonzero(np.diff(ticks, prepend=ticks[0] - 1))
         return starts, np.diff(np.append(starts, ticks.size))
@@ -138,31 +144,37 @@ def _scan(path: Path, *, chunk: int) -> _Scan:
         _check_columns(columns, header.space, name, column_line)
         ticks, tick_runs, time_runs, agents = _Ticks(name), [], [], []
         last_line = column_line
-        for data, numbers in _data_chunks(fh, header, columns, column_line + 1, chunk=chunk,
-                                          name=name, words=False):
+        for data, numbers in _data_chunks(
+            fh, header, columns, column_line + 1, chunk=chunk, name=name, words=False
+        ):
             tick = np.asarray(data["tick"])
             starts, counts = ticks.runs(tick, numbers)
             tick_runs.append((tick[starts], numbers[starts]))
             if "time" in columns:
-                time_runs.append(_run_times(np.asarray(data["time"]), starts, counts, tick,
-                                            numbers, name))
+                time_runs.append(
+                    _run_times(np.asarray(data["time"]), starts, counts, tick, numbers, name)
+                )
             agents.append(np.unique(data["agent"]))
             last_line = int(numbers[-1])
     if not agents:
-        raise LogError(f"{name}: no rows after the column line; expected at least one "
-                       f"row ({','.join(columns)})")
+        raise LogError(
+            f"{name}: no rows after the column line; expected at least one "
+            f"row ({','.join(columns)})"
+        )
     tv = np.concatenate([t for t, _ in tick_runs])
     lines = np.concatenate([n for _, n in tick_runs])
     first = np.flatnonzero(np.diff(tv, prepend=tv[0] - 1))  # a tick may span chunks
     if "time" in columns:
         times = _tick_times(tv, np.concatenate(time_runs), lines, first, name)
     elif header.tick is None:
-        raise LogError(f"{name}: no time step; expected a '# tick: SECONDS' header line or a "
-                       "'time' column")
+        raise LogError(
+            f"{name}: no time step; expected a '# tick: SECONDS' header line or a 'time' column"
+        )
     else:
         times = tv[first].astype(np.float64) * header.tick
-    return _Scan(header, columns, column_line, tv[first], times,
-                 np.unique(np.concatenate(agents)), last_line)
+    return _Scan(
+        header, columns, column_line, tv[first], times, np.unique(np.concatenate(agents)), last_line
+    )
 
 
 def _run_times(times, starts, counts, ticks, numbers, name) -> np.ndarray:
@@ -171,8 +183,10 @@ def _run_times(times, starts, counts, ticks, numbers, name) -> np.ndarray:
     off = ~np.isfinite(times) | (np.abs(times - expected) > 1e-6 * np.maximum(1.0, np.abs(times)))
     if off.any():
         i = int(np.argmax(off))
-        raise LogError(f"{place(name, int(numbers[i]))}: time {times[i]} s differs from other "
-                       f"rows of tick {ticks[i]} ({expected[i]} s)")
+        raise LogError(
+            f"{place(name, int(numbers[i]))}: time {times[i]} s differs from other "
+            f"rows of tick {ticks[i]} ({expected[i]} s)"
+        )
     return times[starts]
 
 
@@ -181,15 +195,18 @@ def _tick_times(tv, tt, lines, first, name) -> np.ndarray:
     split = np.abs(tt - np.repeat(tt[first], np.diff(np.append(first, tv.size)))) > 1e-6
     if split.any():  # a tick continued in the next chunk with another time
         i = int(np.argmax(split))
-        raise LogError(f"{place(name, int(lines[i]))}: time {tt[i]} s differs from other rows "
-                       f"of tick {tv[i]}")
+        raise LogError(
+            f"{place(name, int(lines[i]))}: time {tt[i]} s differs from other rows of tick {tv[i]}"
+        )
     times = tt[first]
     back = np.diff(times) <= 0
     if back.any():
         k = int(np.argmax(back)) + 1
-        raise LogError(f"{place(name, int(lines[first[k]]))}: tick {tv[first[k]]} has time "
-                       f"{times[k]} s, expected later than tick {tv[first[k - 1]]} "
-                       f"({times[k - 1]} s)")
+        raise LogError(
+            f"{place(name, int(lines[first[k]]))}: tick {tv[first[k]]} has time "
+            f"{times[k]} s, expected later than tick {tv[first[k - 1]]} "
+            f"({times[k - 1]} s)"
+        )
     return times
 
 
@@ -200,13 +217,22 @@ class _Arrays:
         shape = (scan.tick_values.size, scan.agent_ids.size)
         self.positions = np.full(shape + (2,), np.nan)
         self.valid = np.zeros(shape, dtype=bool)
-        wanted = {"action": "action" in scan.columns,
-                  "level": "level" in scan.columns or scan.header.space == "network",
-                  "node": scan.header.space == "network"}
-        self.extra = {key: np.full(shape, fill, dtype=dtype) for key, fill, dtype, want in (
-            ("action", -1, np.int16, wanted["action"]), ("level", -1, np.int64, wanted["level"]),
-            ("node", -1, np.int32, wanted["node"]), ("to", -1, np.int32, wanted["node"]),
-            ("fraction", np.nan, np.float64, wanted["node"])) if want}
+        wanted = {
+            "action": "action" in scan.columns,
+            "level": "level" in scan.columns or scan.header.space == "network",
+            "node": scan.header.space == "network",
+        }
+        self.extra = {
+            key: np.full(shape, fill, dtype=dtype)
+            for key, fill, dtype, want in (
+                ("action", -1, np.int16, wanted["action"]),
+                ("level", -1, np.int64, wanted["level"]),
+                ("node", -1, np.int32, wanted["node"]),
+                ("to", -1, np.int32, wanted["node"]),
+                ("fraction", np.nan, np.float64, wanted["node"]),
+            )
+            if want
+        }
 
     def fill(self, ti, ai, located: dict, actions) -> None:
         self.valid[ti, ai] = True
@@ -228,8 +254,9 @@ def _first_line_of(path, scan, tick, agent, *, chunk) -> int:
     """Line of the first row for (tick, agent): only to name it in a message."""
     with open(path, encoding="utf-8-sig", newline="") as fh:
         _parse_header(fh, path.name)
-        for data, numbers in _data_chunks(fh, scan.header, scan.columns, scan.column_line + 1,
-                                          chunk=chunk, name=path.name):
+        for data, numbers in _data_chunks(
+            fh, scan.header, scan.columns, scan.column_line + 1, chunk=chunk, name=path.name
+        ):
             hit = (data["tick"] == tick) & (data["agent"] == agent)
             if hit.any():
                 return int(numbers[np.argmax(hit)])
@@ -245,8 +272,9 @@ def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
     with open(path, encoding="utf-8-sig", newline="") as fh, warnings.catch_warnings():
         warnings.simplefilter("ignore", LogWarning)  # the first pass has said it already
         _parse_header(fh, name)
-        for data, numbers in _data_chunks(fh, header, scan.columns, scan.column_line + 1,
-                                          chunk=chunk, name=name):
+        for data, numbers in _data_chunks(
+            fh, header, scan.columns, scan.column_line + 1, chunk=chunk, name=name
+        ):
             keep = numbers <= scan.last_line
             if not keep.all():  # rows appended since the first pass
                 data, numbers = data[keep], numbers[keep]
@@ -259,22 +287,31 @@ def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
             located = _locate(data, numbers, header, nodes, name)
             if "level" in scan.columns:
                 located["level"] = data["level"]
-            actions = (vocab.encode(data["action"], numbers, name, "action").astype(np.int16)
-                       if "action" in scan.columns else None)
+            actions = (
+                vocab.encode(data["action"], numbers, name, "action").astype(np.int16)
+                if "action" in scan.columns
+                else None
+            )
             dup = _duplicate_row(ti, ai, arrays.valid, scan.agent_ids.size)
             if dup is not None:
                 also = _first_line_of(path, scan, tick[dup], data["agent"][dup], chunk=chunk)
-                raise LogError(f"{place(name, int(numbers[dup]))}: agent {data['agent'][dup]} "
-                               f"appears twice at tick {tick[dup]} (also at line {also}); "
-                               "expected one row per tick and agent")
+                raise LogError(
+                    f"{place(name, int(numbers[dup]))}: agent {data['agent'][dup]} "
+                    f"appears twice at tick {tick[dup]} (also at line {also}); "
+                    "expected one row per tick and agent"
+                )
             arrays.fill(ti, ai, located, actions)
     return _tracks(scan, arrays, vocab, source=str(path))
 
 
 def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Tracks:
     header, extra = scan.header, arrays.extra
-    metadata = {"ticks": scan.tick_values, "space": header.space, "version": header.version,
-                "header": header.extra}
+    metadata = {
+        "ticks": scan.tick_values,
+        "space": header.space,
+        "version": header.version,
+        "header": header.extra,
+    }
     if header.space == "network":
         metadata["network_place"] = {key: extra.pop(key) for key in ("node", "to", "fraction")}
     shape = arrays.valid.shape
@@ -290,7 +327,17 @@ def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Trac
             words = tuple(words[i] for i in order)
     else:
         words, actions = (), np.full(shape, -1, dtype=np.int16)
-    return Tracks(scan.agent_ids, scan.times, arrays.positions, arrays.valid, actions, words,
-                  levels=extra.pop("level", None), geometry=header.geometry(), source=source,
-                  format=NAME, actions_derived=header.actions_derived and bool(words),
-                  metadata=metadata)
+    return Tracks(
+        scan.agent_ids,
+        scan.times,
+        arrays.positions,
+        arrays.valid,
+        actions,
+        words,
+        levels=extra.pop("level", None),
+        geometry=header.geometry(),
+        source=source,
+        format=NAME,
+        actions_derived=header.actions_derived and bool(words),
+        metadata=metadata,
+    )

@@ -33,15 +33,19 @@ def _check_columns(columns: list[str], space: str, name: str, line: int) -> None
     allowed = set(REQUIRED[space]) | ALLOWED[space]
     for col in columns:
         if col not in allowed:
-            raise LogError(f"{place(name, line)}: unknown column {col!r} for space {space}; "
-                           f"expected some of: {', '.join(sorted(allowed))}")
+            raise LogError(
+                f"{place(name, line)}: unknown column {col!r} for space {space}; "
+                f"expected some of: {', '.join(sorted(allowed))}"
+            )
     if len(set(columns)) != len(columns):
         dup = next(c for c in columns if columns.count(c) > 1)
         raise LogError(f"{place(name, line)}: column {dup!r} appears twice")
     missing = [c for c in REQUIRED[space] if c not in columns]
     if missing:
-        raise LogError(f"{place(name, line)}: missing column(s) {', '.join(missing)}; a "
-                       f"{space} log needs {', '.join(REQUIRED[space])}")
+        raise LogError(
+            f"{place(name, line)}: missing column(s) {', '.join(missing)}; a "
+            f"{space} log needs {', '.join(REQUIRED[space])}"
+        )
     if ("to" in columns) != ("fraction" in columns):
         raise LogError(f"{place(name, line)}: columns 'to' and 'fraction' go together")
 
@@ -51,8 +55,10 @@ def _diagnose(lines, numbers, columns, name) -> tuple[int, str]:
     for text, number in zip(lines, numbers, strict=True):
         fields = text.rstrip("\r\n").split(",")
         if len(fields) != len(columns):
-            return number, (f"expected {len(columns)} comma-separated fields "
-                            f"({','.join(columns)}), got {len(fields)} ({text.strip()!r})")
+            return number, (
+                f"expected {len(columns)} comma-separated fields "
+                f"({','.join(columns)}), got {len(fields)} ({text.strip()!r})"
+            )
         for col, value in zip(columns, fields, strict=True):
             kind = COLUMN_TYPES[col]
             try:
@@ -100,12 +106,15 @@ class _Words:
             word = raw.strip()
             if not word or len(raw) >= _WORD:
                 what = "nothing" if not word else f"more than {_WORD - 1} characters"
-                raise LogError(f"{place(name, int(numbers[i]))}: column {col!r}: expected a "
-                               f"word, got {what}")
+                raise LogError(
+                    f"{place(name, int(numbers[i]))}: column {col!r}: expected a word, got {what}"
+                )
             if word not in self.codes:
                 if self.declared:
-                    raise LogError(f"{place(name, int(numbers[i]))}: {col} {word!r} is not "
-                                   f"declared; known: {', '.join(self.codes)}")
+                    raise LogError(
+                        f"{place(name, int(numbers[i]))}: {col} {word!r} is not "
+                        f"declared; known: {', '.join(self.codes)}"
+                    )
                 self.codes[word] = len(self.codes)
             self.raw[raw] = self.codes[word]
 
@@ -155,8 +164,12 @@ def _parse_block(block, first, columns, dtype, name, is_last):
         line, why = _diagnose(lines, numbers, columns, name)
         if not (is_last and line == numbers[-1] and not lines[-1].endswith("\n")):
             raise LogError(f"{place(name, line)}: {why}") from err
-    warnings.warn(f"{place(name, int(numbers[-1]))}: file ends mid-line ({why}); read it up "
-                  f"to line {int(numbers[-1]) - 1} and stopped there", LogWarning, stacklevel=5)
+    warnings.warn(
+        f"{place(name, int(numbers[-1]))}: file ends mid-line ({why}); read it up "
+        f"to line {int(numbers[-1]) - 1} and stopped there",
+        LogWarning,
+        stacklevel=5,
+    )
     if len(lines) == 1:
         return np.zeros(0, dtype=dtype), numbers[:0]
     try:
@@ -177,14 +190,18 @@ def _data_chunks(fh, header, columns, first_number, *, chunk, name, words=True):
     wide = [k for k, c in enumerate(columns) if COLUMN_TYPES[c] == _WORDCOL]
 
     def dtype(width):
-        return np.dtype([(c, f"U{width}" if k in wide else COLUMN_TYPES[c])
-                         for k, c in enumerate(columns)])
+        return np.dtype(
+            [(c, f"U{width}" if k in wide else COLUMN_TYPES[c]) for k, c in enumerate(columns)]
+        )
 
     narrow = dtype(_NARROW if words else 1)
     for block, first, last in _blocks(fh, first_number, chunk):
         data, numbers = _parse_block(block, first, columns, narrow, name, last)
-        if words and data.shape[0] and any(
-                np.char.str_len(data[columns[k]]).max() >= _NARROW for k in wide):
+        if (
+            words
+            and data.shape[0]
+            and any(np.char.str_len(data[columns[k]]).max() >= _NARROW for k in wide)
+        ):
             data, numbers = _parse_block(block, first, columns, dtype(_WORD), name, last)
         del block
         if data.shape[0]:
@@ -201,8 +218,10 @@ def _locate(data, numbers, header, nodes, name) -> dict:
     bad = ~np.isfinite(xy).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise LogError(f"{place(name, int(numbers[i]))}: expected a finite position in "
-                       f"metres, got ({xy[i, 0]}, {xy[i, 1]})")
+        raise LogError(
+            f"{place(name, int(numbers[i]))}: expected a finite position in "
+            f"metres, got ({xy[i, 0]}, {xy[i, 1]})"
+        )
     return {"xy": xy}
 
 
@@ -223,13 +242,17 @@ def _fractions(values, numbers, name):
         frac = np.where(stripped == "", "nan", stripped).astype(np.float64)
     except ValueError as err:
         bad = [i for i, s in enumerate(stripped.tolist()) if not _is_float(s or "nan")][0]
-        raise LogError(f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
-                       f"number from 0 to 1, got {str(stripped[bad])!r}") from err
+        raise LogError(
+            f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
+            f"number from 0 to 1, got {str(stripped[bad])!r}"
+        ) from err
     bad = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
     if bad.any():
         i = int(np.argmax(bad))
-        raise LogError(f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
-                       f"from 0 to 1, got {str(stripped[i])!r}")
+        raise LogError(
+            f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
+            f"from 0 to 1, got {str(stripped[i])!r}"
+        )
     return frac
 
 
@@ -245,8 +268,10 @@ def _grid_positions(cols_, rows_, lines, grid, name):
     outside = (cols_ < 0) | (cols_ >= grid.shape[0]) | (rows_ < 0) | (rows_ >= grid.shape[1])
     if outside.any():
         i = int(np.argmax(outside))
-        raise LogError(f"{place(name, int(lines[i]))}: cell ({cols_[i]}, {rows_[i]}) is outside "
-                       f"the grid; expected col 0-{grid.shape[0] - 1}, row 0-{grid.shape[1] - 1}")
+        raise LogError(
+            f"{place(name, int(lines[i]))}: cell ({cols_[i]}, {rows_[i]}) is outside "
+            f"the grid; expected col 0-{grid.shape[0] - 1}, row 0-{grid.shape[1] - 1}"
+        )
     return grid.cell_centres(cols_, rows_)
 
 
@@ -261,8 +286,10 @@ def _network_positions(data, numbers, network, nodes, name) -> dict:
     half = (to >= 0) != ~np.isnan(frac)
     if half.any():
         i = int(np.argmax(half))
-        raise LogError(f"{place(name, int(numbers[i]))}: 'to' and 'fraction' must both be "
-                       "given (agent on an edge) or both be empty (agent at a node)")
+        raise LogError(
+            f"{place(name, int(numbers[i]))}: 'to' and 'fraction' must both be "
+            "given (agent on an edge) or both be empty (agent at a node)"
+        )
     on_edge = to >= 0
     n = len(network.node_ids)
     known = np.zeros(n * n, dtype=bool)
@@ -272,9 +299,11 @@ def _network_positions(data, numbers, network, nodes, name) -> dict:
     missing = on_edge & ~known[node * n + np.maximum(to, 0)]
     if missing.any():
         i = int(np.argmax(missing))
-        raise LogError(f"{place(name, int(numbers[i]))}: no edge {network.node_ids[node[i]]} - "
-                       f"{network.node_ids[to[i]]} in the header; declare it with "
-                       "'# edge: A B'")
+        raise LogError(
+            f"{place(name, int(numbers[i]))}: no edge {network.node_ids[node[i]]} - "
+            f"{network.node_ids[to[i]]} in the header; declare it with "
+            "'# edge: A B'"
+        )
     f = np.where(on_edge, frac, 0.0)
     other = np.where(on_edge, to, node)
     xy = (1 - f[:, None]) * network.coordinates[node] + f[:, None] * network.coordinates[other]

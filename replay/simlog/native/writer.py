@@ -18,8 +18,10 @@ from replay.simlog.tracks import Geometry, Grid, Tracks
 
 def _check_word(word: str, what: str) -> str:
     if not word or any(ch in word for ch in ",#\r\n\t ") or len(word) >= _WORD:
-        raise LogError(f"cannot write {what} {word!r} in a replay-log: expected one word "
-                       f"without spaces, commas or '#', under {_WORD} characters")
+        raise LogError(
+            f"cannot write {what} {word!r} in a replay-log: expected one word "
+            f"without spaces, commas or '#', under {_WORD} characters"
+        )
     return word
 
 
@@ -48,8 +50,11 @@ def _grid_cells(tracks: Tracks, grid: Grid):
 def _space(tracks: Tracks) -> tuple[str, object]:
     geometry = tracks.geometry or Geometry()
     place_ = tracks.metadata.get("network_place")
-    if geometry.network is not None and isinstance(place_, dict) \
-            and np.shape(place_.get("node")) == tracks.valid.shape:
+    if (
+        geometry.network is not None
+        and isinstance(place_, dict)
+        and np.shape(place_.get("node")) == tracks.valid.shape
+    ):
         return "network", place_
     if geometry.grid is not None:
         cells = _grid_cells(tracks, geometry.grid)
@@ -65,38 +70,45 @@ def _geometry_lines(geometry: Geometry | None) -> list[str]:
         return []
     out = []
     if (grid := geometry.grid) is not None:
-        out += [f"# cell: {grid.cell_size!r}\n",
-                f"# origin: {float(grid.origin[0])!r} {float(grid.origin[1])!r}\n",
-                f"# grid: {grid.shape[0]} {grid.shape[1]}\n"]
+        out += [
+            f"# cell: {grid.cell_size!r}\n",
+            f"# origin: {float(grid.origin[0])!r} {float(grid.origin[1])!r}\n",
+            f"# grid: {grid.shape[0]} {grid.shape[1]}\n",
+        ]
         if grid.blocked is not None and grid.blocked.any():
             # One line per horizontal run of walls keeps a drawn building short.
             padded = np.pad(np.asarray(grid.blocked, dtype=np.int8), ((0, 0), (1, 1)))
             r_on, c_on = np.nonzero(np.diff(padded, axis=1) == 1)
             _, c_off = np.nonzero(np.diff(padded, axis=1) == -1)
-            out += [f"# blocked: {c0} {r} {c1 - 1} {r}\n"
-                    for r, c0, c1 in zip(r_on.tolist(), c_on.tolist(), c_off.tolist(),
-                                         strict=True)]
+            out += [
+                f"# blocked: {c0} {r} {c1 - 1} {r}\n"
+                for r, c0, c1 in zip(r_on.tolist(), c_on.tolist(), c_off.tolist(), strict=True)
+            ]
         out += [f"# exit: {c} {r}\n" for c, r in grid.exits]
     if (net := geometry.network) is not None:
         kinds = net.kinds or ("",) * len(net.node_ids)
-        for nid, (x, y), level, kind in zip(net.node_ids, net.coordinates.tolist(),
-                                            net.levels.tolist(), kinds, strict=True):
+        for nid, (x, y), level, kind in zip(
+            net.node_ids, net.coordinates.tolist(), net.levels.tolist(), kinds, strict=True
+        ):
             tail = f" {_check_word(kind, 'node kind')}" if kind else ""
             out.append(f"# node: {_check_word(nid, 'node id')} {x!r} {y!r} {level}{tail}\n")
-        out += [f"# edge: {net.node_ids[a]} {net.node_ids[b]}\n"
-                for a, b in np.asarray(net.edges).tolist()]
+        out += [
+            f"# edge: {net.node_ids[a]} {net.node_ids[b]}\n"
+            for a, b in np.asarray(net.edges).tolist()
+        ]
     if geometry.walkable is not None:
         out.append(f"# walkable: {shapely.to_wkt(geometry.walkable, rounding_precision=-1)}\n")
-    out += [f"# obstacle: {shapely.to_wkt(g, rounding_precision=-1)}\n"
-            for g in geometry.obstacles]
+    out += [f"# obstacle: {shapely.to_wkt(g, rounding_precision=-1)}\n" for g in geometry.obstacles]
     return out
 
 
 def _header_lines(tracks: Tracks, space: str, step: float | None) -> list[str]:
-    out = [f"{MAGIC} {KNOWN_VERSIONS[-1]}\n",
-           f"## written by replay from {Path(tracks.source).name or 'memory'} "
-           f"({tracks.format or 'unknown'} format)\n",
-           f"# space: {space}\n"]
+    out = [
+        f"{MAGIC} {KNOWN_VERSIONS[-1]}\n",
+        f"## written by replay from {Path(tracks.source).name or 'memory'} "
+        f"({tracks.format or 'unknown'} format)\n",
+        f"# space: {space}\n",
+    ]
     if step is not None:
         out.append(f"# tick: {step!r}\n")
     if tracks.vocabulary:
@@ -127,19 +139,20 @@ def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK
     words = np.asarray(tracks.vocabulary + ("",), dtype=object)
     cells = located if space == "grid" else None
     for start in range(0, max(ti_all.size, 1), chunk):
-        ti, ai = ti_all[start:start + chunk], ai_all[start:start + chunk]
+        ti, ai = ti_all[start : start + chunk], ai_all[start : start + chunk]
         cols = _columns(tracks, space, (ti, ai), ticks, step)
         if space == "grid":
-            cols["col"] = cells[start:start + chunk, 0].tolist()
-            cols["row"] = cells[start:start + chunk, 1].tolist()
+            cols["col"] = cells[start : start + chunk, 0].tolist()
+            cols["row"] = cells[start : start + chunk, 1].tolist()
         elif space == "network":
             ids = np.asarray(tracks.geometry.network.node_ids + ("",), dtype=object)
             to = located["to"][ti, ai]
             frac = located["fraction"][ti, ai]
             cols["node"] = ids[located["node"][ti, ai]].tolist()
             cols["to"] = ids[to].tolist()
-            cols["fraction"] = ["" if t < 0 else repr(f)
-                                for t, f in zip(to.tolist(), frac.tolist(), strict=True)]
+            cols["fraction"] = [
+                "" if t < 0 else repr(f) for t, f in zip(to.tolist(), frac.tolist(), strict=True)
+            ]
         else:
             cols["x"] = list(map(repr, tracks.positions[ti, ai, 0].tolist()))
             cols["y"] = list(map(repr, tracks.positions[ti, ai, 1].tolist()))

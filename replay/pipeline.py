@@ -120,7 +120,7 @@ class SceneRenderer:
         start = self.options.start if start is None else start
         end = self.options.end if end is None else end
         times = self.animation.times
-        if start is not None and start > times[-1] or end is not None and end < times[0]:
+        if (start is not None and start > times[-1]) or (end is not None and end < times[0]):
             raise SceneError(
                 f"time range {start} .. {end} s lies outside the log "
                 f"({times[0]:g} .. {times[-1]:g} s)"

@@ -149,8 +149,8 @@ class Scene:
     log_format: str | None = None
     log_options: dict = field(default_factory=dict)
     catalog: Path = ASSETS / CATALOGS["default"]
-    thresholds: SpeedThresholds = SpeedThresholds()
-    animation: AnimationOptions = AnimationOptions()
+    thresholds: SpeedThresholds = field(default_factory=SpeedThresholds)
+    animation: AnimationOptions = field(default_factory=AnimationOptions)
     actions: dict = field(default_factory=dict)
     building: BuildingOptions = BuildingOptions()
     render: RenderOptions = RenderOptions()

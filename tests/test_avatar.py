@@ -297,7 +297,7 @@ def test_explicit_scale_sizes_the_figure():
 
 def test_bad_scales_and_skeletons_are_reported():
     skel = cmu_skeleton(WALK)
-    with pytest.raises(SceneError, match="avatar scale must be a positive number.*got -1"):
+    with pytest.raises(SceneError, match=r"avatar scale must be a positive number.*got -1"):
         default_avatar(skel, scale=-1)
     tiny = replace(
         skel, offsets=skel.offsets * 1e-6, end_sites=tuple((p, o * 1e-6) for p, o in skel.end_sites)

@@ -1,3 +1,4 @@
+import itertools
 from functools import cache
 
 import numpy as np
@@ -140,7 +141,7 @@ def test_walk_jump_root_continuous():
 
 
 def test_walk_jump_ground_speed_change_within_5_percent_of_walk_speed():
-    out, seam, m = walk_jump()
+    _out, _seam, m = walk_jump()
     walk = cmu(WALK)[1:]
     walk_speed = (
         np.linalg.norm(np.diff(walk.root_positions[:, [0, 2]], axis=0), axis=1).mean() * walk.fps
@@ -168,7 +169,7 @@ def test_walk_jump_hard_cut_is_caught_by_the_metrics():
 @pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2), (JUMP, WALK)])
 def test_other_real_joins_are_continuous(names):
     out, seams = joins.join_seams(*[cmu(n) for n in names])
-    for seam, pair in zip(seams, zip(names, names[1:], strict=False), strict=True):
+    for seam, pair in zip(seams, itertools.pairwise(names), strict=True):
         m = joins.measure_join(
             out,
             seam.frame,

@@ -73,7 +73,7 @@ def test_to_euler_gimbal_lock_gives_same_rotation(order, mid):
 
 
 def test_bad_order_message():
-    with pytest.raises(MotionError, match="3 distinct letters.*got 'XXY'"):
+    with pytest.raises(MotionError, match=r"3 distinct letters.*got 'XXY'"):
         quat.from_euler([0.0, 0.0, 0.0], "XXY")
 
 
@@ -210,7 +210,7 @@ def test_log_blend_weights_are_normalised_and_validated():
         quat.log_blend(quats, [2.0, 2.0, 4.0]), quat.log_blend(quats, [0.25, 0.25, 0.5])
     )
     assert same_rotation(quat.log_blend(quats, [0.0, 1.0, 0.0]), quats[1])
-    with pytest.raises(MotionError, match="one per input.*shape \\(2,\\)"):
+    with pytest.raises(MotionError, match=r"one per input.*shape \(2,\)"):
         quat.log_blend(quats, [0.5, 0.5])
     with pytest.raises(MotionError, match=">= 0"):
         quat.log_blend(quats, [0.5, -0.5, 1.0])

@@ -39,7 +39,7 @@ hurry = "run"
     )
     scene = load_scene(path)
     assert scene.animation.fps == 24 and scene.animation.seed == 3
-    tracks, catalog, anim = scene_animation(scene)
+    _tracks, catalog, anim = scene_animation(scene)
     assert catalog.resolve("hurry") == "run"
     assert anim.options.fps == 24
 

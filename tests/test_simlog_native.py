@@ -443,7 +443,7 @@ def test_the_ten_lines_in_the_docs_write_a_readable_log(tmp_path, monkeypatch):
             self.id, self.col, self.row, self.action = i, 2 + i, 12, "walk"
 
     class Model:
-        agents = [Agent(1), Agent(2)]
+        agents = (Agent(1), Agent(2))
 
         def step(self):
             for a in self.agents:

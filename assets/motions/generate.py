@@ -832,7 +832,7 @@ JUMP_UP = dict(pelvis=5.0, hip=8.0, knee=10.0, lean=5.0, shoulder=130.0, elbow=1
 
 def _jump_prefix() -> dict:
     """Angles from idle to take-off: smooth countermovement, accelerating push-off."""
-    n = int(round(JUMP_KEYS[-1] * FPS)) + 1
+    n = round(JUMP_KEYS[-1] * FPS) + 1
     t = np.arange(n) / FPS
     u1 = smootherstep((t - JUMP_KEYS[1]) / (JUMP_KEYS[2] - JUMP_KEYS[1]))
     u2 = np.clip((t - JUMP_KEYS[2]) / (JUMP_KEYS[3] - JUMP_KEYS[2]), 0.0, 1.0) ** 2
@@ -857,7 +857,7 @@ def _jump_push(local, ground) -> tuple[np.ndarray, np.ndarray, float]:
     follow by IK with the feet where the angle-driven, rolling solution planted them.
     Returns local rotations, root (F, 3) and the take-off vertical speed (m/s)."""
     grot, gpos = neutral_fk(local)
-    low = int(round(JUMP_KEYS[2] * FPS))
+    low = round(JUMP_KEYS[2] * FPS)
     n = len(ground)
     u = (np.arange(n) - low).clip(0) / (n - 1 - low)
     root = ground.copy()
@@ -886,7 +886,7 @@ def jump() -> Clip:
     pre = _jump_prefix()
     pose = _jump_pose(dict(pre))
     local, ground, vy = _jump_push(pose.local(), grounded_root(pose))
-    n_air = int(round(2.0 * vy / GRAVITY * FPS))
+    n_air = round(2.0 * vy / GRAVITY * FPS)
     s = np.arange(1, n_air) / FPS
     tuck = np.sin(np.pi * s / (n_air / FPS)) ** 2
     air = {k: np.full(n_air - 1, pre[k][-1]) for k in pre}

@@ -489,7 +489,7 @@ def cut_loop(
     angle that was closed, in degrees.
     """
     f = _pose_features(clip)
-    gap = max(2, int(round(min_seconds * clip.fps)))
+    gap = max(2, round(min_seconds * clip.fps))
     if clip.frames <= gap + 1:
         raise SceneError(
             f"{where}: a loop needs more than {min_seconds} s of frames, "

@@ -121,7 +121,7 @@ def _rms(x) -> float:
 def _window_velocity(plane, valid, fps, half_window) -> np.ndarray:
     """Velocity over +-half_window, or over the window's valid side next to an entry or
     exit (so the first frames after an agent appears are checked too); NaN otherwise."""
-    k = max(1, int(round(half_window * fps)))
+    k = max(1, round(half_window * fps))
     f = plane.shape[0]
     v = np.full(plane.shape, np.nan)
     if f <= k:
@@ -146,7 +146,7 @@ def _window_velocity(plane, valid, fps, half_window) -> np.ndarray:
 def _heading_error(body_yaw, velocity, valid, fps) -> np.ndarray:
     """|body facing - travel direction| where moving; the facing is averaged over
     FACING_WINDOW_S (about a gait cycle) so the pelvis' swing within a step is not error."""
-    width = max(1, int(round(FACING_WINDOW_S * fps)))
+    width = max(1, round(FACING_WINDOW_S * fps))
     v = valid.astype(np.float64)
     c = uniform_filter1d(np.cos(body_yaw) * v, width, axis=0, mode="nearest")
     s = uniform_filter1d(np.sin(body_yaw) * v, width, axis=0, mode="nearest")

@@ -12,6 +12,7 @@ resample keeps it as frame 0 (unless ``--drop-tpose``) and resamples the real fr
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -230,7 +231,7 @@ def _join(args) -> int:
     labels = [place(p) for p in args.files]
     joined, seams = joins.join_seams(*clips, transition=args.transition, labels=labels)
     lines = []
-    pairs = zip(clips, clips[1:], strict=False)
+    pairs = itertools.pairwise(clips)
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
         where = f"  {label} from {seam.frame / joined.fps:.3f} s: "
         try:

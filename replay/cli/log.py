@@ -154,7 +154,7 @@ def _geometry(tracks: Tracks) -> dict | None:
         n = geo.network
         net = {
             "nodes": len(n.node_ids),
-            "edges": int(len(n.edges)),
+            "edges": len(n.edges),
             "levels": sorted(int(v) for v in np.unique(n.levels)),
         }
     return {

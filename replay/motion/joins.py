@@ -314,7 +314,7 @@ def _with_offsets(clip: Clip, skeleton: Skeleton) -> Clip:
 
 
 def _window_frames(seconds: float, fps: float) -> int:
-    return max(1, int(round(seconds * fps)))
+    return max(1, round(seconds * fps))
 
 
 def _transition_frames(transition, fps: float) -> int:
@@ -324,7 +324,7 @@ def _transition_frames(transition, fps: float) -> int:
         raise MotionError(f"transition must be seconds >= 0, got {transition!r}") from err
     if not (np.isfinite(t) and t >= 0):
         raise MotionError(f"transition must be seconds >= 0, got {transition!r}")
-    return int(round(t * fps))
+    return round(t * fps)
 
 
 # ---------------------------------------------------------------------- join metrics

@@ -185,7 +185,7 @@ def _import_opengl(backend: str) -> None:
     try:
         import OpenGL
         import OpenGL.contextdata
-        import OpenGL.GL  # noqa: F401  (loads the platform's libraries now)
+        import OpenGL.GL
     except ImportError as err:
         raise RenderError(
             f"{backend} backend: cannot import PyOpenGL ({err}); {_PYPI}, and {_INSTALL[backend]}"
@@ -231,7 +231,7 @@ def patch_context_key() -> None:
     if getattr(original, "_replay_patched", False):
         return
 
-    def getContext(context=None):  # noqa: N802  (PyOpenGL's name)
+    def getContext(context=None):
         context = original(context)
         if isinstance(context, ctypes._Pointer):
             return ctypes.cast(context, ctypes.c_void_p).value

@@ -22,8 +22,8 @@ from replay.simlog.tracks import Geometry, Grid, Network, Tracks
 from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning, check_structure, warn_teleports
 
 __all__ = [
-    "READERS",
     "DERIVED_VOCABULARY",
+    "READERS",
     "Geometry",
     "Grid",
     "LogWarning",

@@ -241,7 +241,7 @@ def _fractions(values, numbers, name):
     try:
         frac = np.where(stripped == "", "nan", stripped).astype(np.float64)
     except ValueError as err:
-        bad = [i for i, s in enumerate(stripped.tolist()) if not _is_float(s or "nan")][0]
+        bad = next(i for i, s in enumerate(stripped.tolist()) if not _is_float(s or "nan"))
         raise LogError(
             f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
             f"number from 0 to 1, got {str(stripped[bad])!r}"

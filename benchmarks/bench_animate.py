@@ -35,7 +35,7 @@ def wandering(agents: int, seconds: float = 60.0, dt: float = 0.1, seed: int = 0
     actions[400:410, agents // 5 : agents // 3] = 4  # some jump
     speed[400:410, agents // 5 : agents // 3] = 0.0
     step = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * (speed * dt)[..., None]
-    return Tracks(
+    return Tracks.from_dense(
         np.arange(agents),
         t,
         np.cumsum(step, axis=0),

@@ -49,7 +49,7 @@ def make_tracks(n_agents: int, n_ticks: int, seed: int = 0) -> Tracks:
     positions = np.round(start + np.cumsum(step, axis=0), 3)
     valid = np.ones((n_ticks, n_agents), dtype=bool)
     actions = rng.integers(0, 2, (n_ticks, n_agents)).astype(np.int16)
-    return Tracks(
+    return Tracks.from_dense(
         np.arange(1, n_agents + 1),
         np.arange(n_ticks) / FPS,
         positions,
@@ -60,8 +60,8 @@ def make_tracks(n_agents: int, n_ticks: int, seed: int = 0) -> Tracks:
 
 
 def _long_rows(tracks: Tracks) -> np.ndarray:
-    t, a = np.nonzero(tracks.valid)
-    return np.column_stack([t, tracks.agent_ids[a], tracks.positions[t, a]])
+    rows = tracks.rows
+    return np.column_stack([rows.tick, tracks.agent_ids[rows.agent], rows.xy])
 
 
 def write_jupedsim(path: Path, rows: np.ndarray) -> None:

@@ -48,9 +48,9 @@ def test_info_json_on_each_example(capsys, name):
     assert info["agents"] == tracks.n_agents and info["ticks"] == tracks.n_ticks
     assert info["tick_seconds"] == pytest.approx(np.diff(tracks.times).mean())
     assert info["duration_seconds"] == pytest.approx(tracks.times[-1] - tracks.times[0])
-    pos = tracks.positions[tracks.valid]
+    pos = tracks.dense().positions[tracks.dense().valid]
     assert info["bounds"] == pytest.approx([*pos.min(0), *pos.max(0)])
-    assert sum(info["actions"].values()) == tracks.valid.sum()
+    assert sum(info["actions"].values()) == tracks.dense().valid.sum()
     assert info["actions_derived"] == (name == "continuous")
     assert info["geometry"] is not None
 
@@ -83,8 +83,8 @@ def test_convert_jupedsim_to_native_reads_back_equal(capsys, tmp_path, jupedsim_
     original, again = read_log(jupedsim_run.path), read_log(out)
     assert again.format == "native" and again.actions_derived
     np.testing.assert_array_equal(again.times, original.times)
-    np.testing.assert_array_equal(again.positions, original.positions)
-    np.testing.assert_array_equal(again.actions, original.actions)
+    np.testing.assert_array_equal(again.dense().positions, original.dense().positions)
+    np.testing.assert_array_equal(again.dense().actions, original.dense().actions)
     assert again.geometry.walkable.equals(original.geometry.walkable)
     info = _info_json(capsys, out)
     assert info["agents"] == jupedsim_run.agents

@@ -40,10 +40,10 @@ def tracks():
 @pytest.fixture(scope="module")
 def speeds(tracks):
     """Speed (m/s) from each tick to the next, with the action at the first; present both."""
-    both = tracks.valid[1:] & tracks.valid[:-1]
-    step = np.linalg.norm(np.diff(tracks.positions, axis=0), axis=-1)
+    both = tracks.dense().valid[1:] & tracks.dense().valid[:-1]
+    step = np.linalg.norm(np.diff(tracks.dense().positions, axis=0), axis=-1)
     speed = step / np.diff(tracks.times)[:, None]
-    return speed[both], tracks.actions[:-1][both]
+    return speed[both], tracks.dense().actions[:-1][both]
 
 
 def test_generator_is_deterministic_and_matches_the_committed_log(tmp_path):
@@ -64,12 +64,12 @@ def test_scenario_shape(tracks):
 
 
 def test_every_demo_action_is_used(tracks):
-    used = {tracks.vocabulary[c] for c in np.unique(tracks.actions[tracks.valid])}
+    used = {tracks.vocabulary[c] for c in np.unique(tracks.dense().actions[tracks.dense().valid])}
     assert used == ACTIONS
 
 
 def test_positions_inside_walkable_and_out_of_obstacles(tracks):
-    xy = tracks.positions[tracks.valid]
+    xy = tracks.dense().positions[tracks.dense().valid]
     geometry = tracks.geometry
     assert shapely.contains_xy(geometry.walkable, xy[:, 0], xy[:, 1]).all()
     for obstacle in geometry.obstacles:
@@ -93,13 +93,13 @@ def test_speeds_fit_the_actions(tracks, speeds):
 
 def test_every_agent_leaves_through_the_door(tracks):
     for a in range(tracks.n_agents):
-        present = np.flatnonzero(tracks.valid[:, a])
+        present = np.flatnonzero(tracks.dense().valid[:, a])
         assert np.all(np.diff(present) == 1), f"agent {tracks.agent_ids[a]} comes back"
-        assert tracks.positions[present[-1], a, 0] > DOOR_X
+        assert tracks.dense().positions[present[-1], a, 0] > DOOR_X
 
 
 def test_no_two_agents_closer_than_035_m(tracks):
-    p, valid = tracks.positions, tracks.valid
+    p, valid = tracks.dense().positions, tracks.dense().valid
     dist = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1)
     pair = valid[:, :, None] & valid[:, None] & ~np.eye(tracks.n_agents, dtype=bool)
     assert dist[pair].min() >= 0.35

@@ -42,7 +42,7 @@ def synthetic(actions, speeds, *, dt=0.1, vocabulary=("idle", "walk", "run", "cr
     x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * dt)])
     positions = np.stack([x, np.zeros_like(x)], axis=-1)[:, None, :]
     t = np.arange(len(speeds)) * dt
-    return Tracks(
+    return Tracks.from_dense(
         np.array([7]),
         t,
         positions,
@@ -169,7 +169,7 @@ def test_export_is_world_space_bvh(catalog, jupedsim_logs, tmp_path):
     assert clip.frames == anim.n_frames and clip.fps == pytest.approx(anim.options.fps, 1e-4)
     assert clip.skeleton.names[:4] == ("Hips", "LHipJoint", "LeftUpLeg", "LeftLeg")
     # Frame 0 is the first tick: the hips are over the simulated position, (x, -y).
-    x, y = tracks.positions[0, 3]
+    x, y = tracks.dense().positions[0, 3]
     assert np.hypot(clip.root_positions[0, 0] - x, clip.root_positions[0, 2] + y) < 0.15
     assert 0.7 < clip.root_positions[0, 1] < 1.3  # metres, Y up
     # The file holds what the animator computed (to the precision written).
@@ -181,14 +181,14 @@ def test_export_is_world_space_bvh(catalog, jupedsim_logs, tmp_path):
 
 def test_agent_absent_at_the_start_holds_its_first_pose(catalog):
     tracks = synthetic([1] * 30, [1.2] * 30)
-    valid = tracks.valid.copy()
+    valid = tracks.dense().valid.copy()
     valid[:10] = False
-    late = Tracks(
+    late = Tracks.from_dense(
         tracks.agent_ids,
         tracks.times,
-        tracks.positions,
+        tracks.dense().positions,
         valid,
-        tracks.actions,
+        tracks.dense().actions,
         tracks.vocabulary,
         source="late",
     )
@@ -221,7 +221,7 @@ def test_reentering_agent_faces_its_new_direction(catalog):
     x = np.where(t < 2, 1.2 * t, 2.4 - 1.2 * (t - 4))
     valid = (t < 2) | (t >= 4)
     positions = np.stack([x, np.zeros_like(x)], -1)[:, None]
-    tracks = Tracks(
+    tracks = Tracks.from_dense(
         np.array([3]),
         t,
         positions,
@@ -237,10 +237,10 @@ def test_reentering_agent_faces_its_new_direction(catalog):
 
 def test_variety_depends_on_the_agent_id_only(catalog):
     one = synthetic([1] * 30, [1.2] * 30)
-    two = Tracks(
+    two = Tracks.from_dense(
         np.array([99, 7]),
         one.times,
-        np.repeat(one.positions, 2, axis=1),
+        np.repeat(one.dense().positions, 2, axis=1),
         np.ones((30, 2), bool),
         np.ones((30, 2), np.int16),
         one.vocabulary,
@@ -259,14 +259,14 @@ def test_a_state_held_from_the_first_to_the_last_frame_has_no_enter_or_exit(cata
 
 def test_an_agent_seen_at_one_tick_between_frames_gets_a_frame(catalog):
     tracks = synthetic([1] * 9, [1.0] * 9, dt=0.25)
-    valid = np.zeros_like(tracks.valid)
+    valid = np.zeros_like(tracks.dense().valid)
     valid[3] = True  # t = 0.75 s lies between frames at 30 fps
-    once = Tracks(
+    once = Tracks.from_dense(
         tracks.agent_ids,
         tracks.times,
-        tracks.positions,
+        tracks.dense().positions,
         valid,
-        tracks.actions,
+        tracks.dense().actions,
         tracks.vocabulary,
         source="once",
     )
@@ -293,7 +293,7 @@ def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
     t = np.arange(n) * dt
     angle = 1.2 * t / 1.5
     x, y = 1.5 * np.sin(angle), 1.5 * (1.0 - np.cos(angle))
-    tracks = Tracks(
+    tracks = Tracks.from_dense(
         np.array([1]),
         t,
         np.stack([x, y], -1)[:, None],

@@ -20,7 +20,29 @@ from replay.simlog.actions import (
     schmitt,
     window_speed,
 )
+from replay.simlog.tracks import Tracks
 from replay.simlog.validate import LogWarning
+
+
+def _tracks(times, pos, valid) -> Tracks:
+    return Tracks.from_dense(np.arange(valid.shape[1]), times, pos, valid)
+
+
+def _on_grid(tracks: Tracks, per_row, fill) -> np.ndarray:
+    """Per-row values laid out (T, A), ``fill`` where an agent has no row."""
+    out = np.full((tracks.n_ticks, tracks.n_agents), fill, dtype=np.asarray(per_row).dtype)
+    out[tracks.rows.tick, tracks.rows.agent] = per_row
+    return out
+
+
+def speeds(times, pos, valid, **options) -> np.ndarray:
+    tracks = _tracks(times, pos, valid)
+    return _on_grid(tracks, window_speed(tracks, **options), 0.0)
+
+
+def actions_of(times, pos, valid, **options) -> np.ndarray:
+    tracks = _tracks(times, pos, valid)
+    return _on_grid(tracks, derive_actions(tracks, **options), np.int16(-1))
 
 
 def _path(speeds, dt=0.1):
@@ -31,7 +53,7 @@ def _path(speeds, dt=0.1):
 
 def test_window_speed_of_constant_motion_is_exact():
     times, pos = _path(np.full(50, 1.3))
-    speed = window_speed(times, pos, np.ones((50, 1), bool), window=1.0)
+    speed = speeds(times, pos, np.ones((50, 1), bool), window=1.0)
     np.testing.assert_allclose(speed, 1.3, rtol=1e-9)
 
 
@@ -41,7 +63,7 @@ def test_window_speed_never_reaches_across_a_gap():
     valid[20:25] = False
     pos = pos.copy()
     pos[25:] += [100.0, 0.0]  # came back far away: not movement
-    speed = window_speed(times, pos, valid, window=1.0)
+    speed = speeds(times, pos, valid, window=1.0)
     assert np.all(speed[valid] < 1.0 + 1e-9)
     assert np.all(speed[~valid] == 0)
 
@@ -51,7 +73,7 @@ def test_single_tick_presence_has_speed_zero():
     valid[2, 0] = True
     valid[:, 1] = True
     pos = np.random.default_rng(0).normal(size=(5, 2, 2))
-    assert window_speed(np.arange(5.0), pos, valid)[2, 0] == 0.0
+    assert speeds(np.arange(5.0), pos, valid)[2, 0] == 0.0
 
 
 def test_queue_wobble_reads_as_idle_not_walking():
@@ -62,29 +84,34 @@ def test_queue_wobble_reads_as_idle_not_walking():
     valid = np.ones((n, 1), bool)
     frame_to_frame = np.linalg.norm(np.diff(pos[:, 0], axis=0), axis=-1) / 0.1
     assert np.median(frame_to_frame) > 0.3  # what a naive per-frame speed would say
-    actions = derive_actions(times, pos, valid)
+    actions = actions_of(times, pos, valid)
     assert (actions == IDLE).all()
 
 
 def test_hysteresis_holds_between_thresholds():
-    signal = np.array([0.0, 0.35, 0.2, 0.28, 0.2, 0.1, 0.28])[:, None]
-    valid = np.ones_like(signal, bool)
-    start = np.zeros_like(signal, int)
-    on = schmitt(signal, 0.3, 0.15, valid, start)
-    np.testing.assert_array_equal(on[:, 0], [False, True, True, True, True, False, False])
+    signal = np.array([0.0, 0.35, 0.2, 0.28, 0.2, 0.1, 0.28])
+    starts = np.zeros_like(signal, bool)
+    starts[0] = True
+    on = schmitt(signal, 0.3, 0.15, starts)
+    np.testing.assert_array_equal(on, [False, True, True, True, True, False, False])
+    # A new stretch decides afresh: 0.2 is nearer the exit threshold, so off.
+    starts[4] = True
+    assert not schmitt(signal, 0.3, 0.15, starts)[4]
 
 
 def test_short_runs_are_absorbed_but_stretch_starts_kept():
-    states = np.array([[1, 1, 1, 2, 1, 1, 0, 0, 0, 0]]).T
-    valid = np.ones_like(states, bool)
-    out = absorb_short(states, np.arange(10) * 0.1, valid, min_dwell=0.25)
-    np.testing.assert_array_equal(out[:, 0], [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
+    states = np.array([1, 1, 1, 2, 1, 1, 0, 0, 0, 0])
+    starts = np.zeros(10, bool)
+    starts[0] = True
+    seconds = np.arange(10) * 0.1
+    out = absorb_short(states, seconds, starts, min_dwell=0.25, tick_seconds=0.1)
+    np.testing.assert_array_equal(out, [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
     # After a gap the new stretch keeps its first (short) state.
-    valid[5] = False
+    starts[6] = True
     out = absorb_short(
-        np.array([[1, 1, 1, 1, 1, 0, 2, 1, 1, 1]]).T, np.arange(10) * 0.1, valid, min_dwell=0.25
+        np.array([1, 1, 1, 1, 1, 0, 2, 1, 1, 1]), seconds, starts, min_dwell=0.25, tick_seconds=0.1
     )
-    assert out[6, 0] == 2
+    assert out[6] == 2
 
 
 def test_walk_run_walk_idle_sequence():
@@ -92,7 +119,7 @@ def test_walk_run_walk_idle_sequence():
         [np.zeros(20), np.full(30, 1.3), np.full(30, 3.5), np.full(30, 1.3), np.zeros(30)]
     )
     times, pos = _path(speeds)
-    actions = derive_actions(times, pos, np.ones((len(speeds), 1), bool))[:, 0]
+    actions = actions_of(times, pos, np.ones((len(speeds), 1), bool))[:, 0]
     changes = np.flatnonzero(np.diff(actions)) + 1
     assert [int(actions[0])] + [int(actions[c]) for c in changes] == [IDLE, WALK, RUN, WALK, IDLE]
     assert np.all(np.abs(changes - [20, 50, 80, 110]) <= 6)  # within the 1 s window
@@ -102,9 +129,9 @@ def test_thresholds_are_settable():
     speeds = np.full(40, 1.8)
     times, pos = _path(speeds)
     valid = np.ones((40, 1), bool)
-    assert (derive_actions(times, pos, valid) == WALK).all()
+    assert (actions_of(times, pos, valid) == WALK).all()
     brisk = SpeedThresholds(run_enter=1.7, run_exit=1.5)
-    assert (derive_actions(times, pos, valid, thresholds=brisk) == RUN).all()
+    assert (actions_of(times, pos, valid, thresholds=brisk) == RUN).all()
 
 
 @pytest.mark.parametrize(
@@ -129,11 +156,11 @@ def test_batched_equals_per_agent_and_invalid_is_minus_one(seed, n_ticks, n_agen
     steps = rng.normal(0, rng.uniform(0.01, 0.5, (n_agents, 1)), (n_ticks, n_agents, 2))
     pos = np.cumsum(steps, axis=0)
     times = np.cumsum(rng.uniform(0.05, 0.2, n_ticks))
-    batched = derive_actions(times, pos, valid)
+    batched = actions_of(times, pos, valid)
     assert batched.dtype == np.int16
     assert ((batched == -1) == ~valid).all()
     for a in range(n_agents):
-        alone = derive_actions(times, pos[:, a : a + 1], valid[:, a : a + 1])
+        alone = actions_of(times, pos[:, a : a + 1], valid[:, a : a + 1])
         np.testing.assert_array_equal(batched[:, a : a + 1], alone)
 
 
@@ -153,18 +180,19 @@ def test_real_jupedsim_queue_is_mostly_idle_and_does_not_flicker(tmp_path):
         warnings.simplefilter("error", LogWarning)
         tracks = read_log(run.path)
     assert tracks.actions_derived and tracks.vocabulary == DERIVED_VOCABULARY
-    acts = tracks.actions
-    switches = ((acts[1:] != acts[:-1]) & tracks.valid[1:] & tracks.valid[:-1]).sum(axis=0)
-    seconds = tracks.valid.sum(axis=0) / run.fps
+    dense = tracks.dense()
+    acts, valid = dense.actions, dense.valid
+    switches = ((acts[1:] != acts[:-1]) & valid[1:] & valid[:-1]).sum(axis=0)
+    seconds = valid.sum(axis=0) / run.fps
     # Hysteresis + 0.5 s dwell: at most about one change a second, far fewer in practice.
     assert np.all(switches <= np.maximum(seconds, 1)), switches
-    counts = np.bincount(acts[tracks.valid], minlength=3)
+    counts = np.bincount(acts[valid], minlength=3)
     assert counts[WALK] > 0 and counts[IDLE] > 0, counts  # some walk, the queue waits
 
 
 def test_window_shorter_than_a_tick_is_a_central_difference():
     times, pos = _path(np.full(10, 2.0), dt=0.5)
-    speed = window_speed(times, pos, np.ones((10, 1), bool), window=0.1)
+    speed = speeds(times, pos, np.ones((10, 1), bool), window=0.1)
     np.testing.assert_allclose(speed, 2.0)
     with pytest.raises(LogError, match=r"window must be > 0 seconds, got 0"):
         SpeedThresholds(window=0)
@@ -177,6 +205,6 @@ def test_thresholds_from_a_scene_table():
     slow = read_log(
         log, thresholds={"walk_enter": 5.0, "walk_exit": 4.0, "run_enter": 9.0, "run_exit": 8.0}
     )
-    assert (slow.actions[slow.valid] == IDLE).all()
+    assert (slow.dense().actions[slow.dense().valid] == IDLE).all()
     with pytest.raises(LogError, match=r"unknown speed threshold\(s\) walk; known: min_dwell"):
         read_log(log, thresholds={"walk": 1.0})

@@ -54,14 +54,14 @@ def test_reads_a_real_run(runs, scenario):
     assert tracks.n_agents == run.agents
     assert tracks.n_ticks == run.frames_written
     np.testing.assert_allclose(tracks.times, np.unique(rows[:, 0]) / run.fps)
-    assert tracks.valid.sum() == len(rows)
+    assert tracks.dense().valid.sum() == len(rows)
     t = np.searchsorted(tracks.metadata["ticks"], rows[:, 0].astype(int))
     a = np.searchsorted(tracks.agent_ids, rows[:, 1].astype(int))
-    np.testing.assert_array_equal(tracks.positions[t, a], rows[:, 2:4])
-    assert tracks.vocabulary == () and (tracks.actions == -1).all()
+    np.testing.assert_array_equal(tracks.dense().positions[t, a], rows[:, 2:4])
+    assert tracks.vocabulary == () and (tracks.dense().actions == -1).all()
     assert tracks.geometry.walkable.equals(run.walkable)
     inside = shapely.contains_xy(
-        tracks.geometry.walkable.buffer(1e-6), tracks.positions[tracks.valid]
+        tracks.geometry.walkable.buffer(1e-6), tracks.dense().positions[tracks.dense().valid]
     )
     assert inside.all()
 
@@ -76,11 +76,11 @@ def test_writer_kept_every_frame(runs):
 
 def test_agents_leave_through_the_exit(runs):
     tracks = reader.read(runs["room"].path)
-    gone = ~tracks.valid[-1]
-    assert tracks.valid[0].all() and gone.any()
+    gone = ~tracks.dense().valid[-1]
+    assert tracks.dense().valid[0].all() and gone.any()
     # The last position of an agent that left is at the exit side of the room.
-    last = np.where(tracks.valid, np.arange(tracks.n_ticks)[:, None], -1).max(axis=0)
-    xy = tracks.positions[last[gone], np.flatnonzero(gone)]
+    last = np.where(tracks.dense().valid, np.arange(tracks.n_ticks)[:, None], -1).max(axis=0)
+    xy = tracks.dense().positions[last[gone], np.flatnonzero(gone)]
     assert (xy[:, 0] > 6.5).all()
 
 
@@ -88,11 +88,11 @@ def test_bottleneck_agents_queue(runs):
     # After 6 s only a few of the 40 agents are through the 0.8 m door; the rest stand in
     # front of it, barely moving over the last second (desired speed is 1.2 m/s).
     tracks = reader.read(runs["bottleneck"].path)
-    x = tracks.positions[-1, :, 0]
-    waiting = tracks.valid[-1] & (x < 6.0) & tracks.valid[-11]
-    through = (~tracks.valid[-1]) | (x > 6.4)
+    x = tracks.dense().positions[-1, :, 0]
+    waiting = tracks.dense().valid[-1] & (x < 6.0) & tracks.dense().valid[-11]
+    through = (~tracks.dense().valid[-1]) | (x > 6.4)
     assert waiting.sum() >= 30 and 1 <= through.sum() <= 10
-    moved = np.linalg.norm(tracks.positions[-1] - tracks.positions[-11], axis=-1)
+    moved = np.linalg.norm(tracks.dense().positions[-1] - tracks.dense().positions[-11], axis=-1)
     speed = moved / (tracks.times[-1] - tracks.times[-11])
     assert np.median(speed[waiting]) < 0.5
 
@@ -113,7 +113,7 @@ def test_version_1_file_read_without_modifying_it(runs, tmp_path):
     assert hashlib.sha256(path.read_bytes()).hexdigest() == before
     expected = reader.read(runs["room"].path)
     assert tracks.metadata["schema_version"] == 1
-    np.testing.assert_array_equal(tracks.positions, expected.positions)
+    np.testing.assert_array_equal(tracks.dense().positions, expected.dense().positions)
     assert tracks.geometry.walkable.equals(runs["room"].walkable)
 
 
@@ -128,8 +128,8 @@ def test_version_3_file_without_orientation(runs, tmp_path):
     tracks = reader.read(path)
     expected = reader.read(runs["bottleneck"].path)
     assert tracks.metadata["schema_version"] == 3
-    np.testing.assert_array_equal(tracks.positions, expected.positions)
-    np.testing.assert_array_equal(tracks.valid, expected.valid)
+    np.testing.assert_array_equal(tracks.dense().positions, expected.dense().positions)
+    np.testing.assert_array_equal(tracks.dense().valid, expected.dense().valid)
 
 
 def test_several_geometries_are_united(runs, tmp_path):
@@ -224,6 +224,6 @@ def test_read_log_detects_a_real_run_and_derives_actions(runs):
     assert detect_format(run.path) == "jupedsim"
     tracks = read_log(run.path)
     assert tracks.actions_derived and set(tracks.vocabulary) == {"idle", "walk", "run"}
-    assert (tracks.actions[tracks.valid] >= 0).all()
+    assert (tracks.dense().actions[tracks.dense().valid] >= 0).all()
     # Nobody runs in a jammed corridor (desired speed 1.2 m/s).
-    assert not (tracks.actions == tracks.vocabulary.index("run")).any()
+    assert not (tracks.dense().actions == tracks.vocabulary.index("run")).any()

@@ -39,16 +39,18 @@ def _read_quiet(path, **kw) -> Tracks:
 def assert_same_tracks(a: Tracks, b: Tracks) -> None:
     np.testing.assert_array_equal(a.agent_ids, b.agent_ids)
     np.testing.assert_array_equal(a.times, b.times)
-    np.testing.assert_array_equal(a.valid, b.valid)
-    np.testing.assert_array_equal(a.positions, b.positions)  # NaN == NaN here
-    words_a = np.asarray(a.vocabulary + ("",), dtype=object)[a.actions]
-    words_b = np.asarray(b.vocabulary + ("",), dtype=object)[b.actions]
-    np.testing.assert_array_equal(words_a[a.valid], words_b[b.valid])
+    ra, rb = a.rows, b.rows
+    np.testing.assert_array_equal(ra.tick, rb.tick)
+    np.testing.assert_array_equal(ra.agent, rb.agent)
+    np.testing.assert_array_equal(ra.xy, rb.xy)
+    words_a = np.asarray(a.vocabulary + ("",), dtype=object)[ra.action]
+    words_b = np.asarray(b.vocabulary + ("",), dtype=object)[rb.action]
+    np.testing.assert_array_equal(words_a, words_b)
     assert a.actions_derived == b.actions_derived
-    if a.levels is None:
-        assert b.levels is None
+    if ra.level is None:
+        assert rb.level is None
     else:
-        np.testing.assert_array_equal(a.levels[a.valid], b.levels[b.valid])
+        np.testing.assert_array_equal(ra.level, rb.level)
 
 
 # ---------------------------------------------------------------- the shipped examples
@@ -61,7 +63,7 @@ def test_grid_example_places_agents_at_cell_centres():
     assert grid.shape == (16, 10) and grid.cell_size == 0.4
     assert grid.blocked.shape == (10, 16) and grid.blocked[0].all() and grid.blocked[9].all()
     assert (15, 7) in grid.exits and (15, 8) in grid.exits
-    pos = tracks.positions[tracks.valid]
+    pos = tracks.dense().positions[tracks.dense().valid]
     frac = (pos - np.asarray(grid.origin)) / grid.cell_size % 1.0
     np.testing.assert_allclose(frac, 0.5, atol=1e-9)
     cells = np.floor(pos / grid.cell_size).astype(int)
@@ -74,15 +76,14 @@ def test_network_example_interpolates_edges_and_levels():
     tracks = _read_quiet(EXAMPLES / "network.rlog")
     net = tracks.geometry.network
     assert "stair_top" in net.node_ids and net.kinds[net.node_ids.index("exit")] == "door"
-    place = tracks.metadata["network_place"]
-    on_edge = tracks.valid & (place["to"] >= 0)
-    assert on_edge.any() and (tracks.valid & (place["to"] < 0)).any()
-    ti, ai = np.nonzero(on_edge)
-    a = net.coordinates[place["node"][ti, ai]]
-    b = net.coordinates[place["to"][ti, ai]]
-    f = place["fraction"][ti, ai][:, None]
-    np.testing.assert_allclose(tracks.positions[ti, ai], (1 - f) * a + f * b)
-    assert set(np.unique(tracks.levels[tracks.valid])) == {0, 1}
+    place = tracks.metadata["network_place"]  # per row, like tracks.rows
+    on_edge = place["to"] >= 0
+    assert on_edge.any() and (~on_edge).any()
+    a = net.coordinates[place["node"][on_edge]]
+    b = net.coordinates[place["to"][on_edge]]
+    f = place["fraction"][on_edge][:, None]
+    np.testing.assert_allclose(tracks.rows.xy[on_edge], (1 - f) * a + f * b)
+    assert set(np.unique(tracks.rows.level)) == {0, 1}
     assert "stairs_down" in tracks.vocabulary
 
 
@@ -91,9 +92,9 @@ def test_continuous_example_gets_derived_actions():
     assert tracks.actions_derived and tracks.vocabulary == DERIVED_VOCABULARY
     assert tracks.geometry.walkable.area == pytest.approx(61.0)
     assert len(tracks.geometry.obstacles) == 1
-    queuer = tracks.actions[:50, tracks.agent_ids.tolist().index(5)]
+    queuer = tracks.dense().actions[:50, tracks.agent_ids.tolist().index(5)]
     assert (queuer == DERIVED_VOCABULARY.index("idle")).all(), "a wobbling queuer walks"
-    runner = tracks.actions[5:20, tracks.agent_ids.tolist().index(4)]
+    runner = tracks.dense().actions[5:20, tracks.agent_ids.tolist().index(4)]
     assert (runner == DERIVED_VOCABULARY.index("run")).all()
 
 
@@ -175,8 +176,8 @@ def test_truncated_file_reads_whole_lines_then_warns():
         r"read it up to line 9",
     ):
         tracks = read_log(DATA / "native_truncated.rlog")
-    assert tracks.valid.sum() == 5 and tracks.n_ticks == 3
-    assert not tracks.valid[2, 1]
+    assert tracks.dense().valid.sum() == 5 and tracks.n_ticks == 3
+    assert not tracks.dense().valid[2, 1]
 
 
 def test_cut_final_line_with_newline_is_an_error_not_a_truncation(tmp_path):
@@ -279,7 +280,7 @@ def test_grid_header_rectangles_and_errors(tmp_path):
     )
     tracks = _read_quiet(path)
     assert tracks.geometry.grid.blocked.sum() == 5
-    np.testing.assert_array_equal(tracks.positions[0, 0], [11.5, 21.5])
+    np.testing.assert_array_equal(tracks.dense().positions[0, 0], [11.5, 21.5])
     bad = _write(tmp_path, head + "# blocked: 0 0 4 0\ntick,agent,col,row\n0,7,1,1\n", "b.rlog")
     with pytest.raises(LogError, match=r"b\.rlog:7: blocked: cells '0 0 4 0' are outside"):
         read_log(bad)
@@ -338,7 +339,7 @@ def _synthetic(rng, n_ticks, n_agents, *, uneven=False, levels=False) -> Tracks:
     vocab = ("walk", "run", "crouch")
     actions = np.where(valid, rng.integers(0, 3, valid.shape), -1).astype(np.int16)
     lev = np.where(valid, rng.integers(-1, 3, valid.shape), -1) if levels else None
-    return Tracks(
+    return Tracks.from_dense(
         np.arange(n_agents, dtype=np.int64) * 3 + 1,
         times,
         pos,
@@ -368,16 +369,18 @@ def test_any_tracks_round_trip_exactly(tmp_path_factory, seed, n_ticks, n_agents
     write_native(path, tracks)
     again = native.read(path)
     # Drop ticks with no valid agent: a row-based log cannot record them.
-    keep = tracks.valid.any(axis=1)
-    used = tracks.valid.any(axis=0)
-    expected = replace(
-        tracks,
-        times=tracks.times[keep],
-        positions=tracks.positions[keep][:, used],
-        valid=tracks.valid[keep][:, used],
-        actions=tracks.actions[keep][:, used],
-        agent_ids=tracks.agent_ids[used],
-        levels=None if tracks.levels is None else tracks.levels[keep][:, used],
+    dense = tracks.dense()
+    keep = dense.valid.any(axis=1)
+    used = dense.valid.any(axis=0)
+    expected = Tracks.from_dense(
+        tracks.agent_ids[used],
+        tracks.times[keep],
+        dense.positions[keep][:, used],
+        dense.valid[keep][:, used],
+        dense.actions[keep][:, used],
+        tracks.vocabulary,
+        levels=None if dense.levels is None else dense.levels[keep][:, used],
+        geometry=tracks.geometry,
     )
     assert_same_tracks(expected, again)
 
@@ -412,14 +415,15 @@ def test_reader_needs_its_arrays_and_one_chunk_not_python_objects(tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    dense = sum(a.nbytes for a in (tracks.positions, tracks.valid, tracks.actions))
-    # Budget: the final arrays (19 bytes a row here) plus one chunk being parsed (about
-    # 1.1 KB a line, measured) and 2 MB of fixed overhead. Holding every line as a Python
-    # str (readlines) would alone cost 84 bytes a row, keeping compact numpy rows until the
-    # end 26 bytes a row: either breaks this budget.
-    budget = dense + 2 * 2**20 + 1536 * chunk
+    rows = tracks.rows
+    final = sum(a.nbytes for a in (rows.tick, rows.agent, rows.xy, rows.action))
+    # Budget: the final rows (34 bytes a row here), the gathered columns and line numbers
+    # they are sorted from (as much again, plus 8 bytes a row), one chunk being parsed
+    # (about 1.1 KB a line, measured) and 2 MB of fixed overhead. Holding every line as a
+    # Python str (readlines) would alone cost 84 bytes a row: that breaks this budget.
+    budget = 2 * final + 8 * len(rows) + 2 * 2**20 + 1536 * chunk
     assert peak < budget, f"peak {peak / 2**20:.1f} MiB, budget {budget / 2**20:.1f} MiB"
-    assert tracks.valid.all() and tracks.vocabulary == ("walk",)
+    assert tracks.n_rows == n_agents * n_ticks and tracks.vocabulary == ("walk",)
 
 
 def test_duplicate_found_across_chunk_boundaries():
@@ -466,7 +470,7 @@ def _line_tracks(x, valid=None, ids=None) -> Tracks:
     n_ticks, n_agents = x.shape
     valid = np.ones(x.shape, bool) if valid is None else valid
     pos = np.where(valid[..., None], np.stack([x, np.zeros_like(x)], -1), np.nan)
-    return Tracks(
+    return Tracks.from_dense(
         np.arange(n_agents) + 1 if ids is None else ids,
         np.arange(n_ticks) * 0.5,
         pos,
@@ -483,7 +487,7 @@ def test_a_gap_is_not_a_teleport():
     x = np.array([[0.0], [0.5], [99.0], [99.5]])
     valid = np.array([[True], [True], [False], [True]])
     assert find_teleports(_line_tracks(x, valid)).shape == (0, 2)
-    assert find_teleports(_line_tracks(x)).tolist() == [[2, 0]]
+    assert find_teleports(_line_tracks(x)).tolist() == [[2, 1]]  # (arrival row, row before)
 
 
 def test_many_teleports_are_summarised():
@@ -513,12 +517,15 @@ def test_structure_check_catches_reader_bugs():
 
     good = _line_tracks(np.zeros((3, 2)))
     check_structure(good)
-    with pytest.raises(LogError, match=r"x\.log: valid has shape \(3, 1\), expected \(3, 2\)"):
-        check_structure(replace(good, valid=good.valid[:, :1]))
+    rows = good.rows
+    with pytest.raises(LogError, match=r"x\.log: rows\.agent has shape \(5,\), expected \(6,\)"):
+        check_structure(replace(good, rows=replace(rows, agent=rows.agent[:5])))
+    with pytest.raises(LogError, match=r"x\.log: rows must be sorted by tick, then agent"):
+        check_structure(replace(good, rows=rows.take(np.arange(6)[::-1])))
     with pytest.raises(LogError, match=r"x\.log: times must increase; tick 2 is at 0\.5 s"):
         check_structure(replace(good, times=np.array([0.0, 0.5, 0.5])))
     with pytest.raises(LogError, match=r"action codes run to 3 but the vocabulary has 1 words"):
-        check_structure(replace(good, actions=np.full((3, 2), 3, dtype=np.int16)))
+        check_structure(replace(good, rows=replace(rows, action=np.full(6, 3, dtype=np.int16))))
 
 
 def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):

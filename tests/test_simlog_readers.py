@@ -32,13 +32,13 @@ def _expected_x(frame, start):
 def _check_corridor(tracks):
     assert tracks.agent_ids.tolist() == [1, 2, 3]
     np.testing.assert_allclose(tracks.times, np.arange(16) / 8)
-    assert tracks.valid[:, 0].all()
-    assert tracks.valid[:12, 1].all() and not tracks.valid[12:, 1].any()
-    assert not tracks.valid[:4, 2].any() and tracks.valid[4:, 2].all()
-    np.testing.assert_allclose(tracks.positions[:, 0, 0], _expected_x(np.arange(16), 0))
-    np.testing.assert_allclose(tracks.positions[4:, 2, 0], _expected_x(np.arange(4, 16), 4))
-    np.testing.assert_allclose(tracks.positions[tracks.valid][:, 1] % 1, 0)
-    assert tracks.vocabulary == () and (tracks.actions == -1).all()
+    assert tracks.dense().valid[:, 0].all()
+    assert tracks.dense().valid[:12, 1].all() and not tracks.dense().valid[12:, 1].any()
+    assert not tracks.dense().valid[:4, 2].any() and tracks.dense().valid[4:, 2].all()
+    np.testing.assert_allclose(tracks.dense().positions[:, 0, 0], _expected_x(np.arange(16), 0))
+    np.testing.assert_allclose(tracks.dense().positions[4:, 2, 0], _expected_x(np.arange(4, 16), 4))
+    np.testing.assert_allclose(tracks.dense().positions[tracks.dense().valid][:, 1] % 1, 0)
+    assert tracks.vocabulary == () and (tracks.dense().actions == -1).all()
 
 
 # --- sniffing: each reader knows its own files and no other reader's -----------------
@@ -77,7 +77,7 @@ def test_jpscore_corridor():
 def test_jpscore_centimetres_from_header_and_option():
     _check_corridor(jpscore.read(DATA / "jpscore_cm.txt"))
     as_metres = jpscore.read(DATA / "jpscore_cm.txt", unit="m")
-    assert as_metres.positions[0, 0, 0] == pytest.approx(50.0)
+    assert as_metres.dense().positions[0, 0, 0] == pytest.approx(50.0)
 
 
 def test_jpscore_split_parts_are_joined_in_count_order():
@@ -85,11 +85,13 @@ def test_jpscore_split_parts_are_joined_in_count_order():
     _check_corridor(tracks)
     assert tracks.metadata["parts"] == ["jpscore_split.txt", "jpscore_split_1.txt"]
     globbed = jpscore.read(DATA / "jpscore_split.txt", parts="jpscore_split*.txt")
-    np.testing.assert_array_equal(globbed.positions, tracks.positions)
+    np.testing.assert_array_equal(globbed.dense().positions, tracks.dense().positions)
     listed = jpscore.read(
         DATA / "jpscore_split.txt", parts=[DATA / "jpscore_split_1.txt", DATA / "jpscore_split.txt"]
     )
-    np.testing.assert_array_equal(listed.positions, tracks.positions)  # ordered by #count
+    np.testing.assert_array_equal(
+        listed.dense().positions, tracks.dense().positions
+    )  # ordered by #count
     first = jpscore.read(DATA / "jpscore_split.txt", parts=[DATA / "jpscore_split.txt"])
     assert first.n_ticks == 8
 
@@ -156,7 +158,7 @@ def test_jpscore_truncated_reads_whole_lines_and_warns():
         r"\(expected 9 fields, got 6\); read the 7 whole rows before it$",
     ):
         tracks = jpscore.read(DATA / "jpscore_truncated.txt")
-    assert tracks.valid.sum() == 7 and tracks.n_ticks == 4
+    assert tracks.dense().valid.sum() == 7 and tracks.n_ticks == 4
 
 
 def test_jpscore_unknown_unit():
@@ -217,7 +219,7 @@ def test_pedpy_truncated():
         r"\(expected 4 fields, got 3\); read the 5 whole rows before it$",
     ):
         tracks = pedpy.read(DATA / "pedpy_truncated.csv")
-    assert tracks.valid.sum() == 5
+    assert tracks.dense().valid.sum() == 5
 
 
 def test_pedpy_bad_fps_option():
@@ -234,28 +236,30 @@ def test_vadere_footsteps_on_a_frame_grid():
     np.testing.assert_allclose(np.diff(tracks.times), 0.1)
     t = tracks.times
     # Agent 1: 10 footsteps of 0.65 m in 0.5 s from (1, 2): 1.3 m/s, valid 0 .. 5 s.
-    on = tracks.valid[:, 0]
+    on = tracks.dense().valid[:, 0]
     assert t[on][0] == 0 and t[on][-1] == pytest.approx(5.0)
-    np.testing.assert_allclose(tracks.positions[on, 0, 0], 1.0 + 1.3 * t[on], atol=1e-9)
+    np.testing.assert_allclose(tracks.dense().positions[on, 0, 0], 1.0 + 1.3 * t[on], atol=1e-9)
     # Agent 3 appears at 0.8 s (its first footstep).
-    assert t[tracks.valid[:, 2]][0] == pytest.approx(0.8)
-    assert not tracks.valid[t > 5.0 + 1e-9, 0].any()
+    assert t[tracks.dense().valid[:, 2]][0] == pytest.approx(0.8)
+    assert not tracks.dense().valid[t > 5.0 + 1e-9, 0].any()
 
 
 def test_vadere_agent_stands_still_between_footsteps():
     tracks = vadere.read(DATA / "vadere_corridor" / "postvis.traj")
     # Agent 2: 3 steps of 0.6 m in 0.6 s, then waits 0.6 s at x = 2.8, then walks on.
     waiting = (tracks.times >= 1.8 - 1e-9) & (tracks.times <= 2.4 + 1e-9)
-    np.testing.assert_allclose(tracks.positions[waiting, 1, 0], 2.8, atol=1e-9)
-    assert tracks.positions[tracks.times == pytest.approx(3.0), 1, 0] == pytest.approx(3.4)
+    np.testing.assert_allclose(tracks.dense().positions[waiting, 1, 0], 2.8, atol=1e-9)
+    assert tracks.dense().positions[tracks.times == pytest.approx(3.0), 1, 0] == pytest.approx(3.4)
 
 
 def test_vadere_fps_option():
     tracks = vadere.read(DATA / "vadere_corridor" / "postvis.traj", fps=25)
     np.testing.assert_allclose(np.diff(tracks.times), 0.04)
     coarse = vadere.read(DATA / "vadere_corridor" / "postvis.traj", fps=5)
-    fine_at_coarse = tracks.positions[np.isin(np.round(tracks.times, 6), np.round(coarse.times, 6))]
-    np.testing.assert_allclose(fine_at_coarse, coarse.positions, atol=1e-9)
+    fine_at_coarse = tracks.dense().positions[
+        np.isin(np.round(tracks.times, 6), np.round(coarse.times, 6))
+    ]
+    np.testing.assert_allclose(fine_at_coarse, coarse.dense().positions, atol=1e-9)
 
 
 def test_vadere_geometry_from_the_scenario_beside_it():
@@ -352,15 +356,15 @@ def test_jpscore_reads_petrack_style_text():
     tracks = jpscore.read(path)
     assert tracks.metadata["unit"] == "cm" and tracks.metadata["fps"] == 25.0
     np.testing.assert_allclose(tracks.times, [0, 0.04, 0.08])
-    np.testing.assert_allclose(tracks.positions[1], [[1.235, 0.4], [3.0, -0.2]])
-    assert tracks.valid.tolist() == [[True, False], [True, True], [True, True]]
+    np.testing.assert_allclose(tracks.dense().positions[1], [[1.235, 0.4], [3.0, -0.2]])
+    assert tracks.dense().valid.tolist() == [[True, False], [True, True], [True, True]]
 
 
 def test_pedpy_quoted_numbers(tmp_path):
     path = tmp_path / "quoted.csv"
     path.write_text('# fps: 10\n"id","frame","x","y"\n"1","0","0.5","1.5"\n"1","1","0.6","1.5"\n')
     tracks = pedpy.read(path)
-    np.testing.assert_allclose(tracks.positions[:, 0], [[0.5, 1.5], [0.6, 1.5]])
+    np.testing.assert_allclose(tracks.dense().positions[:, 0], [[0.5, 1.5], [0.6, 1.5]])
 
 
 def test_pedpy_spreadsheet_export_with_bom_and_crlf(tmp_path):
@@ -368,8 +372,8 @@ def test_pedpy_spreadsheet_export_with_bom_and_crlf(tmp_path):
     path.write_bytes(b"\xef\xbb\xbfid;frame;x;y\r\n1;0;0.5;1.5\r\n1;1;0.6;1.5\r\n2;1;3.0;1.0\r\n")
     assert pedpy.sniff(path, _head(path))
     tracks = pedpy.read(path, fps=10)
-    assert tracks.valid.tolist() == [[True, False], [True, True]]
-    np.testing.assert_allclose(tracks.positions[1], [[0.6, 1.5], [3.0, 1.0]])
+    assert tracks.dense().valid.tolist() == [[True, False], [True, True]]
+    np.testing.assert_allclose(tracks.dense().positions[1], [[0.6, 1.5], [3.0, 1.0]])
 
 
 def test_jpscore_lone_cr_line_ends(tmp_path):
@@ -473,7 +477,7 @@ def test_jpscore_unit_from_header(tmp_path, lines, unit):
     path.write_text(f"#framerate: 10\n{lines}1 0 100 200 0\n")
     tracks = jpscore.read(path)
     assert tracks.metadata["unit"] == unit
-    assert tracks.positions[0, 0, 0] == pytest.approx(100 * jpscore.UNITS[unit])
+    assert tracks.dense().positions[0, 0, 0] == pytest.approx(100 * jpscore.UNITS[unit])
 
 
 def test_jpscore_duplicate_in_second_part_names_that_file(tmp_path):
@@ -506,5 +510,5 @@ def test_read_log_detects_and_derives_actions(name, format):
     tracks = read_log(DATA / name)
     assert tracks.format == format and tracks.actions_derived
     assert set(tracks.vocabulary) == {"idle", "walk", "run"}
-    assert (tracks.actions[tracks.valid] >= 0).all()
-    assert (tracks.actions[~tracks.valid] == -1).all()
+    assert (tracks.dense().actions[tracks.dense().valid] >= 0).all()
+    assert (tracks.dense().actions[~tracks.dense().valid] == -1).all()

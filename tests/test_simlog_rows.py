@@ -16,12 +16,12 @@ def test_dense_arrays_with_gaps_and_unsorted_rows():
     tr = tracks_from_rows(ticks, ids, xy, tick_seconds=0.5, source="a.txt", format="x")
     assert tr.agent_ids.tolist() == [3, 7]
     assert tr.times.tolist() == [0.0, 1.0, 2.5]  # distinct ticks present, k * step
-    assert tr.valid.tolist() == [[True, True], [True, True], [False, True]]
-    assert tr.positions[1, 0].tolist() == [12.0, 12.5]
-    assert tr.positions[2, 1].tolist() == [5.0, 5.5]
-    assert np.isnan(tr.positions[2, 0]).all()
-    assert (tr.actions == -1).all() and tr.vocabulary == ()
-    assert tr.levels is None and tr.format == "x" and tr.source == "a.txt"
+    assert tr.dense().valid.tolist() == [[True, True], [True, True], [False, True]]
+    assert tr.dense().positions[1, 0].tolist() == [12.0, 12.5]
+    assert tr.dense().positions[2, 1].tolist() == [5.0, 5.5]
+    assert np.isnan(tr.dense().positions[2, 0]).all()
+    assert (tr.dense().actions == -1).all() and tr.vocabulary == ()
+    assert tr.dense().levels is None and tr.format == "x" and tr.source == "a.txt"
 
 
 def test_actions_and_levels_are_scattered_and_filled():
@@ -34,9 +34,9 @@ def test_actions_and_levels_are_scattered_and_filled():
         vocabulary=("walk", "run"),
         levels=[0, 2, 3],
     )
-    assert tr.actions.tolist() == [[1, 0], [-1, 1]]
-    assert tr.actions.dtype == np.int16
-    assert tr.levels.tolist() == [[0, 2], [-1, 3]]
+    assert tr.dense().actions.tolist() == [[1, 0], [-1, 1]]
+    assert tr.dense().actions.dtype == np.int16
+    assert tr.dense().levels.tolist() == [[0, 2], [-1, 3]]
     assert tr.vocabulary == ("walk", "run")
 
 
@@ -144,12 +144,12 @@ def test_every_row_lands_at_its_tick_and_agent(pairs, rnd):
     ids = np.array([p[1] for p in pairs])
     xy = np.stack([ticks * 10.0 + ids, ids * 0.5], axis=1)
     tr = tracks_from_rows(ticks, ids, xy, tick_seconds=0.1)
-    assert tr.valid.sum() == len(pairs)
+    assert tr.dense().valid.sum() == len(pairs)
     t_idx = np.searchsorted(tr.metadata["ticks"], ticks)
     a_idx = np.searchsorted(tr.agent_ids, ids)
-    np.testing.assert_array_equal(tr.positions[t_idx, a_idx], xy)
+    np.testing.assert_array_equal(tr.dense().positions[t_idx, a_idx], xy)
     assert np.all(np.diff(tr.times) > 0)
-    assert np.isnan(tr.positions[~tr.valid]).all()
+    assert np.isnan(tr.dense().positions[~tr.dense().valid]).all()
 
 
 @settings(max_examples=60, deadline=None)
@@ -168,3 +168,26 @@ def test_distinct_matches_np_unique(values, spread, dtype):
     want_values, want_index = np.unique(arr, return_inverse=True)
     np.testing.assert_array_equal(got_values, want_values)
     np.testing.assert_array_equal(got_index, want_index)
+
+
+def test_memory_follows_the_rows_not_ticks_times_agents(tmp_path):
+    # 6,000 rows, each a new tick and a new agent: dense ticks x agents arrays would be
+    # 36 million cells (about 700 MB); the rows are a few hundred kilobytes.
+    import tracemalloc
+
+    from replay.simlog import read_log
+
+    n = 6000
+    path = tmp_path / "diagonal.rlog"
+    lines = [f"{k},{k},{k * 0.01:.2f},0.5,walk\n" for k in range(n)]
+    path.write_text(
+        "# replay-log 1\n# space: continuous\n# tick: 0.1\ntick,agent,x,y,action\n" + "".join(lines)
+    )
+    tracemalloc.start()
+    try:
+        tracks = read_log(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert tracks.n_rows == n and tracks.n_agents == n and tracks.n_ticks == n
+    assert peak < 20 * 2**20, f"peak {peak / 2**20:.1f} MiB for {n} rows"

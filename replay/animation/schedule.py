@@ -298,15 +298,16 @@ def _sample_path(tracks: Tracks, times: np.ndarray, level_height: float):
         w = np.zeros(len(times))
     else:
         w = np.clip((times - ticks[i0]) / (ticks[i1] - ticks[i0]), 0.0, 1.0)
+    dense = tracks.dense()
     floor = (
-        np.zeros(tracks.valid.shape)
-        if tracks.levels is None
-        else np.maximum(tracks.levels, 0) * level_height
+        np.zeros(dense.valid.shape)
+        if dense.levels is None
+        else np.maximum(dense.levels, 0) * level_height
     )
     # Height rides along as a third coordinate, so a level change becomes a ramp.
-    p = np.concatenate([tracks.positions, floor[..., None]], axis=-1)
+    p = np.concatenate([dense.positions, floor[..., None]], axis=-1)
     p0, p1 = p[i0], p[i1]
-    v0, v1 = tracks.valid[i0], tracks.valid[i1]
+    v0, v1 = dense.valid[i0], dense.valid[i1]
     wv = w[:, None]
     # Present between two valid ticks, and up to half a tick beyond a first or last one
     # (so an agent seen at a single tick between two frames still gets a frame).
@@ -405,7 +406,7 @@ def _fill_within_spans(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _states(tracks: Tracks, catalog: Catalog, tick, valid):
-    """State per frame and agent: 'locomotion' for idle and the gait, else the kinematics."""
+    """State per frame and agent: 'locomotion' for idle and the gait, else the motion."""
     locomotion = set(catalog.gait) | {catalog.idle}
     others = [m for m in catalog.motions if m not in locomotion]
     states = (LOCOMOTION, *others)
@@ -416,7 +417,7 @@ def _states(tracks: Tracks, catalog: Catalog, tick, valid):
         + [0],
         dtype=np.int16,
     )
-    actions = np.take_along_axis(tracks.actions, tick, axis=0)
+    actions = np.take_along_axis(tracks.dense().actions, tick, axis=0)
     state = lookup[np.where(actions >= 0, actions, len(words))]
     return states, np.where(valid, state, -1).astype(np.int16)
 

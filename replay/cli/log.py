@@ -107,10 +107,11 @@ def _options(pairs: list[str]) -> dict:
 
 def summary(tracks: Tracks) -> dict:
     """The facts ``replay log info`` reports, as plain JSON-ready values."""
-    pos = tracks.positions[tracks.valid]
+    rows = tracks.rows
+    pos = rows.xy
     bounds = [float(v) for v in (*pos.min(axis=0), *pos.max(axis=0))] if len(pos) else None
     steps = np.diff(tracks.times)
-    codes, counts = np.unique(tracks.actions[tracks.valid], return_counts=True)
+    codes, counts = np.unique(rows.action, return_counts=True)
     actions = {tracks.vocabulary[c]: int(n) for c, n in zip(codes, counts, strict=True) if c >= 0}
     out = {
         "file": Path(tracks.source).name,
@@ -122,14 +123,12 @@ def summary(tracks: Tracks) -> dict:
         "uneven_steps": bool(steps.size and np.ptp(steps) > 1e-6 * np.median(steps)),
         "duration_seconds": float(tracks.times[-1] - tracks.times[0]) if tracks.n_ticks else 0.0,
         "start_seconds": float(tracks.times[0]) if tracks.n_ticks else 0.0,
-        "agent_ticks": int(tracks.valid.sum()),
+        "agent_ticks": int(tracks.n_rows),
         "bounds": bounds,
         "actions": actions,
         "actions_derived": bool(tracks.actions_derived),
         "levels": (
-            sorted(int(v) for v in np.unique(tracks.levels[tracks.valid]))
-            if tracks.levels is not None
-            else None
+            sorted(int(v) for v in np.unique(rows.level)) if rows.level is not None else None
         ),
         "geometry": _geometry(tracks),
     }

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import importlib
 import inspect
-from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
@@ -135,7 +134,7 @@ def read_log(
     if isinstance(thresholds, dict):  # e.g. a scene file's [actions] table
         thresholds = SpeedThresholds.from_dict(thresholds)
     if not tracks.vocabulary:
-        codes = derive_actions(tracks.times, tracks.positions, tracks.valid, thresholds=thresholds)
-        tracks = replace(tracks, actions=codes, vocabulary=DERIVED_VOCABULARY, actions_derived=True)
+        codes = derive_actions(tracks, thresholds=thresholds)
+        tracks = tracks.with_actions(codes, DERIVED_VOCABULARY, derived=True)
     warn_teleports(tracks, max_speed=max_speed)
     return tracks

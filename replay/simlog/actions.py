@@ -8,8 +8,8 @@ speed to cross an *enter* threshold going up and an *exit* threshold going down
 (hysteresis), and a state held for less than ``min_dwell`` seconds is absorbed into the
 one before it, so the derived action does not flicker.
 
-Everything is vectorised over ticks and agents; the only loops are over the two
-threshold pairs.
+Everything works on the log's rows, vectorised (every agent's rows one after the other:
+:class:`Series`); the only loops are over the two threshold pairs.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from replay.errors import LogError
+from replay.simlog.tracks import Tracks
 
 #: Codes of the derived vocabulary.
 DERIVED_VOCABULARY = ("idle", "walk", "run")
@@ -75,154 +76,174 @@ class SpeedThresholds:
         return cls(**values)
 
 
-def _segment_bounds(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """First and last tick of the contiguous valid stretch holding each (t, a).
+@dataclass(frozen=True, eq=False)
+class Series:
+    """Every agent's rows one after the other, each agent in time order (agent-major).
 
-    Returns two int arrays of shape (T, A); meaningless where ``valid`` is False.
+    ``order`` (M,) are row indices into the log's (tick-major) rows; ``tick`` (M,) their
+    tick indices; ``first`` / ``last`` (M,) the position in the series of the first and
+    last row of the *stretch* each row belongs to: the run of consecutive ticks at which
+    the agent is recorded without a gap.
     """
-    n_ticks = valid.shape[0]
-    t = np.arange(n_ticks)[:, None]
-    prev = np.vstack([np.zeros_like(valid[:1]), valid[:-1]])
-    nxt = np.vstack([valid[1:], np.zeros_like(valid[:1])])
-    start = np.maximum.accumulate(np.where(valid & ~prev, t, 0), axis=0)
-    end_rev = np.where(valid & ~nxt, t, n_ticks - 1)[::-1]
-    end = np.minimum.accumulate(end_rev, axis=0)[::-1]
-    return start, end
+
+    order: np.ndarray
+    tick: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+
+    @classmethod
+    def of(cls, tracks: Tracks) -> Series:
+        order = tracks.by_agent
+        tick = tracks.rows.tick[order]
+        agent = tracks.rows.agent[order]
+        m = tick.shape[0]
+        starts = np.ones(m, dtype=bool)
+        starts[1:] = (agent[1:] != agent[:-1]) | (tick[1:] != tick[:-1] + 1)
+        idx = np.arange(m)
+        first = np.maximum.accumulate(np.where(starts, idx, 0))
+        ends = np.r_[starts[1:], True]
+        last = np.minimum.accumulate(np.where(ends, idx, m - 1)[::-1])[::-1]
+        return cls(order, tick, first, last)
+
+    @property
+    def starts(self) -> np.ndarray:
+        """(M,) bool: the row opens a stretch."""
+        return self.first == np.arange(self.first.shape[0])
 
 
-def window_speed(times, positions, valid, *, window: float = 1.0) -> np.ndarray:
-    """Speed over a centred window: ``|p(t + w/2) - p(t - w/2)| / w``, per tick and agent.
+def window_speed(
+    tracks: Tracks, *, window: float = 1.0, series: Series | None = None
+) -> np.ndarray:
+    """Speed over a centred window, ``|p(t + w/2) - p(t - w/2)| / w``, for every row.
 
-    The window shrinks at the ends of each agent's valid stretch (it never reaches across
-    a gap). Where an agent is valid for a single tick its speed is 0.
+    The window shrinks at the ends of each stretch (it never reaches across a gap); a
+    row alone in its stretch has speed 0.
 
     Parameters
     ----------
-    times : array_like, shape (T,)
-        Seconds, increasing.
-    positions : array_like, shape (T, A, 2)
-        Metres.
-    valid : array_like of bool, shape (T, A)
+    tracks : Tracks
     window : float, keyword-only
         Seconds.
+    series : Series, optional
+        ``Series.of(tracks)``, when the caller has it already.
 
     Returns
     -------
-    ndarray of float64, shape (T, A)
-        m/s; 0 where not valid.
+    ndarray of float64, shape (N,)
+        m/s, in the order of ``tracks.rows``.
     """
-    times = np.asarray(times, dtype=float)
-    positions = np.asarray(positions, dtype=float)
-    valid = np.asarray(valid, dtype=bool)
-    n_ticks = times.shape[0]
-    idx = np.arange(n_ticks)
+    se = Series.of(tracks) if series is None else series
+    speed = np.empty(tracks.n_rows)
+    speed[se.order] = _series_speed(tracks, se, window)
+    return speed
+
+
+def _series_speed(tracks: Tracks, se: Series, window: float) -> np.ndarray:
+    times = tracks.times
+    t = times[se.tick]
     # At least one tick either side: a window shorter than the tick degrades to a
-    # central difference instead of a zero span.
-    lo = np.minimum(np.searchsorted(times, times - window / 2, side="left"), idx - 1)
-    hi = np.maximum(np.searchsorted(times, times + window / 2, side="right") - 1, idx + 1)
-    lo, hi = np.clip(lo, 0, n_ticks - 1), np.clip(hi, 0, n_ticks - 1)
-    start, end = _segment_bounds(valid)
-    lo = np.maximum(lo[:, None], start)
-    hi = np.minimum(hi[:, None], end)
-    lo = np.where(valid, lo, 0)
-    hi = np.where(valid, hi, 0)
-    agents = np.arange(valid.shape[1])[None, :]
-    disp = np.linalg.norm(positions[hi, agents] - positions[lo, agents], axis=-1)
-    span = times[hi] - times[lo]
+    # central difference instead of a zero span. Within a stretch ticks are consecutive,
+    # so a tick offset is a row offset.
+    lo_tick = np.minimum(np.searchsorted(times, t - window / 2, side="left"), se.tick - 1)
+    hi_tick = np.maximum(np.searchsorted(times, t + window / 2, side="right") - 1, se.tick + 1)
+    idx = np.arange(se.tick.shape[0])
+    lo = np.clip(idx + (lo_tick - se.tick), se.first, se.last)
+    hi = np.clip(idx + (hi_tick - se.tick), se.first, se.last)
+    xy = tracks.rows.xy[se.order]
+    disp = np.linalg.norm(xy[hi] - xy[lo], axis=-1)
+    span = times[se.tick[hi]] - times[se.tick[lo]]
     with np.errstate(invalid="ignore", divide="ignore"):
-        speed = np.where(valid & (span > 0), disp / np.where(span > 0, span, 1.0), 0.0)
-    return np.nan_to_num(speed, nan=0.0)
+        return np.where(span > 0, disp / np.where(span > 0, span, 1.0), 0.0)
 
 
-def schmitt(signal, enter: float, exit_: float, valid, start) -> np.ndarray:
-    """Two-level hysteresis along axis 0: on at ``signal >= enter``, off below ``exit_``.
+def schmitt(signal, enter: float, exit_: float, starts) -> np.ndarray:
+    """Two-level hysteresis along a series: on at ``signal >= enter``, off below ``exit_``.
 
-    Between the thresholds the previous state holds. At the first tick of each valid
-    stretch, undecided, the state is whichever threshold the signal is nearer.
+    Between the thresholds the previous state holds. At the first row of each stretch,
+    undecided, the state is whichever threshold the signal is nearer.
 
     Parameters
     ----------
-    signal : ndarray, shape (T, A)
+    signal : ndarray, shape (M,)
+        In series order (:class:`Series`).
     enter, exit_ : float
-    valid : ndarray of bool, shape (T, A)
-    start : ndarray of int, shape (T, A)
-        First tick of each (t, a)'s valid stretch (from ``_segment_bounds``).
+    starts : ndarray of bool, shape (M,)
+        Rows that open a stretch (``Series.starts``).
 
     Returns
     -------
-    ndarray of bool, shape (T, A)
+    ndarray of bool, shape (M,)
     """
     mark = np.where(signal >= enter, 1, np.where(signal < exit_, 0, -1)).astype(np.int8)
-    t = np.arange(signal.shape[0])[:, None]
-    first = valid & (start == t)
-    mark = np.where(first & (mark < 0), (signal >= (enter + exit_) / 2), mark).astype(np.int8)
-    # Carry the last decided tick forward; a stretch start is always decided, so the
-    # carried value never leaks across a gap from the previous stretch.
-    decided = np.where(valid & (mark >= 0), t, 0)
-    last = np.maximum.accumulate(decided, axis=0)
-    agents = np.arange(signal.shape[1])[None, :]
-    return (mark[last, agents] == 1) & valid
+    mark = np.where(starts & (mark < 0), signal >= (enter + exit_) / 2, mark).astype(np.int8)
+    # Carry the last decided row forward; a stretch start is always decided, so the
+    # carried value never leaks across a gap from the previous stretch or agent.
+    idx = np.arange(signal.shape[0])
+    last = np.maximum.accumulate(np.where(mark >= 0, idx, 0))
+    return mark[last] == 1
 
 
-def absorb_short(states, times, valid, *, min_dwell: float) -> np.ndarray:
+def absorb_short(
+    states, seconds, starts, *, min_dwell: float, tick_seconds: float = 0.0
+) -> np.ndarray:
     """Replace every run of one state shorter than ``min_dwell`` s by the run before it.
 
-    The first run of each valid stretch is kept whatever its length (there is nothing
-    before it to extend). Works on the agent-major flattening, so runs never span agents.
+    The first run of each stretch is kept whatever its length (there is nothing before
+    it to extend).
 
     Parameters
     ----------
-    states : ndarray of int, shape (T, A)
-    times : ndarray, shape (T,)
-    valid : ndarray of bool, shape (T, A)
+    states : ndarray of int, shape (M,)
+        In series order.
+    seconds : ndarray, shape (M,)
+        Time of each row.
+    starts : ndarray of bool, shape (M,)
+        Rows that open a stretch.
+    min_dwell : float, keyword-only
+    tick_seconds : float, keyword-only
+        Added to a run's span (a run of one row lasts one tick).
 
     Returns
     -------
-    ndarray of int, shape (T, A)
+    ndarray of int, shape (M,)
     """
-    n_ticks, n_agents = states.shape
-    if n_ticks == 0 or n_agents == 0 or min_dwell <= 0:
-        return states.copy()
-    s = states.T.ravel()
-    v = valid.T.ravel()
-    t = np.tile(np.arange(n_ticks), n_agents)
-    seg_start = v & ~np.concatenate([[False], v[:-1]]) | (v & (t == 0))
-    change = np.concatenate([[True], s[1:] != s[:-1]]) | seg_start | (t == 0)
+    s = np.asarray(states)
+    if s.size == 0 or min_dwell <= 0:
+        return s.copy()
+    change = np.r_[True, s[1:] != s[:-1]] | starts
     run_id = np.cumsum(change) - 1
     first = np.flatnonzero(change)
-    last = np.concatenate([first[1:], [s.size]]) - 1
-    dt = float(np.median(np.diff(times))) if n_ticks > 1 else 0.0
-    duration = times[t[last]] - times[t[first]] + dt
-    keep = (duration >= min_dwell) | seg_start[first] | ~v[first]
+    last = np.r_[first[1:], s.size] - 1
+    duration = seconds[last] - seconds[first] + tick_seconds
+    keep = (duration >= min_dwell) | starts[first]
     src = np.maximum.accumulate(np.where(keep, np.arange(first.size), 0))
-    out = s[first[src]][run_id]
-    return out.reshape(n_agents, n_ticks).T.copy()
+    return s[first[src]][run_id]
 
 
-def derive_actions(
-    times, positions, valid, *, thresholds: SpeedThresholds | None = None
-) -> np.ndarray:
+def derive_actions(tracks: Tracks, *, thresholds: SpeedThresholds | None = None) -> np.ndarray:
     """Action codes into :data:`DERIVED_VOCABULARY` from speed, with hysteresis.
 
     Parameters
     ----------
-    times : array_like, shape (T,)
-    positions : array_like, shape (T, A, 2)
-    valid : array_like of bool, shape (T, A)
+    tracks : Tracks
     thresholds : SpeedThresholds, keyword-only
 
     Returns
     -------
-    ndarray of int16, shape (T, A)
-        0 idle, 1 walk, 2 run; -1 where not valid.
+    ndarray of int16, shape (N,)
+        0 idle, 1 walk, 2 run, per row of ``tracks.rows``.
     """
     th = thresholds or SpeedThresholds()
-    valid = np.asarray(valid, dtype=bool)
-    times = np.asarray(times, dtype=float)
-    speed = window_speed(times, positions, valid, window=th.window)
-    start, _ = _segment_bounds(valid)
-    moving = schmitt(speed, th.walk_enter, th.walk_exit, valid, start)
-    fast = schmitt(speed, th.run_enter, th.run_exit, valid, start)
+    se = Series.of(tracks)
+    speed = _series_speed(tracks, se, th.window)
+    starts = se.starts
+    moving = schmitt(speed, th.walk_enter, th.walk_exit, starts)
+    fast = schmitt(speed, th.run_enter, th.run_exit, starts)
     states = np.where(moving, np.where(fast, RUN, WALK), IDLE).astype(np.int16)
-    states = absorb_short(states, times, valid, min_dwell=th.min_dwell)
-    return np.where(valid, states, -1).astype(np.int16)
+    dt = float(np.median(np.diff(tracks.times))) if tracks.n_ticks > 1 else 0.0
+    states = absorb_short(
+        states, tracks.times[se.tick], starts, min_dwell=th.min_dwell, tick_seconds=dt
+    )
+    codes = np.empty(tracks.n_rows, dtype=np.int16)
+    codes[se.order] = states
+    return codes

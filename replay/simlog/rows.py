@@ -1,9 +1,10 @@
-"""Long-form log rows (one per tick and agent) to the dense ``Tracks`` arrays.
+"""Long-form log rows (one per tick and agent) to ``Tracks``.
 
 Every reader parses its file into flat arrays of N rows -- tick, agent id, plane
 position, optionally an action code and a level -- and hands them to
-:func:`tracks_from_rows`, which builds the ``(T, A)`` arrays with one table lookup (or
-sort) per axis and fancy-index assignment (no Python loop over rows, agents or ticks).
+:func:`tracks_from_rows`, which numbers ticks and agents with one table lookup (or sort)
+per axis and orders the rows by tick, then agent (no Python loop over rows, agents or
+ticks; memory follows the rows, never ticks x agents).
 Text readers get those rows from :func:`read_table` (numpy's C ``loadtxt`` plus a byte
 scan for line numbers).
 
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from replay.errors import LogError, place
-from replay.simlog.tracks import Geometry, Tracks
+from replay.simlog.tracks import Geometry, Rows, Tracks
 
 # Rows of one tick may carry times that differ by float noise (text round-off).
 _TIME_TOLERANCE = 1e-6
@@ -82,18 +83,27 @@ def _tick_column(ticks, source: str, rows) -> np.ndarray:
     return arr.astype(np.int64, copy=False)
 
 
-def _check_duplicates(ti, ai, n_ticks, n_agents, tick_values, agent_values, source, rows):
+def _tick_major(ti, ai, n_agents, tick_values, agent_values, source, rows) -> np.ndarray:
+    """Row order sorted by (tick, agent), after checking no (tick, agent) pair repeats.
+
+    Works on the rows alone (a sort, or nothing when the file is already in that order),
+    never on a ticks x agents table: memory follows the rows a file holds.
+    """
     key = ti * n_agents + ai
-    counts = np.bincount(key, minlength=n_ticks * n_agents)
-    if counts.max(initial=0) <= 1:
-        return
-    dup = int(np.argmax(counts > 1))
-    first, second = np.flatnonzero(key == dup)[:2]
-    also = f"line {int(rows[first])}" if rows is not None else f"row {first + 1}"
-    raise LogError(
-        f"{_where(source, rows, second)}: agent {agent_values[ai[second]]} appears twice at "
-        f"tick {tick_values[ti[second]]} (also at {also}); expected one row per tick and agent"
-    )
+    if key.size < 2 or np.all(key[1:] > key[:-1]):
+        return np.arange(key.size)
+    order = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    if same.size:
+        pairs = np.stack([order[same], order[same + 1]], axis=-1)
+        first, second = pairs[np.argmin(pairs.max(axis=1))]  # the repeat met first in the file
+        first, second = min(first, second), max(first, second)
+        also = f"line {int(rows[first])}" if rows is not None else f"row {first + 1}"
+        raise LogError(
+            f"{_where(source, rows, second)}: agent {agent_values[ai[second]]} appears twice at "
+            f"tick {tick_values[ti[second]]} (also at {also}); expected one row per tick and agent"
+        )
+    return order
 
 
 def _tick_times(ti, n_ticks, tick_values, tick_seconds, times, source, rows) -> np.ndarray:
@@ -151,10 +161,10 @@ def _position_column(xy, n: int, source: str, rows) -> np.ndarray:
     return pos
 
 
-def _dense_actions(ti, ai, shape, actions, vocabulary, source, rows) -> np.ndarray:
+def _action_codes(actions, n: int, vocabulary, source, rows) -> np.ndarray:
     if actions is None:
-        return np.full(shape, -1, dtype=np.int16)
-    codes = _as_column("actions", actions, ti.shape[0], source)
+        return np.full(n, -1, dtype=np.int16)
+    codes = _as_column("actions", actions, n, source)
     bad = (codes < 0) | (codes >= len(vocabulary))
     if bad.any():
         i = int(np.argmax(bad))
@@ -162,7 +172,7 @@ def _dense_actions(ti, ai, shape, actions, vocabulary, source, rows) -> np.ndarr
             f"{_where(source, rows, i)}: action code {codes[i]} is outside the "
             f"vocabulary of {len(vocabulary)} words"
         )
-    return _dense(ti, ai, shape, codes, -1, np.int16)
+    return codes.astype(np.int16)
 
 
 def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,12 +188,6 @@ def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             index = np.cumsum(present) - 1
             return np.flatnonzero(present) + low, index[values - low]
     return np.unique(values, return_inverse=True)
-
-
-def _dense(ti, ai, shape, values, fill, dtype) -> np.ndarray:
-    out = np.full(shape, fill, dtype=dtype)
-    out[ti, ai] = values
-    return out
 
 
 def tracks_from_rows(
@@ -252,27 +256,23 @@ def tracks_from_rows(
     pos = _position_column(xy, n, source, rows)
     tick_values, ti = _distinct(tick_col)
     agent_values, ai = _distinct(ids)
-    shape = (tick_values.shape[0], agent_values.shape[0])
-    _check_duplicates(ti, ai, *shape, tick_values, agent_values, source, rows)
-    tick_times = _tick_times(ti, shape[0], tick_values, tick_seconds, times, source, rows)
-
-    positions = np.full(shape + (2,), np.nan)
-    positions[ti, ai] = pos
-    valid = _dense(ti, ai, shape, True, False, bool)
+    order = _tick_major(ti, ai, agent_values.shape[0], tick_values, agent_values, source, rows)
+    tick_times = _tick_times(
+        ti, tick_values.shape[0], tick_values, tick_seconds, times, source, rows
+    )
     vocabulary = tuple(vocabulary)
-    dense_actions = _dense_actions(ti, ai, shape, actions, vocabulary, source, rows)
-    dense_levels = None
+    codes = _action_codes(actions, n, vocabulary, source, rows)
+    level = None
     if levels is not None:
-        lev = _as_column("levels", levels, n, source)
-        dense_levels = _dense(ti, ai, shape, lev, -1, np.int64)
+        level = _as_column("levels", levels, n, source).astype(np.int64)[order]
+    table = Rows(
+        ti[order].astype(np.int32), ai[order].astype(np.int32), pos[order], codes[order], level
+    )
     return Tracks(
         agent_values,
         tick_times,
-        positions,
-        valid,
-        dense_actions,
+        table,
         vocabulary,
-        levels=dense_levels,
         geometry=geometry,
         source=str(source),
         format=format,
@@ -289,9 +289,7 @@ def require_unique_rows(ticks, agent_ids, *, source: str = "", rows=None) -> Non
     rows = None if rows is None else np.asarray(rows)
     tick_values, ti = _distinct(_tick_column(ticks, source, rows))
     agent_values, ai = _distinct(_agent_column(agent_ids, len(ti), source, rows))
-    _check_duplicates(
-        ti, ai, tick_values.size, agent_values.size, tick_values, agent_values, source, rows
-    )
+    _tick_major(ti, ai, agent_values.size, tick_values, agent_values, source, rows)
 
 
 def require_increasing_ticks(

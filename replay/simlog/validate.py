@@ -34,41 +34,47 @@ MAX_COORDINATE = 1e7
 
 
 def check_structure(tracks: Tracks) -> None:
-    """Raise ``LogError`` if the arrays of ``tracks`` disagree in shape or order.
+    """Raise ``LogError`` if the rows of ``tracks`` disagree in shape or order.
 
     Guards the boundary between readers and the later stages, so a reader bug shows up
     as a message naming the file instead of an index error three stages later.
     """
     name = place(tracks.source or None)
-    n_ticks, n_agents = tracks.n_ticks, tracks.n_agents
-    expected = {
-        "positions": (n_ticks, n_agents, 2),
-        "valid": (n_ticks, n_agents),
-        "actions": (n_ticks, n_agents),
-    }
-    if tracks.levels is not None:
-        expected["levels"] = (n_ticks, n_agents)
+    rows, n = tracks.rows, tracks.n_rows
+    expected = {"tick": (n,), "agent": (n,), "xy": (n, 2), "action": (n,)}
+    if rows.level is not None:
+        expected["level"] = (n,)
     for attr, shape in expected.items():
-        found = np.shape(getattr(tracks, attr))
+        found = np.shape(getattr(rows, attr))
         if found != shape:
-            raise LogError(f"{name}: {attr} has shape {found}, expected {shape}")
-    if not np.isfinite(tracks.positions[tracks.valid]).all():
-        raise LogError(f"{name}: some valid agent-ticks have no finite position")
-    far = np.abs(np.where(tracks.valid[..., None], tracks.positions, 0.0)) > MAX_COORDINATE
+            raise LogError(f"{name}: rows.{attr} has shape {found}, expected {shape}")
+    if n and not (
+        0 <= rows.tick.min()
+        and rows.tick.max() < tracks.n_ticks
+        and 0 <= rows.agent.min()
+        and rows.agent.max() < tracks.n_agents
+    ):
+        raise LogError(f"{name}: row tick or agent indices outside the log's ticks and agents")
+    key = rows.tick.astype(np.int64) * max(tracks.n_agents, 1) + rows.agent
+    if n > 1 and not np.all(key[1:] > key[:-1]):
+        raise LogError(f"{name}: rows must be sorted by tick, then agent, one per pair")
+    if not np.isfinite(rows.xy).all():
+        raise LogError(f"{name}: some rows have no finite position")
+    far = np.abs(rows.xy) > MAX_COORDINATE
     if far.any():
-        t, a, _ = np.argwhere(far)[0]
+        i = int(np.argmax(far.any(axis=1)))
         raise LogError(
-            f"{name}: agent {tracks.agent_ids[a]} at tick {t} is at "
-            f"{tracks.positions[t, a].tolist()} m; expected coordinates within "
+            f"{name}: agent {tracks.agent_ids[rows.agent[i]]} at tick {rows.tick[i]} is at "
+            f"{rows.xy[i].tolist()} m; expected coordinates within "
             f"+-{MAX_COORDINATE:g} m (wrong units?)"
         )
-    if n_ticks > 1 and not np.all(np.diff(tracks.times) > 0):
+    if tracks.n_ticks > 1 and not np.all(np.diff(tracks.times) > 0):
         bad = int(np.argmin(np.diff(tracks.times) > 0)) + 1
         raise LogError(
             f"{name}: times must increase; tick {bad} is at "
             f"{tracks.times[bad]:g} s after {tracks.times[bad - 1]:g} s"
         )
-    codes = tracks.actions[tracks.valid]
+    codes = rows.action
     if codes.size and (codes.max() >= len(tracks.vocabulary) or codes.min() < -1):
         raise LogError(
             f"{name}: action codes run to {int(codes.max())} but the "
@@ -77,10 +83,10 @@ def check_structure(tracks: Tracks) -> None:
 
 
 def find_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> np.ndarray:
-    """Ticks at which an agent moved faster than ``max_speed`` since its previous tick.
+    """Rows at which an agent moved faster than ``max_speed`` since its previous tick.
 
-    Only consecutive ticks at which the agent is valid are compared: an agent that
-    leaves and comes back elsewhere (a gap in ``valid``) has not teleported.
+    Only consecutive ticks at which the agent is recorded are compared: an agent that
+    leaves and comes back elsewhere (a gap) has not teleported.
 
     Parameters
     ----------
@@ -91,17 +97,17 @@ def find_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> n
     Returns
     -------
     ndarray of int, shape (K, 2)
-        ``(tick index, agent index)`` of each arrival after a jump, tick-major order.
+        ``(row of the arrival, row before it)`` of each jump, in tick-major order.
     """
-    if tracks.n_ticks < 2:
-        return np.zeros((0, 2), dtype=np.intp)
-    step = np.linalg.norm(np.diff(tracks.positions, axis=0), axis=-1)  # (T-1, A)
-    dt = np.diff(tracks.times)[:, None]
-    both = tracks.valid[1:] & tracks.valid[:-1]
-    with np.errstate(invalid="ignore"):
-        fast = both & (step > max_speed * dt)
-    ticks, agents = np.nonzero(fast)
-    return np.stack([ticks + 1, agents], axis=-1)
+    order = tracks.by_agent
+    tick, agent = tracks.rows.tick[order], tracks.rows.agent[order]
+    after = (agent[1:] == agent[:-1]) & (tick[1:] == tick[:-1] + 1)
+    xy = tracks.rows.xy[order]
+    step = np.linalg.norm(xy[1:] - xy[:-1], axis=-1)
+    dt = tracks.times[tick[1:]] - tracks.times[tick[:-1]]
+    fast = np.flatnonzero(after & (step > max_speed * dt))
+    pairs = np.stack([order[fast + 1], order[fast]], axis=-1)
+    return pairs[np.argsort(pairs[:, 0], kind="stable")]
 
 
 def warn_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> int:
@@ -119,8 +125,10 @@ def warn_teleports(tracks: Tracks, *, max_speed: float = DEFAULT_MAX_SPEED) -> i
     if numbers.shape != tracks.times.shape:
         numbers = np.arange(tracks.n_ticks)
     listed = []
-    for tick, agent in jumps[:_MAX_LISTED]:
-        dist = np.linalg.norm(tracks.positions[tick, agent] - tracks.positions[tick - 1, agent])
+    rows = tracks.rows
+    for arrival, before in jumps[:_MAX_LISTED]:
+        tick, agent = rows.tick[arrival], rows.agent[arrival]
+        dist = np.linalg.norm(rows.xy[arrival] - rows.xy[before])
         dt = tracks.times[tick] - tracks.times[tick - 1]
         listed.append(
             f"agent {tracks.agent_ids[agent]} at tick {numbers[tick]} "

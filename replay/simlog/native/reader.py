@@ -28,7 +28,7 @@ from replay.errors import LogError, place
 from replay.simlog.native.header import CHUNK_LINES, MAGIC, _Header, _parse_header
 from replay.simlog.native.rows import _check_columns, _data_chunks, _locate, _Words
 from replay.simlog.rows import require_increasing_ticks
-from replay.simlog.tracks import Tracks
+from replay.simlog.tracks import Rows, Tracks
 from replay.simlog.validate import LogWarning
 
 NAME = "native"
@@ -210,57 +210,50 @@ def _tick_times(tv, tt, lines, first, name) -> np.ndarray:
     return times
 
 
-class _Arrays:
-    """The dense (T, A) arrays being filled by the second pass."""
+class _Columns:
+    """Row values gathered chunk by chunk by the second pass (memory: the rows)."""
 
     def __init__(self, scan: _Scan):
-        shape = (scan.tick_values.size, scan.agent_ids.size)
-        self.positions = np.full(shape + (2,), np.nan)
-        self.valid = np.zeros(shape, dtype=bool)
-        wanted = {
-            "action": "action" in scan.columns,
-            "level": "level" in scan.columns or scan.header.space == "network",
-            "node": scan.header.space == "network",
-        }
-        self.extra = {
-            key: np.full(shape, fill, dtype=dtype)
-            for key, fill, dtype, want in (
-                ("action", -1, np.int16, wanted["action"]),
-                ("level", -1, np.int64, wanted["level"]),
-                ("node", -1, np.int32, wanted["node"]),
-                ("to", -1, np.int32, wanted["node"]),
-                ("fraction", np.nan, np.float64, wanted["node"]),
+        self.keys = ["tick", "agent", "xy", "line"]
+        if "action" in scan.columns:
+            self.keys.append("action")
+        if "level" in scan.columns or scan.header.space == "network":
+            self.keys.append("level")
+        if scan.header.space == "network":
+            self.keys += ["node", "to", "fraction"]
+        self.parts: dict[str, list] = {key: [] for key in self.keys}
+
+    def add(self, ti, ai, numbers, located: dict, actions) -> None:
+        values = {"tick": ti, "agent": ai, "xy": located["xy"], "line": numbers, "action": actions}
+        for key in self.keys:
+            self.parts[key].append(np.asarray(values[key] if key in values else located[key]))
+
+    def rows(self, scan: _Scan, name: str) -> dict:
+        """Every column concatenated in (tick, agent) order, after checking no pair repeats.
+
+        Each column's chunks are freed as it is joined, and rows already in order (the
+        usual case: one tick after the other, agents sorted) are not copied again.
+        """
+        cols = {key: np.concatenate(self.parts.pop(key)) for key in list(self.parts)}
+        key = cols["tick"].astype(np.int64) * scan.agent_ids.size + cols["agent"]
+        if key.size < 2 or np.all(key[1:] > key[:-1]):
+            del cols["line"]
+            return cols
+        order = np.argsort(key, kind="stable")  # rows of a tick may come in any agent order
+        same = np.flatnonzero(key[order][1:] == key[order][:-1])
+        if same.size:
+            lines = cols["line"]
+            pairs = np.stack([order[same], order[same + 1]], axis=-1)
+            first, second = np.sort(pairs[np.argmin(lines[pairs].max(axis=1))])
+            raise LogError(
+                f"{place(name, int(lines[second]))}: agent {scan.agent_ids[cols['agent'][second]]}"
+                f" appears twice at tick {scan.tick_values[cols['tick'][second]]} (also at line "
+                f"{int(lines[first])}); expected one row per tick and agent"
             )
-            if want
-        }
-
-    def fill(self, ti, ai, located: dict, actions) -> None:
-        self.valid[ti, ai] = True
-        self.positions[ti, ai] = located["xy"]
-        for key, arr in self.extra.items():
-            arr[ti, ai] = actions if key == "action" else located[key]
-
-
-def _duplicate_row(ti, ai, valid, n_agents) -> int | None:
-    """Index of the first row repeating a (tick, agent) pair of this or an earlier chunk."""
-    key = ti.astype(np.int64) * n_agents + ai
-    order = np.argsort(key, kind="stable")
-    same = key[order][1:] == key[order][:-1]
-    rows = np.concatenate([np.flatnonzero(valid[ti, ai]), order[1:][same]])
-    return int(rows.min()) if rows.size else None
-
-
-def _first_line_of(path, scan, tick, agent, *, chunk) -> int:
-    """Line of the first row for (tick, agent): only to name it in a message."""
-    with open(path, encoding="utf-8-sig", newline="") as fh:
-        _parse_header(fh, path.name)
-        for data, numbers in _data_chunks(
-            fh, scan.header, scan.columns, scan.column_line + 1, chunk=chunk, name=path.name
-        ):
-            hit = (data["tick"] == tick) & (data["agent"] == agent)
-            if hit.any():
-                return int(numbers[np.argmax(hit)])
-    return -1
+        del cols["line"], key
+        for name_ in list(cols):
+            cols[name_] = cols[name_][order]
+        return cols
 
 
 def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
@@ -268,7 +261,7 @@ def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
     name, header = path.name, scan.header
     vocab = _Words(header.actions)
     nodes = _Words(header.network.node_ids if header.network is not None else ())
-    ids, ticks, arrays = _Ids(scan.agent_ids, name), _Ticks(name), _Arrays(scan)
+    ids, ticks, columns = _Ids(scan.agent_ids, name), _Ticks(name), _Columns(scan)
     with open(path, encoding="utf-8-sig", newline="") as fh, warnings.catch_warnings():
         warnings.simplefilter("ignore", LogWarning)  # the first pass has said it already
         _parse_header(fh, name)
@@ -282,8 +275,8 @@ def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
                     break
             tick = np.asarray(data["tick"])
             starts, counts = ticks.runs(tick, numbers)
-            ti = np.repeat(np.searchsorted(scan.tick_values, tick[starts]), counts)
-            ai = ids.encode(np.asarray(data["agent"]), numbers)
+            ti = np.repeat(np.searchsorted(scan.tick_values, tick[starts]), counts).astype(np.int32)
+            ai = ids.encode(np.asarray(data["agent"]), numbers).astype(np.int32)
             located = _locate(data, numbers, header, nodes, name)
             if "level" in scan.columns:
                 located["level"] = data["level"]
@@ -292,31 +285,23 @@ def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
                 if "action" in scan.columns
                 else None
             )
-            dup = _duplicate_row(ti, ai, arrays.valid, scan.agent_ids.size)
-            if dup is not None:
-                also = _first_line_of(path, scan, tick[dup], data["agent"][dup], chunk=chunk)
-                raise LogError(
-                    f"{place(name, int(numbers[dup]))}: agent {data['agent'][dup]} "
-                    f"appears twice at tick {tick[dup]} (also at line {also}); "
-                    "expected one row per tick and agent"
-                )
-            arrays.fill(ti, ai, located, actions)
-    return _tracks(scan, arrays, vocab, source=str(path))
+            columns.add(ti, ai, numbers, located, actions)
+    return _tracks(scan, columns.rows(scan, name), vocab, source=str(path))
 
 
-def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Tracks:
-    header, extra = scan.header, arrays.extra
+def _tracks(scan: _Scan, cols: dict, vocab: _Words, *, source: str) -> Tracks:
+    header = scan.header
     metadata = {
         "ticks": scan.tick_values,
         "space": header.space,
         "version": header.version,
         "header": header.extra,
     }
-    if header.space == "network":
-        metadata["network_place"] = {key: extra.pop(key) for key in ("node", "to", "fraction")}
-    shape = arrays.valid.shape
-    if "action" in extra:
-        words, actions = vocab.words, extra.pop("action")
+    if header.space == "network":  # per row, like the rows themselves
+        metadata["network_place"] = {key: cols[key] for key in ("node", "to", "fraction")}
+    n = cols["tick"].shape[0]
+    if "action" in cols:
+        words, actions = vocab.words, cols["action"]
         if not vocab.declared:
             # Codes follow first appearance; sorted words make the vocabulary independent
             # of the order of rows.
@@ -326,15 +311,20 @@ def _tracks(scan: _Scan, arrays: _Arrays, vocab: _Words, *, source: str) -> Trac
             actions = remap[actions]
             words = tuple(words[i] for i in order)
     else:
-        words, actions = (), np.full(shape, -1, dtype=np.int16)
+        words, actions = (), np.full(n, -1, dtype=np.int16)
+    level = cols["level"].astype(np.int64) if "level" in cols else None
+    rows = Rows(
+        cols["tick"].astype(np.int32, copy=False),
+        cols["agent"].astype(np.int32, copy=False),
+        cols["xy"],
+        np.asarray(actions, dtype=np.int16),
+        level,
+    )
     return Tracks(
         scan.agent_ids,
         scan.times,
-        arrays.positions,
-        arrays.valid,
-        actions,
+        rows,
         words,
-        levels=extra.pop("level", None),
         geometry=header.geometry(),
         source=source,
         format=NAME,

@@ -39,7 +39,7 @@ def _tick_numbers(tracks: Tracks) -> tuple[np.ndarray, float | None]:
 
 def _grid_cells(tracks: Tracks, grid: Grid):
     """(cols, rows) of every valid position if all sit on cell centres, else None."""
-    pos = tracks.positions[tracks.valid]
+    pos = tracks.rows.xy
     cells = np.floor((pos - np.asarray(grid.origin)) / grid.cell_size).astype(np.int64)
     inside = ((cells >= 0) & (cells < np.asarray(grid.shape))).all()
     if inside and np.array_equal(grid.cell_centres(cells[:, 0], cells[:, 1]), pos):
@@ -53,7 +53,7 @@ def _space(tracks: Tracks) -> tuple[str, object]:
     if (
         geometry.network is not None
         and isinstance(place_, dict)
-        and np.shape(place_.get("node")) == tracks.valid.shape
+        and np.shape(place_.get("node")) == (tracks.n_rows,)
     ):
         return "network", place_
     if geometry.grid is not None:
@@ -123,9 +123,9 @@ def _header_lines(tracks: Tracks, space: str, step: float | None) -> list[str]:
     return out
 
 
-def _columns(tracks: Tracks, space: str, where, ticks, step) -> dict[str, list]:
-    """Text of every column for the rows at ``where`` (tick index, agent index)."""
-    ti, ai = where
+def _columns(tracks: Tracks, rows: slice, ticks, step) -> dict[str, list]:
+    """Text of the tick, agent (and time) columns of the ``rows``."""
+    ti, ai = tracks.rows.tick[rows], tracks.rows.agent[rows]
     cols = {"tick": ticks[ti].tolist(), "agent": tracks.agent_ids[ai].tolist()}
     if step is None:
         cols["time"] = list(map(repr, tracks.times[ti].tolist()))
@@ -134,32 +134,31 @@ def _columns(tracks: Tracks, space: str, where, ticks, step) -> dict[str, list]:
 
 def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK_LINES):
     """Yield lists of row lines, the column line first."""
-    ti_all, ai_all = np.nonzero(tracks.valid)  # tick-major, as the reader expects
     names = None
     words = np.asarray(tracks.vocabulary + ("",), dtype=object)
-    cells = located if space == "grid" else None
-    for start in range(0, max(ti_all.size, 1), chunk):
-        ti, ai = ti_all[start : start + chunk], ai_all[start : start + chunk]
-        cols = _columns(tracks, space, (ti, ai), ticks, step)
+    table = tracks.rows  # tick-major, as the reader expects
+    for start in range(0, max(tracks.n_rows, 1), chunk):
+        part = slice(start, start + chunk)
+        cols = _columns(tracks, part, ticks, step)
         if space == "grid":
-            cols["col"] = cells[start : start + chunk, 0].tolist()
-            cols["row"] = cells[start : start + chunk, 1].tolist()
+            cols["col"] = located[part, 0].tolist()
+            cols["row"] = located[part, 1].tolist()
         elif space == "network":
             ids = np.asarray(tracks.geometry.network.node_ids + ("",), dtype=object)
-            to = located["to"][ti, ai]
-            frac = located["fraction"][ti, ai]
-            cols["node"] = ids[located["node"][ti, ai]].tolist()
+            to = located["to"][part]
+            frac = located["fraction"][part]
+            cols["node"] = ids[located["node"][part]].tolist()
             cols["to"] = ids[to].tolist()
             cols["fraction"] = [
                 "" if t < 0 else repr(f) for t, f in zip(to.tolist(), frac.tolist(), strict=True)
             ]
         else:
-            cols["x"] = list(map(repr, tracks.positions[ti, ai, 0].tolist()))
-            cols["y"] = list(map(repr, tracks.positions[ti, ai, 1].tolist()))
-        if tracks.levels is not None and space != "network":
-            cols["level"] = tracks.levels[ti, ai].tolist()
+            cols["x"] = list(map(repr, table.xy[part, 0].tolist()))
+            cols["y"] = list(map(repr, table.xy[part, 1].tolist()))
+        if table.level is not None and space != "network":
+            cols["level"] = table.level[part].tolist()
         if tracks.vocabulary:
-            cols["action"] = words[tracks.actions[ti, ai]].tolist()
+            cols["action"] = words[table.action[part]].tolist()
         if names is None:
             names = list(cols)
             yield [",".join(names) + "\n"]
@@ -187,8 +186,8 @@ def write_native(path, tracks: Tracks) -> Path:
         The written file.
     """
     path = Path(path)
-    if tracks.vocabulary and (tracks.actions[tracks.valid] < 0).any():
-        raise LogError(f"cannot write {path.name}: some valid agent-ticks have no action")
+    if tracks.vocabulary and (tracks.rows.action < 0).any():
+        raise LogError(f"cannot write {path.name}: some rows have no action")
     space, located = _space(tracks)
     ticks, step = _tick_numbers(tracks)
     head = _header_lines(tracks, space, step)

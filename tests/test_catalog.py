@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 from conftest import ROOT, require_mocap
 
-from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog, retarget
+from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog
 from replay.errors import SceneError
 from replay.motion import kinematics, quat
 from replay.motion.bvh import read_bvh
+from replay.motion.clips import retarget
 
 CMU = ROOT / "assets" / "cmu_catalog.toml"
 DEFAULT = ROOT / "assets" / "catalog.toml"

@@ -18,11 +18,11 @@ from conftest import require_mocap
 
 from replay.motion import quat
 from replay.motion.bvh import has_tpose_frame, read_bvh
+from replay.motion.clips import resample
 from replay.motion.kinematics import (
     UNIT_SCALES,
     forward_kinematics,
     heading,
-    resample,
     rest_forward,
     rest_height,
 )

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from replay.errors import MotionError
 from replay.motion import joins, kinematics, quat
 from replay.motion.bvh import has_tpose_frame
+from replay.motion.clips import resample
 from replay.motion.skeleton import Clip
 
 
@@ -71,7 +72,7 @@ def test_join_three_clips_left_fold_and_other_fps():
     c = walker(25, fps=30.0, speed=2.0)
     out, seams = joins.join_seams(a, b, c, transition=0.2)
     assert out.fps == 30.0
-    b_frames = kinematics.resample(b, 30.0).frames  # 15
+    b_frames = resample(b, 30.0).frames  # 15
     assert [s.frame for s in seams] == [34, 34 + b_frames - 6]
     assert out.frames == 40 + b_frames + 25 - 12
     for seam in seams:
@@ -184,11 +185,11 @@ def test_other_real_joins_are_continuous(names):
 
 
 def test_join_of_clip_at_other_fps_real():
-    jump60 = kinematics.resample(cmu(JUMP)[1:], 60.0)
+    jump60 = resample(cmu(JUMP)[1:], 60.0)
     walk = cmu(WALK)
     out, (seam,) = joins.join_seams(walk, jump60)
     assert out.fps == walk.fps
-    up = kinematics.resample(jump60, walk.fps)
+    up = resample(jump60, walk.fps)
     assert out.frames == walk.frames - 1 + up.frames - seam.transition_frames
     m = joins.measure_join(
         out, seam.frame, transition_frames=seam.transition_frames, sources=[walk, up]

@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from replay.errors import MotionError
 from replay.motion import kinematics, quat
+from replay.motion.clips import resample, trim
 from replay.motion.skeleton import Clip, Skeleton
 
 
@@ -75,9 +76,9 @@ def test_fk_rejects_mismatched_shapes():
 # ---------------------------------------------------------------- resample, trim, loop
 def test_resample_up_then_down_is_identity():
     clip = walker(40, fps=30.0)
-    up = kinematics.resample(clip, 120.0)
+    up = resample(clip, 120.0)
     assert up.frames == 157 and up.fps == 120.0
-    back = kinematics.resample(up, 30.0)
+    back = resample(up, 30.0)
     assert back.frames == clip.frames
     assert np.all(quat.angle_between(back.rotations, clip.rotations) < 1e-9)
     assert np.allclose(back.positions, clip.positions)
@@ -90,7 +91,7 @@ def test_resample_of_constant_spin_is_exact():
     rot = np.stack([kinematics.yaw_rotation(rate * t), quat.identity(f)], axis=1)
     pos = np.broadcast_to(skel.offsets, (f, 2, 3)).copy()
     pos[:, 0, 0] = 3.0 * t
-    out = kinematics.resample(Clip(skel, rot, pos, 10.0), 25.0)
+    out = resample(Clip(skel, rot, pos, 10.0), 25.0)
     t2 = np.arange(out.frames) / 25.0
     assert out.frames == 26
     assert np.all(
@@ -101,21 +102,21 @@ def test_resample_of_constant_spin_is_exact():
 
 def test_resample_rejects_bad_fps():
     with pytest.raises(MotionError, match="fps must be a positive number, got -5"):
-        kinematics.resample(walker(5), -5)
+        resample(walker(5), -5)
 
 
 def test_trim_keeps_frames_in_range():
     clip = walker(31, fps=10.0)
-    out = kinematics.trim(clip, 0.5, 1.5)
+    out = trim(clip, 0.5, 1.5)
     assert out.frames == 11
     assert np.array_equal(out.positions, clip.positions[5:16])
-    assert kinematics.trim(clip, 2.0).frames == 11
+    assert trim(clip, 2.0).frames == 11
     with pytest.raises(
         MotionError,
         match=r"trim: need 0 <= start <= end <= 3 s .* got "
         r"start 1 s, end 4 s",
     ):
-        kinematics.trim(clip, 1.0, 4.0)
+        trim(clip, 1.0, 4.0)
 
 
 # ---------------------------------------------------------------- heading and height

@@ -21,6 +21,7 @@ import numpy as np
 from replay.errors import MotionError, ReplayError, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
+from replay.motion.clips import resample
 from replay.motion.skeleton import Clip
 
 _TPOSE_NOTE = (
@@ -243,7 +244,7 @@ def _join(args) -> int:
             continue
         lines.append(where + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
-        joined = kinematics.resample(joined, args.fps)
+        joined = resample(joined, args.fps)
     write_bvh(args.output, joined)
     _wrote(args.output, joined)
     print("\n".join(lines))
@@ -280,7 +281,7 @@ def _resample(args) -> int:
     _check_output(args)
     clip = read_bvh(args.file)
     if has_tpose_frame(clip):
-        out = kinematics.resample(clip[1:], args.fps)
+        out = resample(clip[1:], args.fps)
         if not args.drop_tpose:  # keep the file CMU-shaped for tools that skip frame 0
             out = Clip(
                 out.skeleton,
@@ -289,7 +290,7 @@ def _resample(args) -> int:
                 out.fps,
             )
     else:
-        out = kinematics.resample(clip, args.fps)
+        out = resample(clip, args.fps)
     write_bvh(args.output, out)
     _wrote(args.output, out)
     return 0

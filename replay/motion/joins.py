@@ -19,15 +19,8 @@ import numpy as np
 from replay.errors import MotionError
 from replay.motion import quat
 from replay.motion.bvh import has_tpose_frame
-from replay.motion.kinematics import (
-    _positive,
-    angular_velocity,
-    heading,
-    resample,
-    rest_forward,
-    trim,
-    yaw_rotation,
-)
+from replay.motion.clips import _positive, resample, trim
+from replay.motion.kinematics import angular_velocity, heading, rest_forward, yaw_rotation
 from replay.motion.skeleton import POSITION_CHANNELS, Clip, Skeleton
 
 # Default cross-fade between joined clips, seconds: long enough for walking -> standing

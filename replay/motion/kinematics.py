@@ -1,9 +1,11 @@
-"""Clip operations: forward kinematics, heading and height, units, resampling, trimming.
+"""Kinematics: forward kinematics, the rest pose, heading and yaw, height and units,
+angular velocity.
 
 Pure functions over :class:`~replay.motion.skeleton.Clip` and plain arrays, vectorised over
 frames, joints and any leading batch dimensions (no Python loop over frames or joints;
-forward kinematics loops over skeleton depth levels only). Joining, looping, blending
-and join metrics build on these in :mod:`replay.motion.joins`.
+forward kinematics loops over skeleton depth levels only). Clip operations build on
+these in :mod:`replay.motion.clips`, joins in :mod:`replay.motion.joins` and seam
+metrics in :mod:`replay.motion.seams`.
 
 Conventions: quaternions w-x-y-z ``(..., 4)``; world frame Y up, the ground plane is X-Z;
 the heading (facing) of a pose is the yaw of the root's forward axis projected on X-Z,
@@ -14,7 +16,6 @@ the clip's own units (CMU: about 0.0564 m a unit) unless a name says ``_m``.
 from __future__ import annotations
 
 import re
-from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
@@ -159,51 +160,6 @@ def detect_units(height) -> tuple[str, float] | None:
         if height > 0 and HUMAN_HEIGHT_M[0] <= height * s <= HUMAN_HEIGHT_M[1]
     ]
     return min(fits)[1:] if fits else None
-
-
-# ------------------------------------------------------------------ resample, trim
-def resample(clip: Clip, fps: float) -> Clip:
-    """The clip sampled at ``fps``: slerp for rotations, linear for translations.
-
-    Frames are taken at ``k / fps`` from 0 up to the clip's duration (the last source
-    frame is kept only if it falls on the new grid).
-    """
-    fps = _positive(fps, "fps")
-    if clip.frames < 2 or fps == clip.fps:
-        return replace(clip, fps=fps)
-    n = int(np.floor(clip.duration * fps + 1e-6)) + 1
-    u = np.arange(n) * (clip.fps / fps)
-    i0 = np.minimum(np.floor(u + 1e-9).astype(np.int64), clip.frames - 1)
-    i1 = np.minimum(i0 + 1, clip.frames - 1)
-    t = np.clip(u - i0, 0.0, 1.0)
-    rot = quat.slerp(clip.rotations[i0], clip.rotations[i1], t[:, None])
-    pos = clip.positions[i0] + t[:, None, None] * (clip.positions[i1] - clip.positions[i0])
-    return Clip(clip.skeleton, rot, pos, fps)
-
-
-def trim(clip: Clip, start_s: float = 0.0, end_s: float | None = None) -> Clip:
-    """Frames whose times lie in ``[start_s, end_s]`` seconds (``end_s=None``: to the end)."""
-    end_s = clip.duration if end_s is None else float(end_s)
-    tol = 1e-6
-    if not (-tol <= start_s <= end_s <= clip.duration + tol):
-        raise MotionError(
-            f"trim: need 0 <= start <= end <= {clip.duration:.4g} s (the "
-            f"clip's duration), got start {start_s:.4g} s, end {end_s:.4g} s"
-        )
-    i0 = int(np.ceil(start_s * clip.fps - tol))
-    i1 = int(np.floor(end_s * clip.fps + tol))
-    return clip[i0 : i1 + 1]
-
-
-# ------------------------------------------------------------------------ validation
-def _positive(value, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise MotionError(f"{what} must be a positive number, got {value!r}") from err
-    if not (np.isfinite(v) and v > 0):
-        raise MotionError(f"{what} must be a positive number, got {value!r}")
-    return v
 
 
 # ------------------------------------------------------------------ angular velocity

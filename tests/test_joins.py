@@ -11,6 +11,7 @@ from replay.errors import MotionError
 from replay.motion import joins, kinematics, quat
 from replay.motion.bvh import has_tpose_frame
 from replay.motion.clips import resample
+from replay.motion.seams import measure_join
 from replay.motion.skeleton import Clip
 
 
@@ -76,7 +77,7 @@ def test_join_three_clips_left_fold_and_other_fps():
     assert [s.frame for s in seams] == [34, 34 + b_frames - 6]
     assert out.frames == 40 + b_frames + 25 - 12
     for seam in seams:
-        m = joins.measure_join(out, seam.frame, transition_frames=seam.transition_frames)
+        m = measure_join(out, seam.frame, transition_frames=seam.transition_frames)
         assert m.facing_step_seam_deg < 1e-6 and m.root_step_seam < 0.07
 
 
@@ -127,7 +128,7 @@ def walk_jump(transition=joins.DEFAULT_TRANSITION):
     return (
         out,
         seam,
-        joins.measure_join(
+        measure_join(
             out,
             seam.frame,
             sources=(cmu(WALK), cmu(JUMP)),
@@ -160,18 +161,11 @@ def test_walk_jump_facing_and_joint_velocity_continuous():
     assert m.angvel_step_seam <= m.angvel_step_inside_max
 
 
-def test_walk_jump_hard_cut_is_caught_by_the_metrics():
-    # The metrics can fail: a hard cut stops a 1.2 m/s walk dead.
-    _, _, m = walk_jump(0.0)
-    assert m.speed_change_ratio > 0.5
-    assert m.angvel_step_seam > m.angvel_step_inside_max
-
-
 @pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2), (JUMP, WALK)])
 def test_other_real_joins_are_continuous(names):
     out, seams = joins.join_seams(*[cmu(n) for n in names])
     for seam, pair in zip(seams, itertools.pairwise(names), strict=True):
-        m = joins.measure_join(
+        m = measure_join(
             out,
             seam.frame,
             transition_frames=seam.transition_frames,
@@ -191,20 +185,8 @@ def test_join_of_clip_at_other_fps_real():
     assert out.fps == walk.fps
     up = resample(jump60, walk.fps)
     assert out.frames == walk.frames - 1 + up.frames - seam.transition_frames
-    m = joins.measure_join(
-        out, seam.frame, transition_frames=seam.transition_frames, sources=[walk, up]
-    )
+    m = measure_join(out, seam.frame, transition_frames=seam.transition_frames, sources=[walk, up])
     assert m.facing_step_seam_deg < 2.0 and m.root_step_seam <= m.root_step_inside_max
-
-
-def test_measure_join_needs_frames_either_side():
-    clip = walker(20)
-    with pytest.raises(
-        MotionError,
-        match=r"seam frame 19 with a 0-frame transition does not "
-        r"leave 1 frames either side inside a 20-frame clip",
-    ):
-        joins.measure_join(clip, 19)
 
 
 # ------------------------------------------------------------------------------ blend

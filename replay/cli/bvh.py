@@ -22,6 +22,7 @@ from replay.errors import MotionError, ReplayError, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
 from replay.motion.clips import resample
+from replay.motion.seams import JoinMetrics, measure_join
 from replay.motion.skeleton import Clip
 
 _TPOSE_NOTE = (
@@ -236,7 +237,7 @@ def _join(args) -> int:
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
         where = f"  {label} from {seam.frame / joined.fps:.3f} s: "
         try:
-            m = joins.measure_join(
+            m = measure_join(
                 joined, seam.frame, transition_frames=seam.transition_frames, sources=pair
             )
         except MotionError as err:  # too few frames around the seam to measure: still join
@@ -251,7 +252,7 @@ def _join(args) -> int:
     return 0
 
 
-def describe_metrics(m: joins.JoinMetrics, *, fps: float) -> str:
+def describe_metrics(m: JoinMetrics, *, fps: float) -> str:
     """One line of seam figures next to the same figures inside the source clips."""
     return (
         f"fade {m.transition_frames / fps:.3f} s; root step {m.root_step_seam:.3g} "

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from replay.errors import ReplayError
-from replay.motion import joins
+from replay.motion import joins, seams
 from replay.motion.bvh import read_bvh, write_bvh
 
 WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"
@@ -29,7 +29,7 @@ def mocap_dir() -> Path:
     return Path(os.environ.get("REPLAY_MOCAP_DIR", default))
 
 
-def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> joins.JoinMetrics:
+def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> seams.JoinMetrics:
     folder = mocap_dir()
     missing = [name for name in (WALK, JUMP) if not (folder / name).is_file()]
     if missing:
@@ -40,7 +40,7 @@ def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> joins.
         )
     walk, jump = read_bvh(folder / WALK), read_bvh(folder / JUMP)
     joined, (seam,) = joins.join_seams(walk, jump, transition=transition, labels=[WALK, JUMP])
-    metrics = joins.measure_join(
+    metrics = seams.measure_join(
         joined, seam.frame, transition_frames=seam.transition_frames, sources=(walk, jump)
     )
     outdir.mkdir(parents=True, exist_ok=True)
@@ -54,7 +54,7 @@ def run(outdir: Path, *, transition: float = joins.DEFAULT_TRANSITION) -> joins.
     return metrics
 
 
-def table(m: joins.JoinMetrics) -> str:
+def table(m: seams.JoinMetrics) -> str:
     """The seam's figures, the same inside the source clips, and the goal."""
     rows = [
         ("root step (units/frame)", m.root_step_seam, m.root_step_inside_max, "<= inside max"),

@@ -44,12 +44,8 @@ import shapely
 from shapely import affinity
 
 from replay.errors import LogError, place
-from replay.simlog.rows import (
-    read_table,
-    require_increasing_ticks,
-    require_unique_rows,
-    tracks_from_rows,
-)
+from replay.simlog.rows import require_increasing_ticks, require_unique_rows, tracks_from_rows
+from replay.simlog.table import read_table
 from replay.simlog.tracks import Geometry, Tracks
 
 NAME = "jpscore"

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from replay.errors import LogError, place
-from replay.simlog.rows import read_table, tracks_from_rows
+from replay.simlog.rows import tracks_from_rows
+from replay.simlog.table import read_table
 from replay.simlog.tracks import Tracks
 
 NAME = "pedpy"

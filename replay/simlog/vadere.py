@@ -30,7 +30,8 @@ import numpy as np
 import shapely
 
 from replay.errors import LogError, place
-from replay.simlog.rows import read_table, tracks_from_rows
+from replay.simlog.rows import tracks_from_rows
+from replay.simlog.table import read_table
 from replay.simlog.tracks import Geometry, Tracks
 
 NAME = "vadere"

@@ -20,12 +20,21 @@ import numpy as np
 
 from replay.animation.schedule import Animation, animate
 from replay.errors import SceneError
-from replay.motion import kinematics, quat
+from replay.motion import kinematics
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
 from replay.render.building import building_from_geometry, load_building
-from replay.render.renderer import Camera, Renderer, look_at, overview, top_down
+from replay.render.camera import (
+    AGENT_KINDS,
+    STATIC_KINDS,
+    Camera,
+    Subject,
+    head_joint,
+    scene_bounds,
+    view,
+)
+from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
-from replay.scene import CameraOptions, Scene, load_scene_catalog, load_tracks
+from replay.scene import Scene, load_scene_catalog, load_tracks
 from replay.simlog import Tracks
 
 CHUNK = 16  # frames of poses evaluated together
@@ -61,7 +70,19 @@ class SceneRenderer:
         self._shirt = np.isin(
             np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
         )
-        self.bounds = _bounds(self.building, anim)
+        self.bounds = scene_bounds(
+            None if self.building is None else self.building.bounds,
+            anim.plane[anim.valid],
+            anim.height[anim.valid],
+        )
+        opt = self.camera_options
+        self._subject = None  # the agent a follow / first-person camera rides with
+        if opt.kind in AGENT_KINDS:
+            self._subject = (
+                _agent_index(anim, opt.agent),
+                head_joint(self.catalog.skeleton),
+                kinematics.rest_forward(self.catalog.skeleton),
+            )
         self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
         self._chunk = None
         self._static_camera = None
@@ -192,16 +213,29 @@ class SceneRenderer:
         return colors.reshape(-1, 3)
 
     def _camera(self, index: int) -> Camera:
-        static = self.camera_options.kind in ("overview", "top_down", "fixed")
+        opt = self.camera_options
+        static = opt.kind in STATIC_KINDS
         if static and self._static_camera is not None:
             return self._static_camera  # fitting the overview is a 30-step search
-        camera = _camera(
-            self.camera_options,
-            self.animation,
-            self.bounds,
-            index,
-            self.options.width / self.options.height,
-            self._pose,
+        subject = None
+        if self._subject is not None:
+            agent, head, forward = self._subject
+            grot, gpos, _ = self._pose(index)
+            subject = Subject(
+                grot[agent], gpos[agent], float(self.animation.heading[index, agent]), head, forward
+            )
+        camera = view(
+            opt.kind,
+            bounds=self.bounds,
+            aspect=self.options.width / self.options.height,
+            yfov_deg=opt.yfov,
+            time_s=float(self.animation.times[index]),
+            eye=opt.eye,
+            target=opt.target,
+            orbit_seconds=opt.orbit_seconds,
+            distance=opt.distance,
+            height=opt.height,
+            subject=subject,
         )
         self._static_camera = camera if static else None
         return camera
@@ -230,18 +264,6 @@ def _building(scene: Scene, tracks):
     return None  # the renderer draws no building; agents stand in the void
 
 
-def _bounds(building, anim: Animation) -> np.ndarray:
-    """World box (2, 3) to frame: the building, else where the agents go."""
-    if building is not None:
-        return np.asarray(building.bounds, dtype=np.float64)
-    p = anim.plane[anim.valid]
-    if p.size == 0:
-        return np.array([[-5.0, 0.0, -5.0], [5.0, 2.0, 5.0]])
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    floor = anim.height[anim.valid]
-    return np.array([[lo[0], floor.min(), -hi[1]], [hi[0], floor.max() + 2.0, -lo[1]]])
-
-
 def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
     """(A, 3) RGB in 0..1: a distinct hue per agent id, or by action, or by speed."""
     a = anim.agent_ids.shape[0]
@@ -263,81 +285,16 @@ def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
     return np.array([ACTION_PALETTE.get(n, grey) for n in names]).reshape(a, 3)
 
 
-def _camera(opt: CameraOptions, anim: Animation, bounds, index, aspect, pose) -> Camera:
-    yfov = np.radians(opt.yfov)
-    if opt.kind == "overview":
-        return _fitted_overview(bounds, aspect, yfov)
-    if opt.kind == "top_down":
-        return top_down(bounds, aspect=aspect)
-    if opt.kind == "fixed":
-        return Camera.looking_at(opt.eye, opt.target, yfov=yfov)
-    if opt.kind == "orbit":
-        centre = bounds.mean(axis=0)
-        radius = max(np.linalg.norm(bounds[1] - bounds[0]) * 0.75, 1.0)
-        angle = 2 * np.pi * anim.times[index] / opt.orbit_seconds
-        eye = centre + [radius * np.sin(angle), radius * 0.6, radius * np.cos(angle)]
-        return Camera.looking_at(eye, centre, yfov=yfov)
-    agent = _agent_index(anim, opt.agent)
-    grot, gpos, _ = pose(index)
-    yaw = anim.heading[index, agent]
-    forward = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
-    if opt.kind == "follow":
-        target = gpos[agent, 0] + [0.0, 0.3, 0.0]
-        eye = target - forward * opt.distance + [0.0, opt.height, 0.0]
-        return Camera(look_at(eye, target), yfov=yfov)
-    head = gpos[agent, _head(anim)]
-    gaze = quat.apply(grot[agent, 0], kinematics.rest_forward(anim.catalog.skeleton))
-    gaze[1] = 0.0
-    gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
-    return Camera(
-        look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]), yfov=yfov, znear=0.05
-    )
-
-
-def _fitted_overview(
-    bounds,
-    aspect: float,
-    yfov: float,
-    *,
-    elevation: float = 0.95,
-    azimuth: float = 0.3,
-    margin: float = 0.95,
-) -> Camera:
-    """``render.overview``'s view direction, moved in until the box's corners touch the
-    image border: the bounding sphere it starts from leaves a building small in frame."""
-    wide = overview(bounds, aspect=aspect, yfov=yfov, elevation=elevation, azimuth=azimuth)
-    lo, hi = bounds
-    centre = (lo + hi) / 2
-    corners = np.array(
-        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    )
-    direction = wide.pose[:3, 3] - centre
-    far = np.linalg.norm(direction)
-    direction /= far
-    tan_y = np.tan(yfov / 2)
-
-    def fits(distance: float) -> bool:
-        pose = look_at(centre + distance * direction, centre)
-        local = (corners - pose[:3, 3]) @ pose[:3, :3]  # camera frame, looking along -z
-        depth = -local[:, 2]
-        if np.any(depth <= 0.05):
-            return False
-        return bool(
-            np.all(np.abs(local[:, 0] / depth) <= margin * tan_y * aspect)
-            and np.all(np.abs(local[:, 1] / depth) <= margin * tan_y)
-        )
-
-    near = 0.0
-    for _ in range(30):  # bisection between a distance that fits and one that does not
-        mid = (near + far) / 2
-        near, far = (near, mid) if fits(mid) else (mid, far)
-    eye = centre + far * direction
-    radius = np.linalg.norm(hi - lo) / 2
-    return Camera(
-        look_at(eye, centre),
-        yfov=yfov,
-        znear=max(far - radius, 0.05) * 0.5,
-        zfar=(far + radius) * 2,
+def with_overrides(scene: Scene, **values) -> Scene:
+    """The scene with render/camera settings replaced where a value is not None."""
+    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
+    camera = {
+        k: v
+        for k, v in values.items()
+        if v is not None and hasattr(scene.camera, k) and k not in render
+    }
+    return replace(
+        scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )
 
 
@@ -350,25 +307,3 @@ def _agent_index(anim: Animation, agent_id) -> int:
             f"{' ...' if len(anim.agent_ids) > 10 else ''}"
         )
     return int(hits[0])
-
-
-def _head(anim: Animation) -> int:
-    names = anim.catalog.skeleton.names
-    return (
-        names.index("Head")
-        if "Head" in names
-        else int(np.argmax(kinematics.rest_positions(anim.catalog.skeleton)[: len(names), 1]))
-    )
-
-
-def with_overrides(scene: Scene, **values) -> Scene:
-    """The scene with render/camera settings replaced where a value is not None."""
-    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {
-        k: v
-        for k, v in values.items()
-        if v is not None and hasattr(scene.camera, k) and k not in render
-    }
-    return replace(
-        scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
-    )

@@ -17,6 +17,7 @@ import numpy as np
 from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import SceneError
+from replay.render.camera import CAMERA_KINDS
 from replay.simlog import SpeedThresholds, Tracks, read_log
 
 SCENE_VERSION = 1
@@ -36,7 +37,7 @@ _KEYS = {
     "render",
     "camera",
 }
-CAMERAS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
+
 COLORS = ("id", "action", "speed")
 
 
@@ -132,8 +133,8 @@ class CameraOptions:
             isinstance(self.agent, bool) or not isinstance(self.agent, int)
         ):
             raise ValueError(f"agent must be an agent id (a whole number), got {self.agent!r}")
-        if self.kind not in CAMERAS:
-            raise ValueError(f"kind must be one of {', '.join(CAMERAS)}, got {self.kind!r}")
+        if self.kind not in CAMERA_KINDS:
+            raise ValueError(f"kind must be one of {', '.join(CAMERA_KINDS)}, got {self.kind!r}")
         if self.kind == "fixed" and (self.eye is None or self.target is None):
             raise ValueError("a fixed camera needs eye = [x, y, z] and target = [x, y, z]")
         if self.kind in ("follow", "first_person") and self.agent is None:

@@ -5,21 +5,12 @@ import os
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from test_camera import project
 
 from replay.errors import RenderError
 from replay.render import glcompat
-from replay.render.renderer import (
-    Camera,
-    Lighting,
-    Renderer,
-    downsample,
-    look_at,
-    overview,
-    top_down,
-    vertex_normals,
-)
+from replay.render.camera import Camera, top_down
+from replay.render.renderer import Lighting, Renderer, downsample, vertex_normals
 
 W, H = 160, 90
 RED, BLUE = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
@@ -62,17 +53,6 @@ COLORS = np.repeat([RED, BLUE], NV, axis=0)
 def placed(*positions) -> np.ndarray:
     """(2 * NV, 3) vertices of the two capsules standing at the given (x, z)."""
     return np.concatenate([CAP.vertices + (x, 0, z) for x, z in positions])
-
-
-def project(camera: Camera, points, width=W, height=H) -> np.ndarray:
-    """(N, 2) pixel (column, row) of world points, for either projection."""
-    p = (np.linalg.inv(camera.pose) @ np.c_[points, np.ones(len(points))].T).T[:, :3]
-    if camera.orthographic:
-        ndc = p[:, :2] / (camera.xmag, camera.ymag)
-    else:
-        t = np.tan(camera.yfov / 2)
-        ndc = p[:, :2] / (-p[:, 2:3] * t) / (width / height, 1)
-    return np.c_[(ndc[:, 0] + 1) / 2 * width, (1 - ndc[:, 1]) / 2 * height]
 
 
 @pytest.fixture(scope="module")
@@ -240,39 +220,6 @@ def test_perspective_camera_centres_its_target():
     assert abs(cols.mean() - W / 2) < 1.5 and abs(rows.mean() - H / 2) < 1.5
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(-50, 50), min_size=6, max_size=6))
-def test_look_at_is_a_rigid_pose_facing_the_target(xs):
-    eye, target = np.array(xs[:3]), np.array(xs[3:])
-    back = eye - target
-    assume(np.linalg.norm(back) > 1e-3)
-    assume(np.linalg.norm(np.cross((0, 1, 0), back / np.linalg.norm(back))) > 1e-3)
-    pose = look_at(eye, target)
-    rot = pose[:3, :3]
-    np.testing.assert_allclose(rot.T @ rot, np.eye(3), atol=1e-9)
-    assert np.linalg.det(rot) == pytest.approx(1.0)
-    np.testing.assert_allclose(pose[:3, 3], eye)
-    np.testing.assert_allclose(-rot[:, 2], -back / np.linalg.norm(back), atol=1e-9)
-    assert rot[1, 1] >= -1e-9, "screen up must not point downwards"
-
-
-@settings(max_examples=40, deadline=None)
-@given(
-    st.floats(0.3, 4.0),
-    st.lists(st.floats(-20, 20), min_size=3, max_size=3),
-    st.lists(st.floats(0.1, 30), min_size=3, max_size=3),
-)
-def test_top_down_and_overview_frame_all_corners(aspect, lo, size):
-    bounds = np.array([lo, np.add(lo, size)])
-    corners = trimesh.bounds.corners(bounds)
-    width, height = 100 * aspect, 100
-    for camera in (top_down(bounds, aspect=aspect), overview(bounds, aspect=aspect)):
-        px = project(camera, corners, width, height)
-        assert (px >= -1e-6).all() and (px <= (width + 1e-6, height + 1e-6)).all()
-        depth = -(np.linalg.inv(camera.pose) @ np.c_[corners, np.ones(8)].T)[2]
-        assert (depth > camera.znear).all() and (depth < camera.zfar).all()
-
-
 @pytest.mark.parametrize("factor", [1, 2, 3])
 def test_downsample_is_the_rounded_block_mean(factor):
     image = np.random.default_rng(factor).integers(
@@ -322,16 +269,6 @@ def test_bad_set_up_is_named():
         Renderer(None, background=(1, 1))
     with pytest.raises(RenderError, match=r"must be >= 1, got 0x90"):
         Renderer(None, width=0, height=90)
-    with pytest.raises(RenderError, match=r"expected a finite \(4, 4\) matrix, got \(3, 3\)"):
-        Camera(np.eye(3))
-    with pytest.raises(RenderError, match=r"yfov must be in \(0, pi\), got 4.0"):
-        Camera(np.eye(4), yfov=4.0)
-    with pytest.raises(RenderError, match=r"needs xmag, ymag and a finite zfar"):
-        Camera(np.eye(4), xmag=2.0)
-    with pytest.raises(RenderError, match=r"up \[0.0, 1.0, 0.0\] is parallel"):
-        look_at((0, 5, 0), (0, 0, 0))
-    with pytest.raises(RenderError, match=r"eye and target are the same point"):
-        look_at((1, 2, 3), (1, 2, 3))
 
 
 def test_close_is_idempotent_and_final():

@@ -1,10 +1,14 @@
-"""Cameras: a pose and a projection, and the standard views of a scene.
+"""Cameras: a pose and a projection, the standard views of a scene, and the camera
+policy of a render: which view each camera kind shows at a frame.
 
 Conventions: world frame Y up, metres. A camera pose is a (4, 4) camera-to-world
 matrix in the OpenGL convention (the camera looks along its -Z axis, +Y is screen up).
+Headings are yaws about +Y, 0 facing world +Z.
 
-Plain numpy: no pyrender or OpenGL here, so cameras can be built and tested without a
-GL context; :mod:`replay.render.renderer` draws with them.
+Plain numpy over plain arrays: no pyrender or OpenGL here, and no animation object, so
+cameras can be built and tested without a GL context or a log;
+:mod:`replay.render.renderer` draws with them and :mod:`replay.pipeline` feeds them one
+frame's agent at a time.
 """
 
 from __future__ import annotations
@@ -14,6 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from replay.errors import RenderError
+from replay.motion import kinematics, quat
+from replay.motion.skeleton import Skeleton
+
+CAMERA_KINDS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
+# Kinds whose view never changes during a render (computed once), and kinds that ride
+# with one agent.
+STATIC_KINDS = ("overview", "top_down", "fixed")
+AGENT_KINDS = ("follow", "first_person")
 
 
 @dataclass(frozen=True)
@@ -156,4 +168,195 @@ def overview(
         yfov=yfov,
         znear=max(distance - radius, 0.01) * 0.5,
         zfar=(distance + radius) * 2,
+    )
+
+
+# ------------------------------------------------------------------ camera policy
+def fitted_overview(
+    bounds,
+    /,
+    *,
+    aspect: float,
+    yfov: float,
+    elevation: float = 0.95,
+    azimuth: float = 0.3,
+    margin: float = 0.95,
+) -> Camera:
+    """:func:`overview`'s view direction, moved in until the box's corners touch the
+    image border: the bounding sphere it starts from leaves a building small in frame.
+
+    Parameters
+    ----------
+    bounds : array_like, shape (2, 3)
+        World-space box to frame.
+    aspect : float
+        Image width / height.
+    yfov : float
+        Vertical field of view, radians.
+    elevation, azimuth : float
+        View direction in radians, as for :func:`overview`.
+    margin : float
+        Share of the half image the box may fill.
+    """
+    bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+    wide = overview(bounds, aspect=aspect, yfov=yfov, elevation=elevation, azimuth=azimuth)
+    lo, hi = bounds
+    centre = (lo + hi) / 2
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    direction = wide.pose[:3, 3] - centre
+    far = np.linalg.norm(direction)
+    direction /= far
+    tan_y = np.tan(yfov / 2)
+
+    def fits(distance: float) -> bool:
+        pose = look_at(centre + distance * direction, centre)
+        local = (corners - pose[:3, 3]) @ pose[:3, :3]  # camera frame, looking along -z
+        depth = -local[:, 2]
+        if np.any(depth <= 0.05):
+            return False
+        return bool(
+            np.all(np.abs(local[:, 0] / depth) <= margin * tan_y * aspect)
+            and np.all(np.abs(local[:, 1] / depth) <= margin * tan_y)
+        )
+
+    near = 0.0
+    for _ in range(30):  # bisection between a distance that fits and one that does not
+        mid = (near + far) / 2
+        near, far = (near, mid) if fits(mid) else (mid, far)
+    eye = centre + far * direction
+    radius = np.linalg.norm(hi - lo) / 2
+    return Camera(
+        look_at(eye, centre),
+        yfov=yfov,
+        znear=max(far - radius, 0.05) * 0.5,
+        zfar=(far + radius) * 2,
+    )
+
+
+def orbit(bounds, time_s: float, /, *, period_s: float, yfov: float) -> Camera:
+    """A camera circling the centre of ``bounds`` (2, 3) once every ``period_s`` seconds,
+    at ``time_s`` seconds."""
+    bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+    centre = bounds.mean(axis=0)
+    radius = max(np.linalg.norm(bounds[1] - bounds[0]) * 0.75, 1.0)
+    angle = 2 * np.pi * time_s / period_s
+    eye = centre + [radius * np.sin(angle), radius * 0.6, radius * np.cos(angle)]
+    return Camera.looking_at(eye, centre, yfov=yfov)
+
+
+def follow(world_root, heading: float, /, *, distance_m: float, height_m: float, yfov: float):
+    """A camera ``distance_m`` behind and ``height_m`` above an agent whose root (hips) is
+    at ``world_root`` (3,) and who heads ``heading`` radians, looking at its hips."""
+    forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
+    target = np.asarray(world_root, dtype=np.float64) + [0.0, 0.3, 0.0]
+    eye = target - forward * distance_m + [0.0, height_m, 0.0]
+    return Camera(look_at(eye, target), yfov=yfov)
+
+
+def first_person(
+    world_head, world_root_rotation, heading: float, /, *, rest_forward, yfov: float
+) -> Camera:
+    """A camera at an agent's eyes looking where its body faces, a little down.
+
+    ``world_head`` (3,): the head joint; ``world_root_rotation`` (4,): the root's world
+    rotation; ``rest_forward`` (3,): the skeleton's rest forward axis
+    (:func:`replay.motion.kinematics.rest_forward`); ``heading``: the agent's travel
+    heading, used when the body's facing is vertical.
+    """
+    head = np.asarray(world_head, dtype=np.float64)
+    gaze = quat.apply(world_root_rotation, rest_forward)
+    gaze[1] = 0.0
+    forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
+    gaze = gaze / max(np.linalg.norm(gaze), 1e-9) if np.linalg.norm(gaze) > 1e-6 else forward
+    return Camera(
+        look_at(head + gaze * 0.1, head + gaze * 5.0 - [0.0, 0.5, 0.0]), yfov=yfov, znear=0.05
+    )
+
+
+def head_joint(skeleton: Skeleton) -> int:
+    """The joint a first-person camera sits at: ``Head``, else the highest in the rest pose."""
+    names = skeleton.names
+    if "Head" in names:
+        return names.index("Head")
+    return int(np.argmax(kinematics.rest_positions(skeleton)[: len(names), 1]))
+
+
+def scene_bounds(building_bounds, plane_points, floor_heights) -> np.ndarray:
+    """World box (2, 3) a camera frames: the building's, else where the agents go.
+
+    ``building_bounds`` (2, 3) or None; ``plane_points`` (N, 2) simulation-plane positions
+    (x, y) in metres; ``floor_heights`` (N,) their floor heights.
+    """
+    if building_bounds is not None:
+        return np.asarray(building_bounds, dtype=np.float64)
+    p = np.asarray(plane_points, dtype=np.float64).reshape(-1, 2)
+    if p.size == 0:
+        return np.array([[-5.0, 0.0, -5.0], [5.0, 2.0, 5.0]])
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    floor = np.asarray(floor_heights, dtype=np.float64)
+    return np.array([[lo[0], floor.min(), -hi[1]], [hi[0], floor.max() + 2.0, -lo[1]]])
+
+
+@dataclass(frozen=True, eq=False)
+class Subject:
+    """The agent a ``follow`` or ``first_person`` camera rides with, at one frame.
+
+    world_rotations : (J, 4) world joint rotations; world_positions : (J, 3) world joint
+    positions (metres); heading : travel heading, radians; head : joint index of the
+    eyes (:func:`head_joint`); rest_forward : (3,) the skeleton's rest forward axis.
+    """
+
+    world_rotations: np.ndarray
+    world_positions: np.ndarray
+    heading: float
+    head: int
+    rest_forward: np.ndarray
+
+
+def view(
+    kind: str,
+    /,
+    *,
+    bounds,
+    aspect: float,
+    yfov_deg: float,
+    time_s: float = 0.0,
+    eye=None,
+    target=None,
+    orbit_seconds: float = 40.0,
+    distance: float = 5.0,
+    height: float = 2.0,
+    subject: Subject | None = None,
+) -> Camera:
+    """The camera of ``kind`` (one of ``CAMERA_KINDS``) at one frame.
+
+    ``bounds`` (2, 3) is the world box to frame, ``aspect`` the image width / height;
+    ``eye`` and ``target`` (3,) place a ``fixed`` camera, ``orbit_seconds`` is an orbit's
+    period at ``time_s``, ``distance`` and ``height`` (metres) put a ``follow`` camera
+    behind and above its ``subject``, which ``follow`` and ``first_person`` need.
+    """
+    yfov = np.radians(yfov_deg)
+    if kind == "overview":
+        return fitted_overview(bounds, aspect=aspect, yfov=yfov)
+    if kind == "top_down":
+        return top_down(bounds, aspect=aspect)
+    if kind == "fixed":
+        return Camera.looking_at(eye, target, yfov=yfov)
+    if kind == "orbit":
+        return orbit(bounds, time_s, period_s=orbit_seconds, yfov=yfov)
+    if kind not in AGENT_KINDS:
+        raise RenderError(f"camera: kind must be one of {', '.join(CAMERA_KINDS)}, got {kind!r}")
+    if subject is None:
+        raise RenderError(f"camera: a {kind} camera needs the agent it rides with")
+    root = subject.world_positions[0]
+    if kind == "follow":
+        return follow(root, subject.heading, distance_m=distance, height_m=height, yfov=yfov)
+    return first_person(
+        subject.world_positions[subject.head],
+        subject.world_rotations[0],
+        subject.heading,
+        rest_forward=subject.rest_forward,
+        yfov=yfov,
     )

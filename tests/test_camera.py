@@ -1,0 +1,186 @@
+"""replay.render.camera: camera records, the standard views and the camera policy (no GL)."""
+
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from replay.errors import RenderError
+from replay.motion.skeleton import Skeleton
+from replay.render.camera import (
+    Camera,
+    Subject,
+    first_person,
+    fitted_overview,
+    follow,
+    head_joint,
+    look_at,
+    orbit,
+    overview,
+    scene_bounds,
+    top_down,
+    view,
+)
+
+W, H = 160, 90
+BOX = np.array([[-4.0, 0.0, -3.0], [6.0, 3.0, 5.0]])
+
+
+def project(camera: Camera, points, width=W, height=H) -> np.ndarray:
+    """(N, 2) pixel (column, row) of world points, for either projection."""
+    p = (np.linalg.inv(camera.pose) @ np.c_[points, np.ones(len(points))].T).T[:, :3]
+    if camera.orthographic:
+        ndc = p[:, :2] / (camera.xmag, camera.ymag)
+    else:
+        t = np.tan(camera.yfov / 2)
+        ndc = p[:, :2] / (-p[:, 2:3] * t) / (width / height, 1)
+    return np.c_[(ndc[:, 0] + 1) / 2 * width, (1 - ndc[:, 1]) / 2 * height]
+
+
+def in_view(camera: Camera, points, width=W, height=H) -> bool:
+    px = project(camera, points, width, height)
+    return bool((px >= -1e-6).all() and (px <= (width + 1e-6, height + 1e-6)).all())
+
+
+def depth(camera: Camera, points) -> np.ndarray:
+    return -(np.linalg.inv(camera.pose) @ np.c_[points, np.ones(len(points))].T)[2]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-50, 50), min_size=6, max_size=6))
+def test_look_at_is_a_rigid_pose_facing_the_target(xs):
+    eye, target = np.array(xs[:3]), np.array(xs[3:])
+    back = eye - target
+    assume(np.linalg.norm(back) > 1e-3)
+    assume(np.linalg.norm(np.cross((0, 1, 0), back / np.linalg.norm(back))) > 1e-3)
+    pose = look_at(eye, target)
+    rot = pose[:3, :3]
+    np.testing.assert_allclose(rot.T @ rot, np.eye(3), atol=1e-9)
+    assert np.linalg.det(rot) == pytest.approx(1.0)
+    np.testing.assert_allclose(pose[:3, 3], eye)
+    np.testing.assert_allclose(-rot[:, 2], -back / np.linalg.norm(back), atol=1e-9)
+    assert rot[1, 1] >= -1e-9, "screen up must not point downwards"
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(0.3, 4.0),
+    st.lists(st.floats(-20, 20), min_size=3, max_size=3),
+    st.lists(st.floats(0.1, 30), min_size=3, max_size=3),
+)
+def test_top_down_and_overview_frame_all_corners(aspect, lo, size):
+    bounds = np.array([lo, np.add(lo, size)])
+    corners = trimesh.bounds.corners(bounds)
+    width, height = 100 * aspect, 100
+    for camera in (top_down(bounds, aspect=aspect), overview(bounds, aspect=aspect)):
+        px = project(camera, corners, width, height)
+        assert (px >= -1e-6).all() and (px <= (width + 1e-6, height + 1e-6)).all()
+        depth = -(np.linalg.inv(camera.pose) @ np.c_[corners, np.ones(8)].T)[2]
+        assert (depth > camera.znear).all() and (depth < camera.zfar).all()
+
+
+def test_fitted_overview_frames_every_corner_closer_than_the_sphere_fit():
+    corners = trimesh.bounds.corners(BOX)
+    wide = overview(BOX, aspect=W / H, yfov=0.8, elevation=0.95, azimuth=0.3)
+    fitted = fitted_overview(BOX, aspect=W / H, yfov=0.8)
+    assert in_view(fitted, corners)
+    assert (depth(fitted, corners) > fitted.znear).all()
+    assert (depth(fitted, corners) < fitted.zfar).all()
+    centre = BOX.mean(axis=0)
+    assert np.linalg.norm(fitted.pose[:3, 3] - centre) < np.linalg.norm(wide.pose[:3, 3] - centre)
+    # the corners touch the border: a tighter margin no longer fits them all
+    px = project(fitted, corners)
+    assert max(px[:, 0].max() / W, px[:, 1].max() / H) > 0.95
+
+
+def test_orbit_turns_once_a_period_at_a_fixed_distance():
+    a = orbit(BOX, 0.0, period_s=40.0, yfov=0.8)
+    quarter = orbit(BOX, 10.0, period_s=40.0, yfov=0.8)
+    again = orbit(BOX, 40.0, period_s=40.0, yfov=0.8)
+    np.testing.assert_allclose(a.pose, again.pose, atol=1e-9)
+    centre = BOX.mean(axis=0)
+    ra, rq = (np.linalg.norm(c.pose[:3, 3] - centre) for c in (a, quarter))
+    assert ra == pytest.approx(rq)
+    assert not np.allclose(a.pose, quarter.pose)
+    assert in_view(a, [centre])
+
+
+def test_follow_sits_behind_and_above_looking_at_the_hips():
+    root = np.array([2.0, 1.0, -3.0])
+    cam = follow(root, np.pi / 2, distance_m=5.0, height_m=2.0, yfov=0.8)  # heading +X
+    np.testing.assert_allclose(cam.pose[:3, 3], root + [-5.0, 2.3, 0.0])
+    forward = -cam.pose[:3, 2]
+    to_hips = (root + [0.0, 0.3, 0.0]) - cam.pose[:3, 3]
+    np.testing.assert_allclose(forward, to_hips / np.linalg.norm(to_hips), atol=1e-12)
+
+
+def test_first_person_looks_where_the_body_faces():
+    head = np.array([0.0, 1.6, 0.0])
+    turn = np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0])  # 90 deg about +Y
+    cam = first_person(head, turn, 0.0, rest_forward=[0.0, 0.0, 1.0], yfov=0.8)
+    np.testing.assert_allclose(cam.pose[:3, 3], head + [0.1, 0.0, 0.0], atol=1e-12)
+    forward = -cam.pose[:3, 2]
+    assert forward[0] > 0.99 and forward[1] < 0  # along +X, a little down
+    # facing straight up says nothing: the travel heading decides
+    up = np.array([np.cos(-np.pi / 4), np.sin(-np.pi / 4), 0.0, 0.0])  # +Z tipped to +Y
+    cam = first_person(head, up, np.pi, rest_forward=[0.0, 0.0, 1.0], yfov=0.8)
+    assert -cam.pose[2, 2] < -0.99
+
+
+def test_head_joint_by_name_else_the_highest():
+    offsets = [[0, 0, 0], [0, 1, 0], [0, 1, 0], [1, 0, 0]]
+    channels = [("Xrotation", "Yrotation", "Zrotation")] * 4
+    named = Skeleton(("Hips", "Spine", "Head", "Arm"), [-1, 0, 1, 1], offsets, channels)
+    assert head_joint(named) == 2
+    bare = Skeleton(("a", "b", "c", "d"), [-1, 0, 1, 1], offsets, channels)
+    assert head_joint(bare) == 2
+
+
+def test_scene_bounds_of_a_building_or_of_the_agents():
+    np.testing.assert_array_equal(scene_bounds(BOX, np.zeros((0, 2)), np.zeros(0)), BOX)
+    box = scene_bounds(None, [[1.0, 2.0], [3.0, -1.0]], [0.0, 3.0])
+    np.testing.assert_array_equal(box, [[1.0, 0.0, -2.0], [3.0, 5.0, 1.0]])
+    np.testing.assert_array_equal(
+        scene_bounds(None, np.zeros((0, 2)), np.zeros(0)), [[-5, 0, -5], [5, 2, 5]]
+    )
+
+
+def test_view_dispatches_on_the_kind():
+    subject = Subject(
+        np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)),
+        np.array([[1.0, 1.0, 1.0], [1.0, 1.5, 1.0], [1.0, 1.7, 1.0]]),
+        0.0,
+        2,
+        np.array([0.0, 0.0, 1.0]),
+    )
+    common = dict(bounds=BOX, aspect=W / H, yfov_deg=45.0, time_s=3.0)
+    assert view("top_down", **common).orthographic
+    assert in_view(view("overview", **common), trimesh.bounds.corners(BOX))
+    fixed = view("fixed", eye=(0, 5, 10), target=(0, 0, 0), **common)
+    np.testing.assert_allclose(fixed.pose[:3, 3], [0, 5, 10])
+    np.testing.assert_allclose(
+        view("orbit", orbit_seconds=20.0, **common).pose,
+        orbit(BOX, 3.0, period_s=20.0, yfov=np.radians(45.0)).pose,
+    )
+    follow_cam = view("follow", subject=subject, distance=4.0, height=1.0, **common)
+    np.testing.assert_allclose(follow_cam.pose[:3, 3], [1.0, 2.3, -3.0])
+    eyes = view("first_person", subject=subject, **common)
+    np.testing.assert_allclose(eyes.pose[:3, 3], [1.0, 1.7, 1.1])
+    with pytest.raises(RenderError, match=r"camera: a follow camera needs the agent it rides"):
+        view("follow", **common)
+    with pytest.raises(RenderError, match=r"camera: kind must be one of overview, .*got 'drone'"):
+        view("drone", **common)
+
+
+def test_bad_cameras_are_named():
+    with pytest.raises(RenderError, match=r"expected a finite \(4, 4\) matrix, got \(3, 3\)"):
+        Camera(np.eye(3))
+    with pytest.raises(RenderError, match=r"yfov must be in \(0, pi\), got 4.0"):
+        Camera(np.eye(4), yfov=4.0)
+    with pytest.raises(RenderError, match=r"needs xmag, ymag and a finite zfar"):
+        Camera(np.eye(4), xmag=2.0)
+    with pytest.raises(RenderError, match=r"up \[0.0, 1.0, 0.0\] is parallel"):
+        look_at((0, 5, 0), (0, 0, 0))
+    with pytest.raises(RenderError, match=r"eye and target are the same point"):
+        look_at((1, 2, 3), (1, 2, 3))

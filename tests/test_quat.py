@@ -218,3 +218,31 @@ def test_log_blend_weights_are_normalised_and_validated():
         quat.log_blend(quats, [0.0, 0.0, 0.0])
     with pytest.raises(MotionError, match="reference must be"):
         quat.log_blend(quats, [1.0, 1.0, 1.0], reference="mean")
+
+
+vectors = arrays(np.float64, st.tuples(st.integers(1, 6), st.just(3)), elements=finite).filter(
+    lambda v: np.all(np.linalg.norm(v, axis=-1) > 0.1)
+)
+
+
+@settings(max_examples=80, deadline=None)
+@given(u=vectors, v=vectors)
+def test_between_takes_u_onto_v_by_the_shortest_arc(u, v):
+    v = v[: len(u)] if len(v) >= len(u) else np.resize(v, u.shape)
+    q = quat.between(u, v)
+    unit_u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    unit_v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(quat.apply(q, unit_u), unit_v, atol=1e-9)
+    # the shortest arc turns by exactly the angle between the directions
+    sin = np.linalg.norm(np.cross(unit_u, unit_v), axis=-1)
+    angle = np.arctan2(sin, np.sum(unit_u * unit_v, axis=-1))
+    np.testing.assert_allclose(quat.angle(q), angle, atol=1e-7)
+
+
+def test_between_opposite_and_equal_directions():
+    u = np.array([[0.0, 0.0, 2.0], [1.0, 0.0, 0.0], [0.3, -0.4, 0.5]])
+    half = quat.between(u, -u)
+    np.testing.assert_allclose(quat.apply(half, u), -u, atol=1e-12)
+    np.testing.assert_allclose(quat.angle(half), np.pi)
+    np.testing.assert_allclose(quat.between(u, 3 * u), quat.identity(3), atol=1e-12)

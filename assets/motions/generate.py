@@ -35,6 +35,7 @@ from scipy.interpolate import CubicSpline
 
 from replay.motion import quat
 from replay.motion.bvh import format_bvh, write_bvh
+from replay.motion.curves import smootherstep
 from replay.motion.kinematics import forward_kinematics
 from replay.motion.skeleton import Clip, Skeleton
 
@@ -268,12 +269,6 @@ def fourier_curve(keys, *, harmonics: int = 6):
         return terms[..., 0].real + 2.0 * terms[..., 1:].real.sum(axis=-1)
 
     return curve
-
-
-def smootherstep(x) -> np.ndarray:
-    """0 to 1 with zero first and second derivatives at both ends."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
 
 
 # ------------------------------------------------------------------ pose building
@@ -571,12 +566,6 @@ def _smooth_root(g: Gait, root, stride, phase) -> np.ndarray:
     return out
 
 
-def _arc(a, b) -> np.ndarray:
-    """Shortest rotation taking unit vectors ``a`` to ``b`` (..., 3)."""
-    q = np.concatenate([1.0 + np.sum(a * b, axis=-1, keepdims=True), np.cross(a, b)], -1)
-    return quat.normalize(q)
-
-
 def _leg_ik(local, grot, gpos, new_root, ankles, side: str) -> None:
     """Re-aim one leg (in place in ``local``) so its ankle reaches ``ankles`` (F, 3) from
     the hip at ``new_root``; the foot keeps its world orientation."""
@@ -610,7 +599,7 @@ def _limb_ik(local, grot, gpos, new_root, ends, joints, lengths, sign) -> None:
     hinge = _euler(pitch=sign * np.degrees(np.pi - inner))
     g_top = grot[:, top]
     reach = quat.apply(g_top, N_OFFSETS[mid] + quat.apply(hinge, N_OFFSETS[end]))
-    g_top = quat.mul(_arc(_unit_rows(reach), _unit_rows(d_vec)), g_top)
+    g_top = quat.mul(quat.between(_unit_rows(reach), _unit_rows(d_vec)), g_top)
     g_mid = quat.mul(g_top, hinge)
     local[:, top] = quat.mul(quat.inv(grot[:, PARENTS[top]]), g_top)
     local[:, mid] = hinge

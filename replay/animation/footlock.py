@@ -23,6 +23,7 @@ import numpy as np
 from replay.animation.catalog import CONTACT_HEIGHT_M
 from replay.errors import SceneError
 from replay.motion import quat
+from replay.motion.curves import smoothstep
 
 SLIP_M_S = 0.3  # a held toe follows the clip's own foot up to this fast (not skating) ...
 SLIP_FROM_M = 0.05  # ... once the correction exceeds this (ramping up to MAX_OFFSET_M)
@@ -63,11 +64,6 @@ def chain_fk(rotations, root, offsets, chain, slot=None):
         gpos.append(gpos[-1] + quat.apply(grot[-1], np.broadcast_to(offsets[j], gpos[-1].shape)))
         grot.append(quat.mul(grot[-1], rotations[..., at(j), :]))
     return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
-
-
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def lock_offsets(toes, floor, valid, fps) -> tuple[np.ndarray, np.ndarray]:
@@ -112,7 +108,7 @@ def lock_offsets(toes, floor, valid, fps) -> tuple[np.ndarray, np.ndarray]:
         want = target - flat[t]
         size = np.linalg.norm(want, axis=-1, keepdims=True)
         want = want * np.minimum(1.0, MAX_OFFSET_M / np.maximum(size, 1e-12))
-        fade = (1.0 - _smoothstep(age / RELEASE_S))[..., None] * release
+        fade = (1.0 - smoothstep(age / RELEASE_S))[..., None] * release
         step = np.where(locked[..., None], want, fade) - d
         size = np.linalg.norm(step, axis=-1, keepdims=True)
         d = d + step * np.minimum(1.0, RATE_M_S / fps / np.maximum(size, 1e-12))
@@ -121,13 +117,6 @@ def lock_offsets(toes, floor, valid, fps) -> tuple[np.ndarray, np.ndarray]:
         out[t] = d
         planted[t] = locked
     return out, planted
-
-
-def _between(u, v):
-    """Shortest-arc rotation taking unit vectors u to v (..., 4)."""
-    w = 1.0 + np.einsum("...i,...i->...", u, v)
-    q = np.concatenate([w[..., None], np.cross(u, v)], axis=-1)
-    return quat.normalize(q)
 
 
 def _unit(v, eps=1e-9):
@@ -171,7 +160,7 @@ def apply_offsets(rotations, root, offsets, chains, shift, forward) -> None:
         bend = np.arccos(cos_want) - np.arccos(cos_now)
         r_knee = quat.exp(axis * (0.5 * bend)[:, None])
         ankle1 = knee + quat.apply(r_knee, shin)
-        r_hip = _between(_unit(ankle1 - hip), _unit(goal - hip))
+        r_hip = quat.between(_unit(ankle1 - hip), _unit(goal - hip))
         new_up = quat.mul(r_hip, g_up)
         new_leg = quat.mul(r_hip, quat.mul(r_knee, g_leg))
         local = rot.copy()

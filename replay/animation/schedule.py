@@ -30,6 +30,7 @@ from replay.animation import footlock
 from replay.animation.catalog import Catalog
 from replay.errors import SceneError
 from replay.motion import kinematics, quat
+from replay.motion.curves import smoothstep
 from replay.simlog.tracks import Tracks
 
 LOCOMOTION = "locomotion"
@@ -355,7 +356,7 @@ def _smooth(path, valid, sigma_frames: float, *, taper: bool = True) -> np.ndarr
     out = np.where(den > 1e-9, num / np.maximum(den, 1e-9), path)
     if not taper:
         return np.where(valid[..., None], out, path)
-    keep = _smoothstep(_distance_to_gap(valid) / (3.0 * sigma_frames))[..., None]
+    keep = smoothstep(_distance_to_gap(valid) / (3.0 * sigma_frames))[..., None]
     return np.where(valid[..., None], keep * out + (1.0 - keep) * path, path)
 
 
@@ -497,11 +498,6 @@ class _Bank:
         return rot, height, sway
 
 
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 def _state_layers(anim: Animation, seg, frames, agents):
     """(clip, time, weight) arrays (..., LAYERS) for segment ids ``seg`` at frames."""
     cat, opt, bank = anim.catalog, anim.options, anim.bank
@@ -541,9 +537,7 @@ def _state_layers(anim: Animation, seg, frames, agents):
 
 def _locomotion(anim, bank, mask, speed, phase, clock, clip, time, weight):
     cat, opt = anim.catalog, anim.options
-    idle_w = 1.0 - _smoothstep(
-        (speed - opt.idle_below) / max(opt.walk_above - opt.idle_below, 1e-9)
-    )
+    idle_w = 1.0 - smoothstep((speed - opt.idle_below) / max(opt.walk_above - opt.idle_below, 1e-9))
     if not cat.gait:
         idle_w = np.ones_like(speed)
     clip[..., 0] = np.where(mask, bank.index[cat.idle], clip[..., 0])
@@ -581,8 +575,8 @@ def _parts(bank, m, mask, tau, length, local, edges, clip, time, weight, fade):
     parts = d_in + d_out
     squeeze = np.where(parts > 0, np.minimum(1.0, length / np.maximum(parts, 1e-9)), 1.0)
     t_in, t_out = tau / squeeze, (tau - (length - d_out * squeeze)) / squeeze
-    w_in = np.where(d_in > 0, 1.0 - _smoothstep((tau - (d_in * squeeze - fade)) / fade), 0.0)
-    w_out = np.where((d_out > 0) & (t_out > -fade), _smoothstep(t_out / fade), 0.0)
+    w_in = np.where(d_in > 0, 1.0 - smoothstep((tau - (d_in * squeeze - fade)) / fade), 0.0)
+    w_out = np.where((d_out > 0) & (t_out > -fade), smoothstep(t_out / fade), 0.0)
     w_body = np.clip(1.0 - w_in - w_out, 0.0, 1.0)
     for layer, part, t, w in (
         (0, m, local, w_body),
@@ -613,7 +607,7 @@ def layers(anim: Animation, frames, agents):
         prev = np.where(seg >= 0, anim.seg_previous[segc], -1)
         tau = (fr - anim.seg_start[segc]) / opt.fps
         length = np.maximum(anim.seg_transition[segc], 1e-9)
-        fades.append(np.where(prev >= 0, _smoothstep(tau / length), 1.0))
+        fades.append(np.where(prev >= 0, smoothstep(tau / length), 1.0))
         chain.append(prev)
     share = [fades[0], (1 - fades[0]) * fades[1], (1 - fades[0]) * (1 - fades[1])]
     sampled = [_state_layers(anim, seg, fr, ag) for seg in chain]

@@ -21,6 +21,7 @@ from replay.errors import MotionError
 from replay.motion import quat
 from replay.motion.bvh import has_tpose_frame
 from replay.motion.clips import _positive, resample, trim
+from replay.motion.curves import smoothstep
 from replay.motion.kinematics import heading, rest_forward, yaw_rotation
 from replay.motion.skeleton import POSITION_CHANNELS, Clip, Skeleton
 
@@ -138,12 +139,6 @@ def join_seams(
         seams.append(Seam(out.frames - fade, fade))
         out, free = _join_two(out, clip, fade), clip.frames - fade
     return out, tuple(seams)
-
-
-def smoothstep(x) -> np.ndarray:
-    """``3x^2 - 2x^3`` on [0, 1]: zero slope at both ends."""
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def _join_two(a: Clip, b: Clip, n: int) -> Clip:

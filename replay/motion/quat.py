@@ -272,6 +272,29 @@ def angle_between(a, b) -> np.ndarray:
     return angle(mul(inv(a), b))
 
 
+def between(u, v, /) -> np.ndarray:
+    """Shortest-arc rotation taking direction ``u`` to direction ``v`` (..., 3).
+
+    The inputs need not be unit length. Opposite directions get a half turn about an axis
+    perpendicular to ``u`` (any such axis is a shortest arc).
+
+    >>> np.round(between([1.0, 0.0, 0.0], [0.0, 2.0, 0.0]), 6)
+    array([0.707107, 0.      , 0.      , 0.707107])
+    >>> np.round(apply(between([0.0, 0.0, 1.0], [1.0, 1.0, 0.0]), [0.0, 0.0, 1.0]), 6)
+    array([0.707107, 0.707107, 0.      ])
+    """
+    u, v = np.broadcast_arrays(np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    lengths = np.sqrt(np.sum(u * u, axis=-1) * np.sum(v * v, axis=-1))
+    q = np.concatenate([(lengths + np.sum(u * v, axis=-1))[..., None], np.cross(u, v)], axis=-1)
+    opposite = q[..., 0] <= 1e-12 * lengths
+    if np.any(opposite):
+        # Cross with the coordinate axis u is least aligned with: never parallel to u.
+        uo = u[opposite]
+        other = np.eye(3)[np.argmin(np.abs(uo), axis=-1)]
+        q[opposite] = np.concatenate([np.zeros(uo.shape[:-1] + (1,)), np.cross(uo, other)], -1)
+    return normalize(q)
+
+
 def slerp(q0, q1, t) -> np.ndarray:
     """Spherical linear interpolation along the shorter arc; ``t`` broadcasts over batch.
 

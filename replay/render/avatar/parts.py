@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from replay.motion.curves import smoothstep
 from replay.render.avatar.mesh import capsule, frame, loft, rounded
 from replay.render.avatar.proportions import LIMB_RADII_M, PART_NAMES, REFERENCE_HEIGHT_M
 from replay.render.avatar.rig import Body, Chain, Rig, upper_limb_bone
@@ -47,7 +48,7 @@ def _weights(chain: Chain, x, n_joints: int, widths, *, keep=None, lo=None, hi=N
     gaps = np.diff(np.r_[-np.inf, breaks, np.inf])
     width = np.maximum(np.minimum(width, 0.45 * np.minimum(gaps[:-1], gaps[1:])), 1e-9)
     s = chain.project(x)
-    ramp = _smoothstep((s[:, None] - breaks + width) / (2.0 * width))  # (V, n)
+    ramp = smoothstep((s[:, None] - breaks + width) / (2.0 * width))  # (V, n)
     cdf = np.concatenate([np.ones((len(s), 1)), ramp, np.zeros((len(s), 1))], axis=1)
     out = np.zeros((len(s), n_joints))
     np.add.at(out.T, np.asarray(owners), (cdf[:, :-1] - cdf[:, 1:]).T)
@@ -68,11 +69,6 @@ def _joint_at(rig: Rig, chain: Chain, bone: int) -> int:
     """The joint at the end of ``bone``: it rotates the hand or foot that starts there."""
     node = chain.nodes[bone]
     return node if node < rig.n_joints else int(chain.drivers[bone])
-
-
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def human_parts(rig: Rig, body: Body) -> list[Piece]:

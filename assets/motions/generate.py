@@ -36,6 +36,7 @@ from scipy.interpolate import CubicSpline
 from replay.motion import quat
 from replay.motion.bvh import format_bvh, write_bvh
 from replay.motion.curves import smootherstep
+from replay.motion.ik import two_bone_ik
 from replay.motion.kinematics import forward_kinematics
 from replay.motion.skeleton import Clip, Skeleton
 
@@ -576,34 +577,26 @@ def _leg_ik(local, grot, gpos, new_root, ankles, side: str) -> None:
         new_root,
         ankles,
         tuple(IX[side + p] for p in ("UpLeg", "Leg", "Foot")),
-        (THIGH, SHANK),
         1.0,
     )
 
 
-def _limb_ik(local, grot, gpos, new_root, ends, joints, lengths, sign) -> None:
+def _limb_ik(local, grot, gpos, new_root, ends, joints, sign) -> None:
     """Two-bone IK in place: joints (root-side, hinge, end) reach ``ends`` (F, 3) once
     the pose is moved by ``new_root - gpos[:, 0]``; the end keeps its world orientation.
 
-    The hinge becomes a pure rotation about its X axis (``sign``: +1 when a positive
-    angle flexes it, as the knee; -1 as the elbow) with the angle the triangle needs, and
-    the whole limb then turns by the shortest arc onto the target, so the limb's plane
-    and twist change as little as possible.
+    The hinge bends about its X axis (``sign``: +1 when a positive angle flexes it, as
+    the knee; -1 as the elbow) by the angle the triangle needs, and the whole limb then
+    turns by the shortest arc onto the target (:func:`replay.motion.ik.two_bone_ik`), so
+    the limb's plane and twist change as little as possible.
     """
     top, mid, end = joints
-    l1, l2 = lengths
-    hip = gpos[:, top] + (new_root - gpos[:, 0])
-    d_vec = ends - hip
-    d = np.clip(np.linalg.norm(d_vec, axis=-1), abs(l1 - l2) + 1e-6, (l1 + l2) * 0.9999)
-    inner = np.arccos(np.clip((l1**2 + l2**2 - d**2) / (2 * l1 * l2), -1.0, 1.0))
-    hinge = _euler(pitch=sign * np.degrees(np.pi - inner))
-    g_top = grot[:, top]
-    reach = quat.apply(g_top, N_OFFSETS[mid] + quat.apply(hinge, N_OFFSETS[end]))
-    g_top = quat.mul(quat.between(_unit_rows(reach), _unit_rows(d_vec)), g_top)
-    g_mid = quat.mul(g_top, hinge)
-    local[:, top] = quat.mul(quat.inv(grot[:, PARENTS[top]]), g_top)
-    local[:, mid] = hinge
-    local[:, end] = quat.mul(quat.inv(g_mid), grot[:, end])
+    shift = (new_root - gpos[:, 0])[:, None]
+    axis = sign * quat.apply(grot[:, mid], [1.0, 0.0, 0.0])
+    rotations = grot[:, [PARENTS[top], top, mid, end]]
+    local[:, [top, mid, end]] = two_bone_ik(
+        gpos[:, [top, mid, end]] + shift, rotations, ends, axis=axis
+    )
 
 
 def _unit_rows(v) -> np.ndarray:
@@ -987,7 +980,7 @@ def crawl() -> Clip:
         )
         wrist = palm - quat.apply(_flat(side), _PALM * [s, 1.0, 1.0])
         joints = tuple(IX[side + p] for p in ("Arm", "ForeArm", "Hand"))
-        _limb_ik(local, grot, moved, root, wrist, joints, (UPPER_ARM, FOREARM), -1.0)
+        _limb_ik(local, grot, moved, root, wrist, joints, -1.0)
         parent = neutral_fk(local)[0][:, IX[f"{side}ForeArm"]]
         local[:, IX[f"{side}Hand"]] = quat.mul(quat.inv(parent), _flat(side))
     return to_clip(local, root)

@@ -8,7 +8,8 @@ and slow) and, for each contact run, the horizontal offset that brings the toe b
 where the run began, capped at ``MAX_OFFSET_M``; after a run the offset fades out over
 ``RELEASE_S``. :func:`apply_offsets` moves the foot by that offset with two-bone IK on
 hip (UpLeg), knee (Leg) and ankle (Foot) in world space, keeping the knee's bend plane
-and the foot's world rotation (so the toe moves with the ankle). The root is untouched.
+and the foot's world rotation (so the toe moves with the ankle;
+:func:`replay.motion.ik.two_bone_ik`). The root is untouched.
 
 The held toe may creep after the clip's own foot (at most ``SLIP_M_S``, slower than
 counts as skating) once the correction exceeds ``SLIP_FROM_M``, the correction changes at
@@ -24,6 +25,7 @@ from replay.animation.catalog import CONTACT_HEIGHT_M
 from replay.errors import SceneError
 from replay.motion import quat
 from replay.motion.curves import smoothstep
+from replay.motion.ik import two_bone_ik
 
 SLIP_M_S = 0.3  # a held toe follows the clip's own foot up to this fast (not skating) ...
 SLIP_FROM_M = 0.05  # ... once the correction exceeds this (ramping up to MAX_OFFSET_M)
@@ -133,7 +135,6 @@ def apply_offsets(rotations, root, offsets, chains, shift, forward) -> None:
         rot = rotations[mask]  # (m, J, 4)
         sub = chain[-4:]  # UpLeg, Leg, Foot, Toe
         grot, gpos = chain_fk(rot, root[mask], offsets, chain)
-        g_parent, g_up, g_leg, g_foot = (grot[:, -5], grot[:, -4], grot[:, -3], grot[:, -2])
         hip, knee, ankle = gpos[:, -4], gpos[:, -3], gpos[:, -2]
         s = shift[mask][:, k]
         goal = ankle + np.stack([s[:, 0], np.zeros(len(s)), s[:, 1]], axis=-1)
@@ -156,15 +157,8 @@ def apply_offsets(rotations, root, offsets, chains, shift, forward) -> None:
         # sphere, slightly up or down, rather than the knee snapping).
         sin_now = np.sqrt(1.0 - cos_now**2)
         reach = now + (reach - now) * np.clip(sin_now / KNEE_SIN, 0.0, 1.0)
-        cos_want = np.clip((reach**2 - l1**2 - l2**2) / (2 * l1 * l2), -1, 1)
-        bend = np.arccos(cos_want) - np.arccos(cos_now)
-        r_knee = quat.exp(axis * (0.5 * bend)[:, None])
-        ankle1 = knee + quat.apply(r_knee, shin)
-        r_hip = quat.between(_unit(ankle1 - hip), _unit(goal - hip))
-        new_up = quat.mul(r_hip, g_up)
-        new_leg = quat.mul(r_hip, quat.mul(r_knee, g_leg))
         local = rot.copy()
-        local[:, sub[0]] = quat.normalize(quat.mul(quat.inv(g_parent), new_up))
-        local[:, sub[1]] = quat.normalize(quat.mul(quat.inv(new_up), new_leg))
-        local[:, sub[2]] = quat.normalize(quat.mul(quat.inv(new_leg), g_foot))
+        local[:, sub[:3]] = two_bone_ik(
+            gpos[:, -4:-1], grot[:, -5:-1], goal, axis=axis, reach=reach
+        )
         rotations[mask] = local

@@ -14,8 +14,9 @@ from pathlib import Path
 
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
 from replay.errors import RenderError, SceneError
+from replay.render.camera import CAMERA_KINDS
 from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
-from replay.scene import CAMERAS, COLORS, load_scene
+from replay.scene import COLORS, load_scene
 
 
 def register(subparsers) -> None:
@@ -89,7 +90,7 @@ def _view_options(p) -> None:
     p.add_argument("--width", type=int, help="image width in pixels (even)")
     p.add_argument("--height", type=int, help="image height in pixels (even)")
     p.add_argument("--fps", type=float, help="output frame rate (the animation's)")
-    p.add_argument("--camera", choices=CAMERAS, help="camera kind")
+    p.add_argument("--camera", choices=CAMERA_KINDS, help="camera kind")
     p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")

@@ -12,7 +12,8 @@ from replay.errors import MotionError, SceneError
 from replay.motion import kinematics
 from replay.motion.bvh import read_bvh
 from replay.motion.skeleton import Skeleton
-from replay.render.avatar import PART_NAMES, default_avatar, default_colors, vertex_normals
+from replay.render.avatar import PART_NAMES, default_avatar, default_colors
+from replay.render.normals import vertex_normals
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK, MAX3DS, SQUAT = (

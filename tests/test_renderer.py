@@ -10,7 +10,8 @@ from test_camera import project
 from replay.errors import RenderError
 from replay.render import glcompat
 from replay.render.camera import Camera, top_down
-from replay.render.renderer import Lighting, Renderer, downsample, vertex_normals
+from replay.render.normals import vertex_normals
+from replay.render.renderer import Lighting, Renderer, downsample
 
 W, H = 160, 90
 RED, BLUE = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
@@ -230,13 +231,6 @@ def test_downsample_is_the_rounded_block_mean(factor):
     got = downsample(image, factor)
     assert got.shape == (6, 8, 3) and got.dtype == np.uint8
     assert np.abs(got.astype(int) - expected).max() <= 1
-
-
-def test_vertex_normals_of_a_sphere_point_outwards():
-    ball = trimesh.creation.icosphere(subdivisions=3)
-    normals = vertex_normals(ball.vertices, ball.faces)
-    radial = ball.vertices / np.linalg.norm(ball.vertices, axis=1, keepdims=True)
-    assert (np.einsum("ij,ij->i", normals, radial) > 0.999).all()
 
 
 def test_bad_frame_input_is_named(renderer):

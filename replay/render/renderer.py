@@ -22,11 +22,11 @@ import ctypes
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
 
 from replay.errors import RenderError
 from replay.render import glcompat
 from replay.render.camera import Camera, look_at, overview, top_down
+from replay.render.normals import prepared_vertex_normals, vertex_normals_operator
 
 __all__ = [
     "Camera",
@@ -36,8 +36,6 @@ __all__ = [
     "look_at",
     "overview",
     "top_down",
-    "vertex_normals",
-    "vertex_normals_operator",
 ]
 
 
@@ -59,52 +57,6 @@ class Lighting:
     intensity: float = 3.0
     ambient: float = 0.35
     color: tuple = (1.0, 1.0, 1.0)
-
-
-def vertex_normals_operator(faces, n_vertices: int) -> scipy.sparse.csr_matrix:
-    """Sparse (V, F) incidence matrix: ``op @ face_cross`` sums area-weighted normals."""
-    faces = np.asarray(faces, dtype=np.int64)
-    rows = faces.ravel()
-    cols = np.repeat(np.arange(len(faces)), 3)
-    data = np.ones(len(rows), dtype=np.float32)
-    return scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n_vertices, len(faces)))
-
-
-def vertex_normals(vertices, faces, *, operator=None) -> np.ndarray:
-    """Area-weighted unit vertex normals, vectorised.
-
-    Parameters
-    ----------
-    vertices : array_like, shape (V, 3)
-    faces : array_like, shape (F, 3) int, counter-clockwise seen from outside
-    operator : sparse matrix, optional
-        From :func:`vertex_normals_operator`, to reuse across frames.
-
-    Returns
-    -------
-    ndarray, shape (V, 3) float32 (zero for a vertex in no face)
-    """
-    v = np.asarray(vertices, dtype=np.float32)
-    corners = np.ascontiguousarray(np.asarray(faces).T, dtype=np.intp)
-    if operator is None:
-        operator = vertex_normals_operator(faces, len(v))
-    return _normals(v, corners, operator)
-
-
-def _normals(v: np.ndarray, corners: np.ndarray, operator) -> np.ndarray:
-    # Component arrays (3, F) and a hand-written cross product: about twice as fast as
-    # np.cross on (F, 3) rows for a million faces.
-    vt = v.T
-    a = np.take(vt, corners[0], axis=1)
-    e1 = np.take(vt, corners[1], axis=1) - a
-    e2 = np.take(vt, corners[2], axis=1) - a
-    cross = np.empty((corners.shape[1], 3), dtype=np.float32)
-    cross[:, 0] = e1[1] * e2[2] - e1[2] * e2[1]
-    cross[:, 1] = e1[2] * e2[0] - e1[0] * e2[2]
-    cross[:, 2] = e1[0] * e2[1] - e1[1] * e2[0]
-    n = np.asarray(operator @ cross, dtype=np.float32)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
 def downsample(image, factor: int) -> np.ndarray:
@@ -379,7 +331,7 @@ class Renderer:
         positions, normal = self._stream
         positions[:] = v
         if normals is None:
-            normal[:] = _normals(positions, self._corners, self._normals_op)
+            normal[:] = prepared_vertex_normals(positions, self._corners, self._normals_op)
         else:
             normal[:] = self._checked(normals, n, "normals")
         if self._flags:

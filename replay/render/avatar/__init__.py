@@ -31,7 +31,6 @@ from replay.render.avatar.figure import (
     Avatar,
     default_avatar,
     default_colors,
-    vertex_normals,
 )
 from replay.render.avatar.proportions import PART_NAMES
 
@@ -41,5 +40,4 @@ __all__ = [
     "Avatar",
     "default_avatar",
     "default_colors",
-    "vertex_normals",
 ]

@@ -13,6 +13,7 @@ from replay.motion.skeleton import Skeleton
 from replay.render.avatar.parts import Piece, bone_parts, human_parts
 from replay.render.avatar.proportions import PART_NAMES
 from replay.render.avatar.rig import Rig, humanoid
+from replay.render.normals import vertex_normals
 
 MAX_INFLUENCES = 4  # skin weights kept per vertex
 
@@ -84,7 +85,7 @@ def default_avatar(skeleton: Skeleton, *, scale: float | None = None) -> Avatar:
         skeleton,
         vertices,
         faces,
-        vertex_normals(vertices, faces),
+        vertex_normals(vertices, faces).astype(np.float64),
         dense,
         joints,
         joint_weights,
@@ -115,16 +116,6 @@ def _scale(skeleton: Skeleton, scale) -> float:
             "cannot build an avatar: every joint of the rest pose is at the same point"
         )
     return float(scale)
-
-
-def vertex_normals(vertices, faces) -> np.ndarray:
-    """Area-weighted unit vertex normals, shape (V, 3)."""
-    tri = vertices[faces]
-    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_n)
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
 def default_colors(

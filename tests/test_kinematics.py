@@ -148,3 +148,14 @@ def test_height_and_units_of_cmu_and_scaled_skeletons():
     for unit, s in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)]:
         assert kinematics.detect_units(1.75 / s) == (unit, s)
     assert kinematics.detect_units(0.2) is None and kinematics.detect_units(0.0) is None
+
+
+def test_angular_velocity_of_a_steady_spin_over_any_batch():
+    # 90 deg/s about each joint's own x axis, sign-flipped every other frame
+    t = np.arange(10) / 30.0
+    q = quat.from_euler(np.stack([0.5 * np.pi * t, 0 * t, 0 * t], -1), "XYZ")
+    q[1::2] *= -1
+    batch = np.broadcast_to(q[:, None, None], (10, 2, 3, 4))
+    omega = kinematics.angular_velocity(batch, fps=30.0)
+    assert omega.shape == (9, 2, 3, 3)
+    np.testing.assert_allclose(omega, np.broadcast_to([0.5 * np.pi, 0, 0], omega.shape))

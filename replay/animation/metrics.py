@@ -169,8 +169,7 @@ def _skating(feet, floor, both, fps, acc, first) -> None:
 
 def _angular_steps(rotations, fps) -> np.ndarray:
     """|change of angular velocity| per joint between consecutive frames, deg/s."""
-    q = quat.unroll(rotations, axis=0)
-    omega = 2.0 * quat.log(quat.mul(quat.inv(q[:-1]), q[1:])) * fps  # (n-1, ..., J, 3)
+    omega = kinematics.angular_velocity(rotations, fps=fps)  # (n-1, ..., J, 3)
     return np.degrees(np.linalg.norm(np.diff(omega, axis=0), axis=-1))  # (n-2, ..., J)
 
 

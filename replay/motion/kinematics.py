@@ -163,7 +163,21 @@ def detect_units(height) -> tuple[str, float] | None:
 
 
 # ------------------------------------------------------------------ angular velocity
-def angular_velocity(clip: Clip) -> np.ndarray:
-    """Local angular velocity into each frame, rad/s in the joint's frame, (F - 1, J, 3)."""
-    q = quat.unroll(clip.rotations, axis=0)
-    return 2.0 * quat.log(quat.mul(quat.inv(q[:-1]), q[1:])) * clip.fps
+def angular_velocity(local_rotations, /, *, fps: float) -> np.ndarray:
+    """Local angular velocity into each frame, rad/s in each joint's own frame.
+
+    ``w(i) = 2 log(q(i-1)⁻¹ q(i)) fps`` after making the series sign-continuous.
+
+    Parameters
+    ----------
+    local_rotations : array_like, shape (F, ..., 4)
+        Rotations over frames (axis 0), any batch after it (agents, joints).
+    fps : float, keyword-only
+        Frames per second.
+
+    Returns
+    -------
+    ndarray, shape (F - 1, ..., 3)
+    """
+    q = quat.unroll(local_rotations, axis=0)
+    return 2.0 * quat.log(quat.mul(quat.inv(q[:-1]), q[1:])) * fps

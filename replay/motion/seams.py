@@ -208,7 +208,9 @@ def _continuity(clip: Clip, h: int, forward) -> dict[str, _Series]:
     v_before = np.linalg.norm(ground[h : f - h] - ground[: max(f - 2 * h, 0)], axis=1)
     v_after = np.linalg.norm(ground[2 * h :] - ground[h : f - h], axis=1)
     yaw = np.degrees(np.abs(np.diff(heading(clip, forward=forward))))
-    dw = np.linalg.norm(np.diff(angular_velocity(clip), axis=0), axis=-1)  # (F - 2, J)
+    dw = np.linalg.norm(
+        np.diff(angular_velocity(clip.rotations, fps=clip.fps), axis=0), axis=-1
+    )  # (F - 2, J)
     joint = np.argmax(dw, axis=1) if dw.size else np.zeros(0, dtype=np.int64)
     return {
         "root": _Series(np.linalg.norm(np.diff(root, axis=0), axis=1), frames[1:], 1, 0),

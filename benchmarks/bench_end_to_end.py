@@ -30,7 +30,9 @@ from replay.render.video import MP4Writer
 from replay.scene import RenderOptions, Scene
 
 
-def measure(agents: int, width: int, height: int, frames: int, aa: int) -> tuple[float, float]:
+def time_end_to_end(
+    agents: int, width: int, height: int, frames: int, aa: int
+) -> tuple[float, float]:
     """Seconds per frame, end to end and floor: blocks of 5 frames taking turns."""
     tracks = wandering(agents)
     scene = Scene(
@@ -97,7 +99,7 @@ def main() -> None:
     for n in args.agents:
         for size in args.sizes:
             w, h = (int(v) for v in size.split("x"))
-            e2e, floor = measure(n, w, h, args.frames, args.antialias)
+            e2e, floor = time_end_to_end(n, w, h, args.frames, args.antialias)
             print(f"{n:6d} {size:>9s} {1 / e2e:15.1f} {1 / floor:10.1f} {floor / e2e:6.2f}")
     if args.memory_frames:
         w, h = (int(v) for v in args.sizes[0].split("x"))

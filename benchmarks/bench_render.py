@@ -121,7 +121,7 @@ class Naive:
         return downsample(self.gl.render(self.scene)[0], self.aa)
 
 
-def measure(crowd: Crowd, width: int, height: int, frames: int, aa: int) -> dict:
+def time_paths(crowd: Crowd, width: int, height: int, frames: int, aa: int) -> dict:
     """Median seconds per frame of each path, the paths interleaved frame by frame.
 
     Interleaving exposes all three to the same load on a shared machine; the median
@@ -212,7 +212,7 @@ def main() -> None:
         crowd = Crowd(n)
         for size in args.sizes:
             w, h = (int(s) for s in size.split("x"))
-            t = measure(crowd, w, h, args.frames, aa)
+            t = time_paths(crowd, w, h, args.frames, aa)
             fps = {k: 1 / v for k, v in t.items()}
             print(
                 f"{n:>6} {size:>9} {fps['merged']:8.2f} {fps['static']:8.2f} "

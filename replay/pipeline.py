@@ -18,6 +18,7 @@ from queue import Queue
 
 import numpy as np
 
+from replay.animation.export import agent_index
 from replay.animation.schedule import Animation, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
@@ -79,7 +80,7 @@ class SceneRenderer:
         self._subject = None  # the agent a follow / first-person camera rides with
         if opt.kind in AGENT_KINDS:
             self._subject = (
-                _agent_index(anim, opt.agent),
+                agent_index(anim.agent_ids, opt.agent, where="camera: "),
                 head_joint(self.catalog.skeleton),
                 kinematics.rest_forward(self.catalog.skeleton),
             )
@@ -296,14 +297,3 @@ def with_overrides(scene: Scene, **values) -> Scene:
     return replace(
         scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )
-
-
-def _agent_index(anim: Animation, agent_id) -> int:
-    hits = np.flatnonzero(anim.agent_ids == agent_id)
-    if agent_id is None or len(hits) == 0:
-        ids = ", ".join(str(i) for i in anim.agent_ids[:10])
-        raise SceneError(
-            f"camera: no agent with id {agent_id} in the log; ids: {ids}"
-            f"{' ...' if len(anim.agent_ids) > 10 else ''}"
-        )
-    return int(hits[0])

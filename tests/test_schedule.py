@@ -9,7 +9,7 @@ from jupedsim_runs import run_scenario
 from replay.animation import footlock
 from replay.animation.catalog import load_catalog
 from replay.animation.export import agent_clip, export_agent
-from replay.animation.metrics import measure
+from replay.animation.metrics import measure_motion
 from replay.animation.schedule import AnimationOptions, animate, layers
 from replay.motion import kinematics, quat
 from replay.motion.bvh import read_bvh
@@ -65,14 +65,14 @@ def check_targets(m, label, *, motion_quality=True):
 
 @pytest.mark.parametrize("name", ["room", "bottleneck"])
 def test_targets_on_jupedsim_runs(catalog, jupedsim_logs, name):
-    m = measure(animate(jupedsim_logs[name], catalog))
+    m = measure_motion(animate(jupedsim_logs[name], catalog))
     check_targets(m, f"{name}: {m}")
 
 
 def example_metrics(catalog, name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # e.g. 'stairs_down' has no motion
-        return measure(animate(read_log(EXAMPLES / f"{name}.rlog"), catalog))
+        return measure_motion(animate(read_log(EXAMPLES / f"{name}.rlog"), catalog))
 
 
 # Foot skating or seam steps measured above the issue's bounds on these examples; each
@@ -114,7 +114,7 @@ def test_action_switches_are_continuous(catalog):
     speeds = [1.2] * 30 + [0.0] * 30 + [1.2] * 20 + [0.0] * 12 + [3.0] * 30
     actions = [1] * 30 + [3] * 30 + [1] * 20 + [4] * 12 + [2] * 30
     anim = animate(synthetic(actions, speeds), catalog)
-    m = measure(anim)
+    m = measure_motion(anim)
     assert m.seam_step_max <= m.clip_step_max
     assert m.root_jump_max_m <= 0.1
     p = anim.poses()
@@ -338,7 +338,7 @@ def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
     assert run_drift < 0.5 * free_drift
     # No knee snaps: angular-velocity steps stay within the source motions' own, and the
     # corner no longer skates beyond the clips.
-    m = measure(anim)
+    m = measure_motion(anim)
     assert m.inside_step_max <= m.clip_step_max
     assert m.foot_skating <= m.source_foot_skating
 

@@ -409,7 +409,7 @@ class _MotionBuilder:
                 clip, min_seconds=min_loop, where=where
             )
         rotations, height, sway, speed = clips.split_root(clip, travel=travel, advance=advance)
-        facts = measure(
+        facts = measure_clip(
             clip,
             self.feet,
             speed=speed,
@@ -432,7 +432,9 @@ class _MotionBuilder:
         return with_phase_origin(m) if travel else m
 
 
-def measure(clip: Clip, feet, *, speed: float, loop, loop_error: float, looped: bool) -> ClipFacts:
+def measure_clip(
+    clip: Clip, feet, *, speed: float, loop, loop_error: float, looped: bool
+) -> ClipFacts:
     """Foot contacts, gait cycle, stride and the clip's own foot skating."""
     pos = kinematics.global_positions(clip)[:, list(feet)]  # (F, 2, 3)
     ground = pos[..., 1].min()

@@ -18,12 +18,19 @@ from replay.motion.bvh import write_bvh
 from replay.motion.skeleton import Clip
 
 
-def agent_index(anim: Animation, agent_id: int) -> int:
-    hits = np.flatnonzero(anim.agent_ids == agent_id)
+def agent_index(agent_ids, agent_id, /, *, where: str = "") -> int:
+    """Position of ``agent_id`` in ``agent_ids`` (A,), the log's agents.
+
+    A ``SceneError`` naming the id and the first ids of the log if it is absent
+    (``where`` prefixes the message, e.g. ``"camera: "``).
+    """
+    ids = np.asarray(agent_ids)
+    hits = np.flatnonzero(ids == agent_id) if agent_id is not None else []
     if len(hits) == 0:
-        ids = anim.agent_ids
         shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
-        raise SceneError(f"no agent with id {agent_id}; the log has {len(ids)} agents: {shown}")
+        raise SceneError(
+            f"{where}no agent with id {agent_id}; the log has {len(ids)} agents: {shown}"
+        )
     return int(hits[0])
 
 
@@ -45,7 +52,7 @@ def agent_clip(anim: Animation, index: int) -> Clip:
 
 def export_agent(anim: Animation, agent_id: int, path) -> Path:
     path = Path(path)
-    write_bvh(path, agent_clip(anim, agent_index(anim, agent_id)))
+    write_bvh(path, agent_clip(anim, agent_index(anim.agent_ids, agent_id)))
     return path
 
 

@@ -56,7 +56,7 @@ class MotionMetrics:
         return asdict(self)
 
 
-def measure(anim: Animation, *, chunk: int = 96) -> MotionMetrics:
+def measure_motion(anim: Animation, /, *, chunk: int = 96) -> MotionMetrics:
     """The report for every agent of ``anim`` (see the module docstring)."""
     f_total = anim.n_frames
     fps = anim.options.fps

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from replay.animation.catalog import CatalogWarning
 from replay.animation.export import export_agent, export_all
-from replay.animation.metrics import measure
+from replay.animation.metrics import measure_motion
 from replay.errors import SceneError
 from replay.scene import CATALOGS, load_scene, scene_animation
 from replay.simlog.validate import LogWarning
@@ -108,7 +108,7 @@ def _export(args) -> int:
 
 def _metrics(args) -> int:
     _, _, anim = _animation(args)
-    report = measure(anim).as_dict()
+    report = measure_motion(anim).as_dict()
     if args.json:
         print(json.dumps(report, indent=2))
         return 0

@@ -1,4 +1,5 @@
-"""Shared test set-up: where the real CMU motion capture is, and how to require it.
+"""Shared test set-up: where the real CMU motion capture is, and how to require it; the
+catalogs, JuPedSim runs and synthetic tracks the animation-stage tests share.
 
 The clips are read in place from $REPLAY_MOCAP_DIR (the Makefile sets it to
 ../shared/mocap); they are never copied into the repository. A test that needs them
@@ -8,6 +9,7 @@ fails with a clear message in CI and is skipped elsewhere when they are missing.
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,3 +29,50 @@ def require_mocap(name: str = "") -> Path:
             pytest.fail(message)
         pytest.skip(message)
     return path
+
+
+# ------------------------------------------------------------------ animation stage
+CATALOGS = {
+    "cmu": ROOT / "assets" / "cmu_catalog.toml",
+    "default": ROOT / "assets" / "catalog.toml",
+}
+
+
+@pytest.fixture(scope="session", params=[pytest.param("cmu", marks=pytest.mark.mocap), "default"])
+def catalog(request):
+    """Each shipped motion catalog in turn (the CMU one reads the real capture)."""
+    from replay.animation.catalog import load_catalog
+
+    if request.param == "cmu":
+        require_mocap()
+    return load_catalog(CATALOGS[request.param])
+
+
+@pytest.fixture(scope="session")
+def jupedsim_logs(tmp_path_factory):
+    """The two small real JuPedSim runs of jupedsim_runs, read as Tracks."""
+    from jupedsim_runs import run_scenario
+
+    from replay.simlog import read_log
+
+    folder = tmp_path_factory.mktemp("jupedsim")
+    return {name: read_log(run_scenario(name, folder).path) for name in ("room", "bottleneck")}
+
+
+def synthetic(actions, speeds, *, dt=0.1, vocabulary=("idle", "walk", "run", "crouch", "jump")):
+    """One agent walking along +x with the given per-tick speeds and action codes."""
+    from replay.simlog.tracks import Tracks
+
+    speeds = np.asarray(speeds, dtype=float)
+    x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * dt)])
+    positions = np.stack([x, np.zeros_like(x)], axis=-1)[:, None, :]
+    t = np.arange(len(speeds)) * dt
+    return Tracks(
+        np.array([7]),
+        t,
+        positions,
+        np.ones((len(t), 1), bool),
+        np.asarray(actions, dtype=np.int16)[:, None],
+        vocabulary,
+        source="synthetic",
+    )

@@ -340,56 +340,7 @@ def test_non_ascii_bytes_in_frames_are_a_bvh_error():
         bvh.parse_bvh(data, source="u.bvh")
 
 
-# --------------------------------------------------------------------------- writing
-
-
-def small_clip() -> Clip:
-    return bvh.read_bvh(DATA / "odd_cr_only.bvh")
-
-
-def test_write_failure_leaves_target_and_folder_untouched(tmp_path):
-    target = tmp_path / "keep.bvh"
-    target.write_text("precious")
-    with pytest.raises(BVHError, match="expected decimals as a whole number 0-17, got -1"):
-        bvh.write_bvh(target, small_clip(), decimals=-1)
-    clip = small_clip()
-    bad = Skeleton(
-        ("Hips", "Sp{ne"), clip.skeleton.parents, clip.skeleton.offsets, clip.skeleton.channels
-    )
-    with pytest.raises(
-        BVHError,
-        match=r"expected joint names that read back the same .*"
-        r"'Sp\{ne'",
-    ):
-        bvh.write_bvh(target, Clip(bad, clip.rotations, clip.positions, clip.fps))
-    assert target.read_text() == "precious"
-    assert [p.name for p in tmp_path.iterdir()] == ["keep.bvh"]
-
-
-def test_write_into_missing_folder(tmp_path):
-    with pytest.raises(BVHError, match=r"^x\.bvh: cannot write: No such file"):
-        bvh.write_bvh(tmp_path / "missing" / "x.bvh", small_clip())
-
-
-def test_write_needs_frames_channels_and_finite_values(tmp_path):
-    clip = small_clip()
-    with pytest.raises(BVHError, match="expected a clip with at least one frame, got none"):
-        bvh.write_bvh(tmp_path / "x.bvh", clip[0:0])
-    still = Skeleton(clip.skeleton.names, clip.skeleton.parents, clip.skeleton.offsets, ((), ()))
-    with pytest.raises(BVHError, match="expected a skeleton with at least one channel"):
-        bvh.write_bvh(tmp_path / "x.bvh", Clip(still, clip.rotations, clip.positions, 30.0))
-    rotations = clip.rotations.copy()
-    rotations[1, 1, 0] = np.nan
-    with pytest.raises(BVHError, match="got NaN or inf at frame 1, joint 'Spine'"):
-        bvh.write_bvh(tmp_path / "x.bvh", Clip(clip.skeleton, rotations, clip.positions, 30.0))
-    assert not list(tmp_path.iterdir())
-
-
-def test_write_decimals():
-    text = bvh.format_bvh(small_clip(), decimals=2)
-    assert text.splitlines()[-1] == "1.50 17.10 -2.50 11.00 21.00 31.00 -6.00 16.00 26.00"
-
-
+# ------------------------------------------------------- writing (see test_bvh_writer)
 def test_euler_written_continuously_through_the_middle_limit():
     """A sweep of the middle angle past 90 deg: the canonical branch would jump by 180 deg
     in the other two angles; the writer keeps every step small and is stable."""

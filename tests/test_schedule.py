@@ -3,54 +3,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, require_mocap
-from jupedsim_runs import run_scenario
+from conftest import CATALOGS, ROOT, require_mocap, synthetic
 
-from replay.animation import footlock
 from replay.animation.catalog import load_catalog
-from replay.animation.export import agent_clip, export_agent
 from replay.animation.metrics import measure_motion
 from replay.animation.schedule import AnimationOptions, animate, layers
-from replay.motion import kinematics, quat
-from replay.motion.bvh import read_bvh
 from replay.simlog import read_log
 from replay.simlog.tracks import Tracks
 
 EXAMPLES = ROOT / "scenes" / "examples"
-CATALOGS = {
-    "cmu": ROOT / "assets" / "cmu_catalog.toml",
-    "default": ROOT / "assets" / "catalog.toml",
-}
-
-
-@pytest.fixture(scope="module", params=sorted(CATALOGS))
-def catalog(request):
-    if request.param == "cmu":
-        require_mocap()
-    return load_catalog(CATALOGS[request.param])
-
-
-@pytest.fixture(scope="module")
-def jupedsim_logs(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("jupedsim")
-    return {name: read_log(run_scenario(name, folder).path) for name in ("room", "bottleneck")}
-
-
-def synthetic(actions, speeds, *, dt=0.1, vocabulary=("idle", "walk", "run", "crouch", "jump")):
-    """One agent walking along +x with the given per-tick speeds and action codes."""
-    speeds = np.asarray(speeds, dtype=float)
-    x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * dt)])
-    positions = np.stack([x, np.zeros_like(x)], axis=-1)[:, None, :]
-    t = np.arange(len(speeds)) * dt
-    return Tracks(
-        np.array([7]),
-        t,
-        positions,
-        np.ones((len(t), 1), bool),
-        np.asarray(actions, dtype=np.int16)[:, None],
-        vocabulary,
-        source="synthetic",
-    )
 
 
 def check_targets(m, label, *, motion_quality=True):
@@ -160,50 +121,6 @@ def test_fps_is_independent_of_the_tick(catalog, jupedsim_logs):
     assert np.allclose(np.diff(anim.times), 1 / 24)
 
 
-def test_export_is_world_space_bvh(catalog, jupedsim_logs, tmp_path):
-    tracks = jupedsim_logs["room"]
-    anim = animate(tracks, catalog)
-    agent = int(tracks.agent_ids[3])
-    path = export_agent(anim, agent, tmp_path / "a.bvh")
-    clip = read_bvh(path)
-    assert clip.frames == anim.n_frames and clip.fps == pytest.approx(anim.options.fps, 1e-4)
-    assert clip.skeleton.names[:4] == ("Hips", "LHipJoint", "LeftUpLeg", "LeftLeg")
-    # Frame 0 is the first tick: the hips are over the simulated position, (x, -y).
-    x, y = tracks.positions[0, 3]
-    assert np.hypot(clip.root_positions[0, 0] - x, clip.root_positions[0, 2] + y) < 0.15
-    assert 0.7 < clip.root_positions[0, 1] < 1.3  # metres, Y up
-    # The file holds what the animator computed (to the precision written).
-    direct = agent_clip(anim, 3)
-    assert np.all(quat.angle_between(direct.rotations, clip.rotations) < 1e-4)
-    feet = kinematics.global_positions(clip)[:, list(catalog.feet), 1]
-    assert feet.min() > -0.05
-
-
-def test_agent_absent_at_the_start_holds_its_first_pose(catalog):
-    tracks = synthetic([1] * 30, [1.2] * 30)
-    valid = tracks.valid.copy()
-    valid[:10] = False
-    late = Tracks(
-        tracks.agent_ids,
-        tracks.times,
-        tracks.positions,
-        valid,
-        tracks.actions,
-        tracks.vocabulary,
-        source="late",
-    )
-    anim = animate(late, catalog)
-    clip = agent_clip(anim, 0)
-    first = int(np.argmax(anim.valid[:, 0]))
-    assert first > 0
-    assert np.allclose(clip.rotations[:first], clip.rotations[first])
-
-
-def max_joint_step_deg(p):
-    q = quat.unroll(p.rotations[:, 0], axis=0)
-    return float(np.degrees(quat.angle_between(q[1:], q[:-1])).max())
-
-
 def test_a_state_shorter_than_the_fade_does_not_pop(catalog):
     # idle, one tick of crouch, idle: the fade is three states deep, so no clip's weight
     # jumps between frames (the two-deep fade dropped one from 0.87 to 0 in a frame).
@@ -284,65 +201,3 @@ def test_an_agent_seen_at_one_tick_between_frames_gets_a_frame(catalog):
 def test_animation_options_are_checked(option, message):
     with pytest.raises(ValueError, match=message):
         AnimationOptions(**option)
-
-
-def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
-    # Walk a circle of radius 1.5 m at 1.2 m/s: the body turns about the hips at 0.8 rad/s,
-    # which without locking swings the planted foot.
-    dt, n = 0.1, 60
-    t = np.arange(n) * dt
-    angle = 1.2 * t / 1.5
-    x, y = 1.5 * np.sin(angle), 1.5 * (1.0 - np.cos(angle))
-    tracks = Tracks(
-        np.array([1]),
-        t,
-        np.stack([x, y], -1)[:, None],
-        np.ones((n, 1), bool),
-        np.ones((n, 1), np.int16),
-        ("idle", "walk"),
-        source="corner",
-    )
-    anim = animate(tracks, catalog)
-    assert anim.foot_lock is not None
-    fr = np.arange(anim.n_frames)
-    _, locked = anim.poses(fr).global_joints()
-    free = animate(tracks, catalog, AnimationOptions(foot_lock=False))
-    assert free.foot_lock is None
-    free_poses = free.poses(fr)
-    _, loose = free_poses.global_joints()
-    feet = list(catalog.feet)
-    # The root is the simulator's: foot locking leaves it alone.
-    assert np.array_equal(anim.poses(fr).root_positions, free_poses.root_positions)
-    turning = np.abs(np.gradient(anim.heading[:, 0])) * anim.options.fps > 0.5  # rad/s
-    assert turning.sum() >= 30
-    # Contact runs of the locked feet: until the correction grows past SLIP_FROM_M (then
-    # the toe may creep, slower than counts as skating), the toe stays within 1 cm of
-    # where it was planted; over whole runs it moves far less than it would unlocked.
-    off = np.linalg.norm(anim.foot_lock[:, 0], axis=-1)  # (F, feet)
-    held_drift, run_drift, free_drift, runs = 0.0, 0.0, 0.0, 0
-    for k, toe in enumerate(feet):
-        for start, end in _runs(anim.foot_planted[:, 0, k] & turning):
-            if end - start < 6:
-                continue
-            runs += 1
-            p = locked[start:end, 0, toe][:, [0, 2]]
-            q = loose[start:end, 0, toe][:, [0, 2]]
-            drift = np.linalg.norm(p - p[0], axis=-1)
-            firm = np.cumsum(off[start:end, k] > footlock.SLIP_FROM_M) == 0
-            held_drift = max(held_drift, drift[firm].max())
-            run_drift = max(run_drift, drift.max())
-            free_drift = max(free_drift, np.linalg.norm(q - q[0], axis=-1).max())
-    assert runs >= 3
-    assert free_drift > 0.05  # the turn would have swung the foot
-    assert held_drift < 0.01
-    assert run_drift < 0.5 * free_drift
-    # No knee snaps: angular-velocity steps stay within the source motions' own, and the
-    # corner no longer skates beyond the clips.
-    m = measure_motion(anim)
-    assert m.inside_step_max <= m.clip_step_max
-    assert m.foot_skating <= m.source_foot_skating
-
-
-def _runs(mask):
-    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
-    return zip(edges[::2], edges[1::2], strict=True)

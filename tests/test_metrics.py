@@ -1,0 +1,44 @@
+"""The motion-quality report (replay.animation.metrics)."""
+
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+from conftest import synthetic
+
+from replay.animation.metrics import MotionMetrics, measure_motion
+from replay.animation.schedule import animate
+
+WALK = synthetic([1] * 40, [1.2] * 40)  # 4 s walking straight along +x
+
+
+@pytest.fixture(scope="module")
+def walking(catalog):
+    return animate(WALK, catalog)
+
+
+def test_a_straight_walk_follows_the_simulation(walking):
+    m = measure_motion(walking)
+    assert (m.agents, m.frames) == (1, walking.n_frames)
+    assert m.root_rms_m < 0.05 and m.root_max_m < 0.15
+    assert m.heading_mean_deg < 10.0 and m.root_jump_max_m < 0.1
+    assert 0.0 <= m.foot_skating <= 1.0 and 0.0 <= m.source_foot_skating <= 1.0
+    assert m.clip_step_max > 0
+    assert set(m.as_dict()) == {f.name for f in fields(MotionMetrics)}
+
+
+def test_chunks_do_not_change_the_report(walking):
+    whole = measure_motion(walking, chunk=1000).as_dict()
+    pieces = measure_motion(walking, chunk=7).as_dict()
+    assert pieces == pytest.approx(whole, rel=1e-9, abs=1e-12)
+
+
+def test_a_body_off_the_path_or_facing_away_is_reported(walking):
+    # The metrics can fail: the same animation with its root put 0.3 m beside the
+    # simulated path, and with the body turned 30 degrees from the travel direction.
+    off = replace(walking, plane=walking.plane + [0.0, 0.3])
+    m = measure_motion(off)
+    assert m.root_rms_m == pytest.approx(0.3, abs=0.05)
+    assert m.root_max_m >= 0.3
+    turned = replace(walking, heading=walking.heading + np.radians(30.0))
+    assert measure_motion(turned).heading_mean_deg == pytest.approx(30.0, abs=5.0)

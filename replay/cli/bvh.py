@@ -21,6 +21,8 @@ import numpy as np
 from replay.errors import MotionError, ReplayError, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
+from replay.motion.clips import resample
+from replay.motion.seams import JoinMetrics, measure_join
 from replay.motion.skeleton import Clip
 
 _TPOSE_NOTE = (
@@ -235,7 +237,7 @@ def _join(args) -> int:
     for label, seam, pair in zip(labels[1:], seams, pairs, strict=True):
         where = f"  {label} from {seam.frame / joined.fps:.3f} s: "
         try:
-            m = joins.measure_join(
+            m = measure_join(
                 joined, seam.frame, transition_frames=seam.transition_frames, sources=pair
             )
         except MotionError as err:  # too few frames around the seam to measure: still join
@@ -243,14 +245,14 @@ def _join(args) -> int:
             continue
         lines.append(where + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
-        joined = kinematics.resample(joined, args.fps)
+        joined = resample(joined, args.fps)
     write_bvh(args.output, joined)
     _wrote(args.output, joined)
     print("\n".join(lines))
     return 0
 
 
-def describe_metrics(m: joins.JoinMetrics, *, fps: float) -> str:
+def describe_metrics(m: JoinMetrics, *, fps: float) -> str:
     """One line of seam figures next to the same figures inside the source clips."""
     return (
         f"fade {m.transition_frames / fps:.3f} s; root step {m.root_step_seam:.3g} "
@@ -280,7 +282,7 @@ def _resample(args) -> int:
     _check_output(args)
     clip = read_bvh(args.file)
     if has_tpose_frame(clip):
-        out = kinematics.resample(clip[1:], args.fps)
+        out = resample(clip[1:], args.fps)
         if not args.drop_tpose:  # keep the file CMU-shaped for tools that skip frame 0
             out = Clip(
                 out.skeleton,
@@ -289,7 +291,7 @@ def _resample(args) -> int:
                 out.fps,
             )
     else:
-        out = kinematics.resample(clip, args.fps)
+        out = resample(clip, args.fps)
     write_bvh(args.output, out)
     _wrote(args.output, out)
     return 0

@@ -1,12 +1,14 @@
 """From a scene to frames: animate, skin every avatar at once, render, write.
 
-``SceneRenderer`` holds everything that is set up once — the animation schedule, the
-building mesh, the avatar and its skinner, the GL renderer with one merged mesh of all
-agents — and renders any frame on demand: :meth:`SceneRenderer.frame` for one (``replay
-frame``, snapshots), :meth:`SceneRenderer.render_to` for a time range into a video or PNG
-folder (``replay render``). Poses are evaluated in chunks of frames, which keeps the
-animator's numpy calls large; skinning is one matrix product per frame for all agents.
-Agents not present at a frame are collapsed to a point below the floor.
+``SceneRenderer`` holds everything that is set up once — the animation (its per-log
+timeline), the building mesh, the avatar and its skinner, the GL renderer with one
+merged mesh with a slot for every agent that can be present at once — and renders any
+frame on demand: :meth:`SceneRenderer.frame` for one (``replay frame``, snapshots),
+:meth:`SceneRenderer.render_to` for a time range into a video or PNG folder (``replay
+render``). Poses are evaluated in windows of ``CHUNK`` frames for the agents present in
+them (a frame costs what it draws, not what the log holds); skinning is one matrix
+product per frame for the agents present. Slots of absent agents are collapsed to a
+point below the floor.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from queue import Queue
 import numpy as np
 
 from replay.animation.export import agent_index
+from replay.animation.poses import pose_window
 from replay.animation.schedule import Animation, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
@@ -38,7 +41,7 @@ from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks
 from replay.simlog import Tracks
 
-CHUNK = 16  # frames of poses evaluated together
+CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
 SHIRT_PARTS = ("torso", "upper_arm", "bone")
 ACTION_PALETTE = {
@@ -52,7 +55,12 @@ ACTION_PALETTE = {
 
 
 class SceneRenderer:
-    """Render a scene's frames (context manager; see the module docstring)."""
+    """Render a scene's frames (context manager; see the module docstring).
+
+    The merged avatar mesh has one slot per agent that can be present at once
+    (``capacity``); each chunk of frames puts the agents present in it into the first
+    slots, so memory and drawing follow the crowd on screen, not the log's count of ids.
+    """
 
     def __init__(self, scene: Scene, *, tracks: Tracks | None = None):
         """``tracks`` replaces reading the scene's log (benchmarks, tests)."""
@@ -66,15 +74,14 @@ class SceneRenderer:
         self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
-        self.n_agents = anim.agent_ids.shape[0]
+        self.capacity = max(anim.max_present(), 1)
         self._part_colors = default_colors(self.avatar)[:, :3] / 255.0
         self._shirt = np.isin(
             np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
         )
+        tl = anim.timeline
         self.bounds = scene_bounds(
-            None if self.building is None else self.building.bounds,
-            anim.plane[anim.valid],
-            anim.height[anim.valid],
+            None if self.building is None else self.building.bounds, tl.xy, tl.floor
         )
         opt = self.camera_options
         self._subject = None  # the agent a follow / first-person camera rides with
@@ -84,14 +91,14 @@ class SceneRenderer:
                 head_joint(self.catalog.skeleton),
                 kinematics.rest_forward(self.catalog.skeleton),
             )
-        self._chunk_start = None  # poses of CHUNK frames from here (see _pose)
-        self._chunk = None
+        self._chunk = None  # (first frame, window, world rotations, world positions)
+        self._slots = None  # agents in the mesh slots the colours were last set for
         self._static_camera = None
         o = self.options
         self.renderer = Renderer(
             self.building,
-            vertex_major_faces(self.avatar.faces, self.n_agents),
-            self._colors(0),
+            vertex_major_faces(self.avatar.faces, self.capacity),
+            self._colors_for(np.zeros(0, np.int64), None, 0),
             width=o.width,
             height=o.height,
             backend=o.backend,
@@ -103,58 +110,60 @@ class SceneRenderer:
 
     # ------------------------------------------------------------------ frames
     def frame_index(self, time: float) -> int:
-        """The frame nearest ``time`` (seconds on the log's clock), clamped to the log."""
-        anim = self.animation
-        slack = 0.5 / anim.options.fps
-        if not (np.isfinite(time) and anim.times[0] - slack <= time <= anim.times[-1] + slack):
-            raise SceneError(
-                f"time {time:g} s is outside the log, which runs from "
-                f"{anim.times[0]:g} to {anim.times[-1]:g} s"
-            )
-        return int(
-            np.clip(np.rint((time - anim.times[0]) * anim.options.fps), 0, anim.n_frames - 1)
-        )
+        """The frame nearest ``time`` (seconds on the log's clock)."""
+        return self.animation.frame_index(time)
 
-    def skinned(self, index: int) -> tuple[np.ndarray, np.ndarray]:
-        """Vertices and normals (A, V, 3) of every agent at frame ``index``; agents not
-        drawn (absent, or the first-person camera's own) are collapsed to ``HIDDEN``."""
-        rotations, positions, valid = self._pose(index)
+    def skinned(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vertices and normals (capacity, V, 3) of the mesh slots at frame ``index``,
+        and the agent index in each slot (-1: empty). Slots of agents not drawn (absent,
+        or the first-person camera's own) and empty slots are collapsed to ``HIDDEN``."""
+        win, grot, gpos, k = self._pose(index)
+        a = win.agents.shape[0]
+        rotations = np.zeros((self.capacity,) + grot.shape[2:])
+        rotations[..., 0] = 1.0
+        positions = np.zeros((self.capacity,) + gpos.shape[2:])
+        rotations[:a], positions[:a] = grot[k], gpos[k]
         vertices, normals = self.skinner(rotations, positions)
-        hide = ~valid
+        shown = np.zeros(self.capacity, dtype=bool)
+        shown[:a] = win.valid[k]
         if self.camera_options.kind == "first_person":
-            hide = hide | (self.animation.agent_ids == self.camera_options.agent)
-        vertices[hide] = HIDDEN
-        return vertices, normals
+            shown[:a] &= self.animation.agent_ids[win.agents] != self.camera_options.agent
+        vertices[~shown] = HIDDEN
+        slots = np.full(self.capacity, -1, dtype=np.int64)
+        slots[:a] = win.agents
+        return vertices, normals, slots
 
     def frame(self, index: int) -> np.ndarray:
         """The image (H, W, 3) uint8 of frame ``index``."""
-        vertices, normals = self.skinned(index)
-        if self.options.color in ("action", "speed"):
-            self.renderer.set_colors(self._colors(index))
+        vertices, normals, _ = self.skinned(index)
+        win, _, _, k = self._pose(index)
+        if self.options.color in ("action", "speed") or self._slots is not win:
+            self.renderer.set_colors(self._colors_for(win.agents, win, k))
+            self._slots = win
         self.renderer.camera = self._camera(index)
-        # (A, V, 3) views of the vertex-major buffer the merged mesh draws.
+        # (capacity, V, 3) views of the vertex-major buffer the merged mesh draws.
         return self.renderer.render(
             vertices.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3)
         )
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
+        anim = self.animation
         start = self.options.start if start is None else start
         end = self.options.end if end is None else end
-        times = self.animation.times
-        if (start is not None and start > times[-1]) or (end is not None and end < times[0]):
+        if (start is not None and start > anim.end_s) or (end is not None and end < anim.start_s):
             raise SceneError(
                 f"time range {start} .. {end} s lies outside the log "
-                f"({times[0]:g} .. {times[-1]:g} s)"
+                f"({anim.start_s:g} .. {anim.end_s:g} s)"
             )
-        start = None if start is None else max(start, times[0])
-        end = None if end is None else min(end, times[-1])
+        start = None if start is None else max(start, anim.start_s)
+        end = None if end is None else min(end, anim.end_s)
         first = 0 if start is None else self.frame_index(start)
-        last = self.animation.n_frames - 1 if end is None else self.frame_index(end)
+        last = anim.n_frames - 1 if end is None else self.frame_index(end)
         if last < first:
             raise SceneError(
                 f"time range {start} .. {end} s holds no frame of the log "
-                f"({self.animation.times[0]:g} .. {self.animation.times[-1]:g} s)"
+                f"({anim.start_s:g} .. {anim.end_s:g} s)"
             )
         return range(first, last + 1)
 
@@ -194,23 +203,29 @@ class SceneRenderer:
         return count
 
     def _pose(self, index: int):
-        if self._chunk_start is None or not 0 <= index - self._chunk_start < CHUNK:
+        """(window, world rotations, world positions, row of ``index``) of the chunk of
+        frames holding ``index``."""
+        if self._chunk is None or not 0 <= index - self._chunk[0] < CHUNK:
             frames = np.arange(index, min(index + CHUNK, self.animation.n_frames))
-            poses = self.animation.poses(frames)
+            win = self.animation.window(frames)
+            poses = pose_window(self.animation, win)
             grot, gpos = poses.global_joints()
-            self._chunk_start, self._chunk = index, (grot, gpos, poses.valid)
-        k = index - self._chunk_start
-        grot, gpos, valid = self._chunk
-        return grot[k], gpos[k], valid[k]
+            self._chunk = (index, win, grot, gpos)
+        first, win, grot, gpos = self._chunk
+        return win, grot, gpos, index - first
 
     # ------------------------------------------------------------------ looks
-    def _colors(self, index: int) -> np.ndarray:
-        """Per-vertex colours of the merged mesh, vertex-major (V * A, 3)."""
-        agent = _agent_colors(self.animation, self.options.color, index)  # (A, 3)
+    def _colors_for(self, agents, win, k: int) -> np.ndarray:
+        """Per-vertex colours of the merged mesh, vertex-major (V * capacity, 3), the
+        slots holding ``agents`` in order."""
         colors = np.broadcast_to(
-            self._part_colors[:, None, :], (self._part_colors.shape[0], self.n_agents, 3)
+            self._part_colors[:, None, :], (self._part_colors.shape[0], self.capacity, 3)
         ).copy()
-        colors[self._shirt] = agent
+        if len(agents):
+            shirt = _agent_colors(self.animation, self.options.color, agents, win, k)
+            sub = colors[:, : len(agents)]
+            sub[self._shirt] = shirt
+            colors[:, : len(agents)] = sub
         return colors.reshape(-1, 3)
 
     def _camera(self, index: int) -> Camera:
@@ -220,17 +235,13 @@ class SceneRenderer:
             return self._static_camera  # fitting the overview is a 30-step search
         subject = None
         if self._subject is not None:
-            agent, head, forward = self._subject
-            grot, gpos, _ = self._pose(index)
-            subject = Subject(
-                grot[agent], gpos[agent], float(self.animation.heading[index, agent]), head, forward
-            )
+            subject = self._subject_at(index)
         camera = view(
             opt.kind,
             bounds=self.bounds,
             aspect=self.options.width / self.options.height,
             yfov_deg=opt.yfov,
-            time_s=float(self.animation.times[index]),
+            time_s=float(self.animation.frame_time(index)),
             eye=opt.eye,
             target=opt.target,
             orbit_seconds=opt.orbit_seconds,
@@ -240,6 +251,27 @@ class SceneRenderer:
         )
         self._static_camera = camera if static else None
         return camera
+
+    def _subject_at(self, index: int) -> Subject:
+        """The camera's agent at frame ``index``, or at its nearest frame of presence."""
+        agent, head, forward = self._subject
+        win, grot, gpos, k = self._pose(index)
+        slot = win.agent_slot(agent)
+        if slot < 0 or not win.valid[k, slot]:
+            anim = self.animation
+            tl = anim.timeline
+            mine = tl.span_agent == agent
+            begins = np.rint((tl.span_begin[mine] - anim.start_s) * anim.fps + 0.5)
+            ends = np.rint((tl.span_end[mine] - anim.start_s) * anim.fps - 0.5)
+            lo = np.clip(begins, 0, anim.n_frames - 1).astype(int)
+            hi = np.clip(ends, 0, anim.n_frames - 1).astype(int)
+            nearest = np.clip(index, lo, hi)
+            frame = int(nearest[np.argmin(np.abs(nearest - index))])
+            poses = anim.poses([frame], [agent])
+            r, p = poses.global_joints()
+            heading = float(anim.window([frame], [agent]).heading[0, 0])
+            return Subject(r[0, 0], p[0, 0], heading, head, forward)
+        return Subject(grot[k, slot], gpos[k, slot], float(win.heading[k, slot]), head, forward)
 
     def close(self) -> None:
         self.renderer.close()
@@ -265,25 +297,33 @@ def _building(scene: Scene, tracks):
     return None  # the renderer draws no building; agents stand in the void
 
 
-def _agent_colors(anim: Animation, mode: str, index: int) -> np.ndarray:
-    """(A, 3) RGB in 0..1: a distinct hue per agent id, or by action, or by speed."""
-    a = anim.agent_ids.shape[0]
-    if mode == "id":
-        hues = (anim.agent_ids * 0.618033988749895) % 1.0  # golden-ratio spread
-        return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(a, 3)
+def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray:
+    """(a, 3) RGB in 0..1 for agent indices ``agents``: a distinct hue per agent id, or
+    the log's action (held at least half a second; derived idle / walk / run where the
+    log records none), or the speed (at row ``k`` of the window ``win``)."""
+    ids = anim.agent_ids[agents]
+    if mode == "id" or win is None:
+        hues = (np.asarray(ids, dtype=np.float64) * 0.618033988749895) % 1.0
+        return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(-1, 3)
     if mode == "speed":  # blue (still) to red (3 m/s and more)
-        s = np.clip(anim.speed[index] / 3.0, 0.0, 1.0)[:, None]
+        s = np.clip(win.speed[k] / 3.0, 0.0, 1.0)[:, None]
         return (1 - s) * np.array([0.2, 0.4, 0.85]) + s * np.array([0.9, 0.2, 0.1])
-    state = anim.state[index]
-    names = np.array([anim.states[s] if s >= 0 else "idle" for s in state])
-    if anim.states[0] in names:  # locomotion: by speed, idle / walk / run
-        fast = anim.speed[index] > 2.0
-        slow = anim.speed[index] < 0.3
-        names = np.where(
-            names == anim.states[0], np.where(fast, "run", np.where(slow, "idle", "walk")), names
-        )
+    palette = action_palette(anim.tracks.vocabulary, anim.catalog)
+    return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
+
+
+def action_palette(vocabulary, catalog) -> np.ndarray:
+    """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
+    word's own colour if it has one, else that of the motion it plays."""
     grey = (0.5, 0.5, 0.5)
-    return np.array([ACTION_PALETTE.get(n, grey) for n in names]).reshape(a, 3)
+    rows = []
+    for word in vocabulary:
+        if word in ACTION_PALETTE:
+            rows.append(ACTION_PALETTE[word])
+            continue
+        motion = catalog.aliases.get(word, word)
+        rows.append(ACTION_PALETTE.get(motion, grey))
+    return np.array(rows + [grey], dtype=np.float64)
 
 
 def with_overrides(scene: Scene, **values) -> Scene:

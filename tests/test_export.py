@@ -18,7 +18,7 @@ def test_export_is_world_space_bvh(catalog, jupedsim_logs, tmp_path):
     agent = int(tracks.agent_ids[3])
     path = export_agent(anim, agent, tmp_path / "a.bvh")
     clip = read_bvh(path)
-    assert clip.frames == anim.n_frames and clip.fps == pytest.approx(anim.options.fps, 1e-4)
+    assert clip.frames == anim.n_frames and clip.fps == pytest.approx(anim.fps, 1e-4)
     assert clip.skeleton.names[:4] == ("Hips", "LHipJoint", "LeftUpLeg", "LeftLeg")
     # Frame 0 is the first tick: the hips are over the simulated position, (x, -y).
     x, y = tracks.dense().positions[0, 3]
@@ -46,7 +46,7 @@ def test_agent_absent_at_the_start_holds_its_first_pose(catalog):
     )
     anim = animate(late, catalog)
     clip = agent_clip(anim, 0)
-    first = int(np.argmax(anim.valid[:, 0]))
+    first = int(np.argmax(anim.window().valid[:, 0]))
     assert first > 0
     assert np.allclose(clip.rotations[:first], clip.rotations[first])
 
@@ -79,9 +79,9 @@ def test_export_all_writes_one_file_per_agent(tmp_path):
     tracks = Tracks.from_dense(
         np.array([3, 8]),
         two.times,
-        np.concatenate([two.positions, two.positions + [0.0, 2.0]], axis=1),
+        np.concatenate([two.dense().positions, two.dense().positions + [0.0, 2.0]], axis=1),
         np.ones((20, 2), bool),
-        np.concatenate([two.actions, two.actions], axis=1),
+        np.concatenate([two.dense().actions, two.dense().actions], axis=1),
         two.vocabulary,
         source="two",
     )

@@ -115,25 +115,26 @@ def test_foot_lock_holds_a_planted_toe_while_the_body_turns(catalog):
         source="corner",
     )
     anim = animate(tracks, catalog)
-    assert anim.foot_lock is not None
+    win = anim.window()
+    assert win.foot_lock is not None
     fr = np.arange(anim.n_frames)
     _, locked = anim.poses(fr).global_joints()
     free = animate(tracks, catalog, AnimationOptions(foot_lock=False))
-    assert free.foot_lock is None
+    assert free.window().foot_lock is None
     free_poses = free.poses(fr)
     _, loose = free_poses.global_joints()
     feet = list(catalog.feet)
     # The root is the simulator's: foot locking leaves it alone.
     assert np.array_equal(anim.poses(fr).root_positions, free_poses.root_positions)
-    turning = np.abs(np.gradient(anim.heading[:, 0])) * anim.options.fps > 0.5  # rad/s
+    turning = np.abs(np.gradient(win.heading[:, 0])) * anim.fps > 0.5  # rad/s
     assert turning.sum() >= 30
     # Contact runs of the locked feet: until the correction grows past SLIP_FROM_M (then
     # the toe may creep, slower than counts as skating), the toe stays within 1 cm of
     # where it was planted; over whole runs it moves far less than it would unlocked.
-    off = np.linalg.norm(anim.foot_lock[:, 0], axis=-1)  # (F, feet)
+    off = np.linalg.norm(win.foot_lock[:, 0], axis=-1)  # (F, feet)
     held_drift, run_drift, free_drift, runs = 0.0, 0.0, 0.0, 0
     for k, toe in enumerate(feet):
-        for start, end in _runs(anim.foot_planted[:, 0, k] & turning):
+        for start, end in _runs(win.foot_planted[:, 0, k] & turning):
             if end - start < 6:
                 continue
             runs += 1

@@ -1,5 +1,6 @@
 """The motion-quality report (replay.animation.metrics)."""
 
+import copy
 from dataclasses import fields, replace
 
 import numpy as np
@@ -36,9 +37,16 @@ def test_chunks_do_not_change_the_report(walking):
 def test_a_body_off_the_path_or_facing_away_is_reported(walking):
     # The metrics can fail: the same animation with its root put 0.3 m beside the
     # simulated path, and with the body turned 30 degrees from the travel direction.
-    off = replace(walking, plane=walking.plane + [0.0, 0.3])
-    m = measure_motion(off)
+    def altered(**change):
+        anim = copy.copy(walking)
+        anim.window = lambda *a, **k: replace(
+            walking.window(*a, **k),
+            **{key: f(walking.window(*a, **k)) for key, f in change.items()},
+        )
+        return anim
+
+    m = measure_motion(altered(plane=lambda w: w.plane + [0.0, 0.3]))
     assert m.root_rms_m == pytest.approx(0.3, abs=0.05)
     assert m.root_max_m >= 0.3
-    turned = replace(walking, heading=walking.heading + np.radians(30.0))
+    turned = altered(heading=lambda w: w.heading + np.radians(30.0))
     assert measure_motion(turned).heading_mean_deg == pytest.approx(30.0, abs=5.0)

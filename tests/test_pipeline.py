@@ -39,11 +39,15 @@ def test_frames_show_moving_people(renderer):
 
 def test_absent_agents_are_not_drawn(renderer):
     anim = renderer.animation
-    index = int(np.flatnonzero((~anim.valid).any(axis=1) & anim.valid.any(axis=1))[0])
-    vertices, _ = renderer.skinned(index)
-    absent = ~anim.valid[index]
-    assert np.all(vertices[absent] == HIDDEN)  # collapsed to a point below the floor
-    assert np.all(vertices[~absent][..., 1] > HIDDEN[1] + 10)
+    valid = anim.window().valid  # a small log: every frame at once
+    index = int(np.flatnonzero((~valid).any(axis=1) & valid.any(axis=1))[0])
+    vertices, _, slots = renderer.skinned(index)
+    present = anim.window([index]).agents[anim.window([index]).valid[0]]
+    shown = np.isin(slots, present)
+    assert shown.sum() == present.size and present.size < anim.agent_ids.size
+    assert np.all(vertices[~shown] == HIDDEN)  # collapsed to a point below the floor
+    assert np.all(vertices[shown][..., 1] > HIDDEN[1] + 10)
+    assert renderer.capacity <= anim.agent_ids.size  # slots for those present at once
 
 
 @pytest.mark.parametrize("kind", ["top_down", "orbit", "follow", "first_person"])

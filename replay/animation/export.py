@@ -35,19 +35,37 @@ def agent_index(agent_ids, agent_id, /, *, where: str = "") -> int:
 
 
 def agent_clip(anim: Animation, index: int) -> Clip:
-    """The whole animation of agent ``index`` (position in ``anim.agent_ids``) as a Clip."""
-    valid = np.flatnonzero(anim.valid[:, index])
-    if len(valid) == 0:
+    """The whole animation of agent ``index`` (position in ``anim.agent_ids``) as a Clip:
+    every frame of the log, the agent's first pose held before it enters and its last
+    after it leaves (and across gaps, the nearest)."""
+    present = anim.present(0, anim.n_frames - 1)
+    if index not in present:
         raise SceneError(f"agent {anim.agent_ids[index]} is never present in the log")
-    # Every frame maps to the nearest frame at which the agent exists.
-    frames = np.arange(anim.n_frames)
+    tl = anim.timeline
+    mine = tl.span_agent == index
+    first = int(
+        np.clip(
+            np.ceil((tl.span_begin[mine].min() - anim.start_s) * anim.fps), 0, anim.n_frames - 1
+        )
+    )
+    last = int(
+        np.clip(np.floor((tl.span_end[mine].max() - anim.start_s) * anim.fps), 0, anim.n_frames - 1)
+    )
+    poses = anim.poses(np.arange(first, last + 1), [index])
+    valid = np.flatnonzero(poses.valid[:, 0])
+    # Every frame of the log maps to the nearest frame at which the agent exists.
+    frames = np.arange(anim.n_frames) - first
     pos = np.clip(np.searchsorted(valid, frames), 0, len(valid) - 1)
     before = valid[np.maximum(pos - 1, 0)]
     after = valid[pos]
     nearest = np.where(np.abs(frames - before) <= np.abs(after - frames), before, after)
-    poses = anim.poses(nearest, [index])
     skeleton = anim.catalog.skeleton
-    return Clip(skeleton, poses.rotations[:, 0], poses.local_positions()[:, 0], anim.options.fps)
+    return Clip(
+        skeleton,
+        poses.rotations[nearest, 0],
+        poses.local_positions()[nearest, 0],
+        anim.fps,
+    )
 
 
 def export_agent(anim: Animation, agent_id: int, path) -> Path:

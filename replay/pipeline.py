@@ -79,9 +79,14 @@ class SceneRenderer:
         self._shirt = np.isin(
             np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
         )
-        tl = anim.timeline
+        rows = self.tracks.rows
+        levels = np.zeros(1) if rows.level is None else np.unique(np.maximum(rows.level, 0))
+        xy = rows.xy
+        corners = np.array([xy.min(axis=0), xy.max(axis=0)]) if len(xy) else xy
         self.bounds = scene_bounds(
-            None if self.building is None else self.building.bounds, tl.xy, tl.floor
+            None if self.building is None else self.building.bounds,
+            np.repeat(corners, levels.size, axis=0),
+            np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
         self._subject = None  # the agent a follow / first-person camera rides with

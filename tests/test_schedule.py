@@ -324,3 +324,18 @@ def test_memory_follows_the_agents_present_not_the_log(catalog):
         tracemalloc.stop()
     assert poses.agents.size <= 2
     assert peak < 64 * 2**20, f"peak {peak / 2**20:.0f} MiB"
+
+
+def test_the_timeline_is_the_same_built_in_chunks(catalog, jupedsim_logs, monkeypatch):
+    from dataclasses import fields
+
+    from replay.animation import timeline
+
+    tracks = jupedsim_logs["bottleneck"]
+    whole = animate(tracks, catalog).timeline
+    monkeypatch.setattr(timeline, "_CHUNK_ROWS", 97)  # many chunks, cut at agent starts
+    parts = animate(tracks, catalog).timeline
+    for f in fields(whole):
+        a, b = getattr(whole, f.name), getattr(parts, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-6, err_msg=f.name)

@@ -268,9 +268,9 @@ class Animation:
         agents = self._candidates(times, agents)
         rows = _rows_around(tracks, tl, times, agents, reach=tl.gap_s + 0.5 / self.fps)
         valid, r0, r1, w = _bracket(tl, rows, times, 0.5 / self.fps)
-        sim_plane = _lerp(tl.xy, r0, r1, w)
-        sim_height = _lerp(tl.floor, r0, r1, w)
-        target = tl.heading[r0]  # the heading of the step from the row before the frame
+        sim_plane = _lerp2(tl.xy(r0), tl.xy(r1), w)
+        sim_height = _lerp2(tl.floor(r0), tl.floor(r1), w)
+        target = tl.heading[r0].astype(np.float64)  # the step from the row before the frame
         nearest = np.where(w < 0.5, r0, r1)
         run = np.where(valid, tl.run[nearest], -1)
         color = np.where(valid, tl.color[nearest], -1).astype(np.int16)
@@ -282,7 +282,7 @@ class Animation:
         height = _smooth(sim_height[..., None], valid, sigma)[..., 0]
         velocity = _velocity(plane, valid, self.fps)
         speed = np.linalg.norm(velocity, axis=-1)
-        along = _along_steps(plane, valid, times, tl.time[r0], tl.time[r1], w)
+        along = _along_steps(plane, valid, times, tl.time(r0), tl.time(r1), w)
         phase = _lerp(tl.phase, r0, r1, along)
         distance = _lerp(tl.distance, r0, r1, along)
         # Stop-and-go queues change speed every tick; weights that followed it would
@@ -473,14 +473,16 @@ def _bracket(tl: Timeline, rows, times, half_frame: float):
     rb, ra = np.maximum(rb, 0), np.maximum(ra, 0)
     t = times[:, None]
     same = has_b & has_a & (tl.span[rb] == tl.span[ra])
-    end_b = has_b & (t - tl.time[rb] <= half_frame + 1e-9)
-    start_a = has_a & (tl.time[ra] - t <= half_frame + 1e-9)
+    t_b, t_a = tl.time(rb), tl.time(ra)
+    end_b = has_b & (t - t_b <= half_frame + 1e-9)
+    start_a = has_a & (t_a - t <= half_frame + 1e-9)
     valid = same | end_b | start_a
     r0 = np.where(same | end_b, rb, ra)
     r1 = np.where(same, ra, r0)
-    span_t = tl.time[r1] - tl.time[r0]
+    t0 = np.where(same | end_b, t_b, t_a)
+    span_t = np.where(same, t_a, t0) - t0
     with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.where(same & (span_t > 0), (t - tl.time[r0]) / np.where(span_t > 0, span_t, 1), 0.0)
+        w = np.where(same & (span_t > 0), (t - t0) / np.where(span_t > 0, span_t, 1), 0.0)
     return valid, r0, r1, np.clip(w, 0.0, 1.0)
 
 
@@ -509,7 +511,10 @@ def _along_steps(plane, valid, times, t0, t1, w):
 
 
 def _lerp(values, r0, r1, w):
-    a, b = values[r0], values[r1]
+    return _lerp2(values[r0].astype(np.float64), values[r1].astype(np.float64), w)
+
+
+def _lerp2(a, b, w):
     return a + (w[..., None] if a.ndim > w.ndim else w) * (b - a)
 
 

@@ -17,21 +17,23 @@ Rules (times in seconds, positions in metres on the simulation plane):
 * **State runs.** Consecutive rows of one span whose actions map to the same schedule
   state form a run; a run begins halfway between its first row and the row before it
   (or half a frame before a span's first row) and ends likewise.
-* **Gait clock.** Along each span the path is smoothed as the root's is (a Gaussian of
-  ``smoothing_s`` over time); each step between two rows advances the distance by its
-  length and the gait phase by ``length / stride(speed)`` cycles. The schedule spreads a
-  step over its frames as the root moves, so feet keep pace with the hips.
+* **Gait clock.** Along each span the path is smoothed about as the root's is (a
+  triangle of standard deviation ``smoothing_s``); each step between two rows advances
+  the distance by its length and the gait phase by ``length / stride(speed)`` cycles.
+  The schedule spreads a step over its frames as the root moves, so feet keep pace with
+  the hips.
 * **Heading target.** The direction of the displacement over about
-  ``heading_distance_m`` of travel (a window of ``heading_distance_m / speed`` seconds,
-  between ``HEADING_MIN_WINDOW_S`` and ``heading_window_s``): where the agent is going,
-  not its jitter. Below ``hold_below_m_s`` the last such direction of the span is held,
-  and before the span's first movement its first one is taken (an agent waiting at the
-  start faces where it will go). A span that never moves faces a fixed direction hashed
-  from the agent id.
+  ``heading_distance_m`` of travel around each step between rows (the rows around it,
+  widened until they cover that distance and at least ``HEADING_MIN_WINDOW_S``, at most
+  ``heading_window_s``): where the agent is going, not its jitter. Below
+  ``hold_below_m_s`` the last such direction of the span is held, and before the span's
+  first movement its first one is taken (an agent waiting at the start faces where it
+  will go). A span that never moves faces a fixed direction hashed from the agent id.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,9 +41,6 @@ import numpy as np
 from replay.simlog.actions import absorb_short
 from replay.simlog.tracks import Tracks
 
-#: Speed that sets the heading's window is measured over this window (seconds, at least
-#: one tick either side): long enough to net out jitter, short enough to follow a stop.
-SPEED_WINDOW_S = 0.4
 #: The heading's window never shrinks below this (seconds).
 HEADING_MIN_WINDOW_S = 0.4
 #: A log's colour-by-action holds each action at least this long (seconds).
@@ -52,10 +51,13 @@ COLOR_HOLD_S = 0.5
 class Timeline:
     """Per-row facts in series order (``M`` rows), plus the span and run tables.
 
-    Series arrays, shape (M,): ``order`` the row in ``tracks.rows``; ``agent``, ``time``
-    (s), ``xy`` (m), ``floor`` (m, the row's floor height); ``span`` and ``run`` ids;
-    ``phase`` (gait cycles), ``distance`` (m), ``heading`` (radians, unwrapped along the
-    series: 0 faces world +Z), ``color`` (action code held >= ``COLOR_HOLD_S``).
+    Series arrays, shape (M,), compact (32-bit) so a long log's timeline stays a small
+    multiple of its rows: ``order`` the row in ``tracks.rows``; ``span`` and ``run`` ids;
+    ``phase`` (gait cycles), ``distance`` (m along the span), ``heading`` (radians,
+    unwrapped along the series: 0 faces world +Z; the heading of the step to the next
+    row, a span's last row that of the step before), ``color`` (action code held
+    >= ``COLOR_HOLD_S``). :meth:`time`, :meth:`xy` and :meth:`floor` read a row's
+    seconds, plane position and floor height (m) from the log itself.
 
     Span table (S,): ``span_agent``, ``span_begin``/``span_end`` (s; half a frame beyond
     the first and last row). Run table (R,): ``run_state`` (schedule state code),
@@ -65,11 +67,9 @@ class Timeline:
     ``series_of_row`` (N,) maps a row of ``tracks.rows`` to its place in the series.
     """
 
+    tracks: Tracks
+    level_height_m: float
     order: np.ndarray
-    agent: np.ndarray
-    time: np.ndarray
-    xy: np.ndarray
-    floor: np.ndarray
     span: np.ndarray
     run: np.ndarray
     phase: np.ndarray
@@ -92,6 +92,26 @@ class Timeline:
     def n_runs(self) -> int:
         return self.run_state.shape[0]
 
+    def time(self, series) -> np.ndarray:
+        """Seconds of the rows at series positions ``series`` (any shape)."""
+        return self.tracks.times[self.tracks.rows.tick[self.order[series]]]
+
+    def xy(self, series) -> np.ndarray:
+        """Plane positions (..., 2) of the rows at series positions ``series``."""
+        return self.tracks.rows.xy[self.order[series]]
+
+    def floor(self, series) -> np.ndarray:
+        """Floor heights (m) of the rows at series positions ``series``."""
+        level = self.tracks.rows.level
+        if level is None:
+            return np.zeros(np.shape(series))
+        return np.maximum(level[self.order[series]], 0).astype(np.float64) * self.level_height_m
+
+
+#: Rows of a log's series processed at once while building its timeline: the
+#: temporaries of a chunk are a few hundred bytes a row.
+_CHUNK_ROWS = 1 << 18
+
 
 def build_timeline(
     tracks: Tracks,
@@ -110,6 +130,9 @@ def build_timeline(
 ) -> Timeline:
     """The timeline of ``tracks`` (see the module docstring).
 
+    Built a chunk of agents at a time (everything here is per agent), so the memory it
+    needs beyond its result is that of one chunk.
+
     Parameters
     ----------
     tracks : Tracks
@@ -121,40 +144,101 @@ def build_timeline(
         Half the output frame time: how far a span reaches beyond its rows.
     gap_s : float or None
         Rows further apart than this start a new span; None: 3 x the log's median tick.
-    heading_window_s, hold_below_m_s, level_height_m : float
+    heading_window_s, heading_distance_m, hold_below_m_s, smoothing_s, level_height_m
+        See :class:`replay.animation.schedule.AnimationOptions`.
     agent_angles, agent_phases : ndarray, shape (A,)
         Per-agent fallback heading (radians) and gait phase offset (cycles).
     """
+    if gap_s is None:
+        steps = np.diff(tracks.times)
+        gap_s = 3.0 * float(np.median(steps)) if steps.size else np.inf
+    m = tracks.n_rows
     order = tracks.by_agent
+    out = {
+        "span": np.empty(m, np.int32),
+        "run": np.empty(m, np.int32),
+        "phase": np.empty(m, np.float32),
+        "distance": np.empty(m, np.float32),
+        "heading": np.empty(m, np.float32),
+        "color": np.empty(m, np.int16),
+    }
+    tables: dict[str, list] = {}
+    offsets = {"span": 0, "run": 0}
+    settings = dict(
+        state_of_action=state_of_action,
+        stride=stride,
+        half_frame_s=half_frame_s,
+        gap_s=gap_s,
+        heading_window_s=heading_window_s,
+        heading_distance_m=heading_distance_m,
+        hold_below_m_s=hold_below_m_s,
+        smoothing_s=smoothing_s,
+        agent_angles=agent_angles,
+        agent_phases=agent_phases,
+    )
+    starts = tracks.agent_starts
+    bounds = np.searchsorted(starts, np.arange(0, m, _CHUNK_ROWS), side="right") - 1
+    cuts = np.unique(np.r_[starts[np.clip(bounds, 0, starts.size - 1)], m])
+    for lo, hi in itertools.pairwise(cuts):
+        part = _build_part(tracks, order[lo:hi], **settings)
+        for key in out:
+            out[key][lo:hi] = part[key] + (offsets[key] if key in offsets else 0)
+        for key, value in part["tables"].items():
+            if key == "run_previous":
+                value = np.where(value >= 0, value + offsets["run"], -1)
+            tables.setdefault(key, []).append(value)
+        offsets["span"] += part["n_spans"]
+        offsets["run"] += part["n_runs"]
+    tables = {key: np.concatenate(parts) for key, parts in tables.items()}
+    series_of_row = np.empty(m, dtype=np.int32)
+    series_of_row[order] = np.arange(m, dtype=np.int32)
+    return Timeline(
+        tracks=tracks,
+        level_height_m=float(level_height_m),
+        order=order,
+        **out,
+        **tables,
+        series_of_row=series_of_row,
+        gap_s=float(gap_s),
+    )
+
+
+def _build_part(
+    tracks: Tracks,
+    order,
+    *,
+    state_of_action,
+    stride,
+    half_frame_s,
+    gap_s,
+    heading_window_s,
+    heading_distance_m,
+    hold_below_m_s,
+    smoothing_s,
+    agent_angles,
+    agent_phases,
+) -> dict:
+    """The timeline of the rows ``order`` (whole agents, in series order); span and run
+    ids start at 0 here."""
     rows = tracks.rows
     agent = rows.agent[order].astype(np.int64)
     time = tracks.times[rows.tick[order]]
     xy = rows.xy[order]
-    floor = (
-        np.zeros(time.shape)
-        if rows.level is None
-        else np.maximum(rows.level[order], 0).astype(np.float64) * level_height_m
-    )
     m = time.shape[0]
-    if gap_s is None:
-        steps = np.diff(tracks.times)
-        gap_s = 3.0 * float(np.median(steps)) if steps.size else np.inf
     starts = np.ones(m, dtype=bool)
     starts[1:] = (agent[1:] != agent[:-1]) | (np.diff(time) > gap_s)
     span = np.cumsum(starts) - 1
     first = np.flatnonzero(starts)
     last = np.r_[first[1:], m] - 1
-    idx = np.arange(m)
     span_first = first[span]
     span_last = last[span]
 
-    key = _span_key(time, span)
-    speed = _window_speed(key, time, xy, span_first, span_last, SPEED_WINDOW_S)
-    # The gait clock and the distance advance along the path smoothed as the root's is
-    # (Gaussian over time, smoothing_s), one step per pair of rows; the schedule spreads
-    # each step over its frames as the root actually moves (a cell model's hop is one
-    # burst of strides, not a slow shuffle over three ticks).
-    smooth = _smooth_rows(time, xy, span, smoothing_s)
+    # The gait clock and the distance advance along the path smoothed about as the
+    # root's is (smoothing_s), one step per pair of rows; the schedule spreads each step
+    # over its frames as the root actually moves (a cell model's hop is one burst of
+    # strides, not a slow shuffle over three ticks).
+    tick_s = float(np.median(np.diff(tracks.times))) if tracks.n_ticks > 1 else 1.0
+    smooth = _smooth_rows(xy, span_first, span_last, smoothing_s / max(tick_s, 1e-9))
     step = np.zeros(m)
     step[1:] = np.hypot(*(smooth[1:] - smooth[:-1]).T)
     step[starts] = 0.0
@@ -165,13 +249,11 @@ def build_timeline(
     distance = _prefix(step, span_first)
     phase = _prefix(cycles, span_first) + agent_phases[agent]
     heading = _heading_targets(
-        key,
         time,
         xy,
         starts,
         span_first,
         span_last,
-        speed,
         distance_m=heading_distance_m,
         longest_s=heading_window_s,
         hold_below_m_s=hold_below_m_s,
@@ -202,42 +284,43 @@ def build_timeline(
         distance[run_first],
         0.5 * (distance[np.maximum(run_first - 1, 0)] + distance[run_first]),
     )
-    run_previous = np.where(begins_span, -1, np.arange(run_first.shape[0]) - 1)
-    run_has_next = ~ends_span
-
-    dt = float(np.median(np.diff(tracks.times))) if tracks.n_ticks > 1 else 0.0
-    color = absorb_short(codes, time, starts, min_dwell=COLOR_HOLD_S, tick_seconds=dt)
-
-    series_of_row = np.empty(m, dtype=np.int64)
-    series_of_row[order] = idx
-    return Timeline(
-        order=order,
-        agent=agent,
-        time=time,
-        xy=xy,
-        floor=floor,
-        span=span,
-        run=run,
-        phase=phase,
-        distance=distance,
-        heading=heading,
-        color=color.astype(np.int16),
-        span_agent=agent[first],
-        span_begin=time[first] - half_frame_s,
-        span_end=time[last] + half_frame_s,
-        run_state=state[run_first].astype(np.int16),
-        run_begin=run_begin,
-        run_end=run_end,
-        run_previous=run_previous,
-        run_has_next=run_has_next,
-        run_begin_distance=run_begin_distance,
-        series_of_row=series_of_row,
-        gap_s=float(gap_s),
+    color = absorb_short(
+        codes,
+        time,
+        starts,
+        min_dwell=COLOR_HOLD_S,
+        tick_seconds=tick_s if tracks.n_ticks > 1 else 0.0,
     )
+    return {
+        "span": span,
+        "run": run,
+        "phase": phase,
+        "distance": distance,
+        "heading": heading,
+        "color": color,
+        "n_spans": first.shape[0],
+        "n_runs": run_first.shape[0],
+        "tables": {
+            "span_agent": agent[first],
+            "span_begin": time[first] - half_frame_s,
+            "span_end": time[last] + half_frame_s,
+            "run_state": state[run_first].astype(np.int16),
+            "run_begin": run_begin,
+            "run_end": run_end,
+            "run_previous": np.where(begins_span, -1, np.arange(run_first.shape[0]) - 1),
+            "run_has_next": ~ends_span,
+            "run_begin_distance": run_begin_distance.astype(np.float32),
+        },
+    }
+
+
+#: The speed that sets the heading's window is measured over this long (seconds, at
+#: least a row either side): long enough to net out jitter, short enough for a stop.
+SPEED_WINDOW_S = 0.4
 
 
 def _heading_targets(
-    key, time, xy, starts, first, last, speed, *, distance_m, longest_s, hold_below_m_s, fallback
+    time, xy, starts, first, last, *, distance_m, longest_s, hold_below_m_s, fallback
 ) -> np.ndarray:
     """Heading (radians, unwrapped along the series) from each row to the next.
 
@@ -247,76 +330,49 @@ def _heading_targets(
     on time and a slow shuffle's jitter nets out. A span's last row keeps the step before
     it; slow steps (displacement speed under ``hold_below_m_s``) hold the last moving
     step's heading, and steps before a span's first movement take that one.
+
+    Windows are measured in rows of the step's own duration (fractional rows,
+    interpolated), so there is no search: O(rows) for any log.
     """
     m = time.shape[0]
-    idx = np.arange(m)
-    nxt = np.minimum(idx + 1, m - 1)
+    idx = np.arange(m, dtype=np.float64)
+    nxt = np.minimum(np.arange(m) + 1, m - 1)
     step_ok = ~np.r_[starts[1:], True]  # row i and i + 1 are in one span
-    mid_t = 0.5 * (time + time[nxt])
-    mid_key = 0.5 * (key + key[nxt])
-    v = 0.5 * (speed + speed[nxt])
-    window = np.clip(distance_m / np.maximum(v, 1e-6), HEADING_MIN_WINDOW_S, longest_s)
-    window = np.maximum(window, time[nxt] - time)
-    a = _position_at(key, time, xy, first, last, mid_key - window / 2)
-    b = _position_at(key, time, xy, first, last, mid_key + window / 2)
-    t_a = np.clip(mid_t - window / 2, time[first], time[last])
-    t_b = np.clip(mid_t + window / 2, time[first], time[last])
+    step_s = np.where(step_ok, time[nxt] - time, np.inf)
+    # A span's last row has no step of its own: it measures with the step before it.
+    step_s = np.where(step_ok, step_s, np.r_[np.inf, step_s[:-1]])
+    step_s = np.where(np.isfinite(step_s), step_s, 1.0)
+    centre = idx + 0.5
+    half = np.maximum(0.5 * SPEED_WINDOW_S / step_s, 1.0)
+    a, t_a = _along(xy, time, centre - half, first, last)
+    b, t_b = _along(xy, time, centre + half, first, last)
+    speed = np.hypot(*(b - a).T) / np.maximum(t_b - t_a, 1e-9)
+    window = np.clip(distance_m / np.maximum(speed, 1e-6), HEADING_MIN_WINDOW_S, longest_s)
+    half = np.maximum(0.5 * window / step_s, 0.5)  # never less than the step itself
+    a, t_a = _along(xy, time, centre - half, first, last)
+    b, t_b = _along(xy, time, centre + half, first, last)
     d = b - a
     dt = np.maximum(t_b - t_a, 1e-9)
     moving = step_ok & (np.hypot(d[:, 0], d[:, 1]) / dt > hold_below_m_s)
     # Plane (dx, dy) is world (dx, 0, -dy); heading = atan2(world x, world z).
     yaw = np.arctan2(d[:, 0], -d[:, 1])
-    last_moving = np.maximum.accumulate(np.where(moving, idx, -1))
-    next_moving = np.minimum.accumulate(np.where(moving, idx, m)[::-1])[::-1]
+    rows = np.arange(m)
+    last_moving = np.maximum.accumulate(np.where(moving, rows, -1))
+    next_moving = np.minimum.accumulate(np.where(moving, rows, m)[::-1])[::-1]
     use_last = last_moving >= first
     use_next = ~use_last & (next_moving < last)
     pick = np.where(use_last, last_moving, np.where(use_next, next_moving, 0))
     return np.unwrap(np.where(use_last | use_next, yaw[pick], fallback))
 
 
-def _position_at(key, time, xy, first, last, at_key) -> np.ndarray:
-    """(M, 2) position interpolated along each row's span at series key ``at_key``
-    (clamped to the span)."""
-    lo_key, hi_key = key[first], key[last]
-    k = np.clip(at_key, lo_key, hi_key)
-    j = np.clip(np.searchsorted(key, k, side="right"), first + 1, np.maximum(last, first + 1))
-    j = np.minimum(j, key.shape[0] - 1)
-    i = j - 1
-    span = key[j] - key[i]
-    w = np.where(span > 0, (k - key[i]) / np.where(span > 0, span, 1.0), 0.0)
-    w = np.clip(w, 0.0, 1.0)
-    return xy[i] + w[:, None] * (xy[j] - xy[i])
-
-
-def _span_key(time: np.ndarray, span: np.ndarray) -> np.ndarray:
-    """A key that increases along the series: each span's times, spans far apart."""
-    if time.size == 0:
-        return time.copy()
-    width = float(time.max() - time.min()) + 1e3
-    return (time - time.min()) + span * width
-
-
-def _window_ends(key, time, first, last, window: float):
-    """Series positions of the rows ``window / 2`` before and after each row, within its
-    span, and at least one row either side where the span has one."""
-    idx = np.arange(key.shape[0])
-    lo = np.minimum(np.searchsorted(key, key - window / 2, side="left"), idx - 1)
-    hi = np.maximum(np.searchsorted(key, key + window / 2, side="right") - 1, idx + 1)
-    return np.clip(lo, first, last), np.clip(hi, first, last)
-
-
-def _window_velocity(key, time, xy, first, last, window: float) -> np.ndarray:
-    """(M, 2) displacement over the window divided by its duration; 0 alone in a span."""
-    lo, hi = _window_ends(key, time, first, last, window)
-    span = time[hi] - time[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = (xy[hi] - xy[lo]) / np.where(span > 0, span, 1.0)[:, None]
-    return np.where((span > 0)[:, None], v, 0.0)
-
-
-def _window_speed(key, time, xy, first, last, window: float) -> np.ndarray:
-    v = _window_velocity(key, time, xy, first, last, window)
-    return np.hypot(v[:, 0], v[:, 1])
+def _along(xy, time, at, first, last):
+    """Positions (M, 2) and times (M,) at fractional series positions ``at``, clamped to
+    each row's span and interpolated between its rows."""
+    at = np.clip(at, first, last)
+    i = np.floor(at).astype(np.int64)
+    j = np.minimum(i + 1, last)
+    w = at - i
+    return xy[i] + w[:, None] * (xy[j] - xy[i]), time[i] + w * (time[j] - time[i])
 
 
 def _prefix(step, span_first) -> np.ndarray:
@@ -325,25 +381,17 @@ def _prefix(step, span_first) -> np.ndarray:
     return total - total[span_first]
 
 
-#: Rows either side a row-level smoothing looks at, at most.
-_SMOOTH_ROWS = 32
-
-
-def _smooth_rows(time, xy, span, sigma_s: float) -> np.ndarray:
-    """(M, 2) positions smoothed with a Gaussian of ``sigma_s`` seconds over each span's
-    rows (normalised over the rows present: valid at the ends, uneven steps allowed)."""
-    if sigma_s <= 0 or time.size < 2:
-        return xy.copy()
-    m = time.shape[0]
-    steps = np.diff(time)[span[1:] == span[:-1]]
-    smallest = float(steps.min()) if steps.size else 1.0
-    reach = int(min(_SMOOTH_ROWS, np.ceil(4.0 * sigma_s / max(smallest, 1e-9))))
-    num = xy.copy()
-    den = np.ones(m)
-    for k in range(1, reach + 1):
-        for lo, hi in ((slice(k, None), slice(None, -k)), (slice(None, -k), slice(k, None))):
-            same = span[lo] == span[hi]
-            w = np.where(same, np.exp(-0.5 * ((time[lo] - time[hi]) / sigma_s) ** 2), 0.0)
-            num[lo] += w[:, None] * xy[hi]
-            den[lo] += w
-    return num / den[:, None]
+def _smooth_rows(xy, first, last, sigma_rows: float) -> np.ndarray:
+    """(M, 2) positions smoothed along each span: a moving average of ``2h + 1`` rows
+    applied twice (a triangle of standard deviation ``sigma_rows``), shrinking at the
+    span's ends. O(rows) whatever the width, from running sums."""
+    # Two boxes of 2h + 1 rows have variance 2 h (h + 1) / 3.
+    h = round((np.sqrt(1.0 + 6.0 * sigma_rows**2) - 1.0) / 2.0)
+    out = xy
+    for _ in range(2 if h > 0 else 0):
+        total = np.vstack([np.zeros((1, 2)), np.cumsum(out, axis=0)])
+        idx = np.arange(xy.shape[0])
+        lo = np.maximum(idx - h, first)
+        hi = np.minimum(idx + h, last) + 1
+        out = (total[hi] - total[lo]) / (hi - lo)[:, None]
+    return out

@@ -170,7 +170,7 @@ class Tracks:
     @cached_property
     def by_agent(self) -> np.ndarray:
         """(N,) row indices sorted by agent, then tick: each agent's rows in time order."""
-        return np.argsort(self.rows.agent, kind="stable")
+        return np.argsort(self.rows.agent, kind="stable").astype(np.int32)
 
     @cached_property
     def agent_starts(self) -> np.ndarray:

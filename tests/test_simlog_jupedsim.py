@@ -132,6 +132,55 @@ def test_version_3_file_without_orientation(runs, tmp_path):
     np.testing.assert_array_equal(tracks.dense().valid, expected.dense().valid)
 
 
+def _write_like_the_schema_3_writer(path, *, fps=2.5, every_nth_frame=4, agents=3, frames=12):
+    """A file laid out as JuPedSim's main-branch SqliteTrajectoryWriter (DATABASE_VERSION
+    3) writes it: the same tables, indexes and inserts, including its frame number
+    ``iteration / every_nth_frame`` -- a float that the INTEGER column stores as an
+    integer -- and the version and fps stored in a TEXT column."""
+    wkt = "POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))"
+    con = sqlite3.connect(path)
+    con.executescript(
+        """
+        CREATE TABLE trajectory_data (frame INTEGER NOT NULL, id INTEGER NOT NULL,
+            pos_x REAL NOT NULL, pos_y REAL NOT NULL);
+        CREATE TABLE metadata(key TEXT NOT NULL UNIQUE PRIMARY KEY, value TEXT NOT NULL);
+        CREATE TABLE geometry(hash INTEGER NOT NULL, wkt TEXT NOT NULL);
+        CREATE UNIQUE INDEX geometry_hash on geometry( hash);
+        CREATE TABLE frame_data(frame INTEGER NOT NULL, geometry_hash INTEGER NOT NULL);
+        CREATE INDEX frame_id_idx ON trajectory_data(frame, id);
+        """
+    )
+    con.executemany("INSERT INTO metadata VALUES(?, ?)", (("version", 3), ("fps", fps)))
+    con.execute("INSERT INTO geometry VALUES(?, ?)", (hash(wkt), wkt))
+    for iteration in range(0, frames * every_nth_frame, every_nth_frame):
+        frame = iteration / every_nth_frame
+        con.executemany(
+            "INSERT INTO trajectory_data VALUES(?, ?, ?, ?)",
+            [(frame, k, 1.0 + 0.5 * frame, 1.0 + k) for k in range(1, agents + 1)],
+        )
+        con.execute("INSERT INTO frame_data VALUES(?, ?)", (frame, hash(wkt)))
+    con.commit()
+    con.close()
+    return path
+
+
+def test_schema_3_as_the_main_branch_writes_it(tmp_path):
+    path = _write_like_the_schema_3_writer(tmp_path / "v3.sqlite")
+    with sqlite3.connect(path) as con:  # the layout really is the writer's
+        assert con.execute("SELECT typeof(frame) FROM trajectory_data LIMIT 1").fetchone() == (
+            "integer",
+        )
+        columns = [r[1] for r in con.execute("PRAGMA table_info(trajectory_data)")]
+    assert columns == ["frame", "id", "pos_x", "pos_y"]
+    assert reader.sniff(path, path.read_bytes()[:4096])
+    tracks = reader.read(path)
+    assert tracks.metadata == {**tracks.metadata, "schema_version": 3, "fps": 2.5}
+    np.testing.assert_allclose(tracks.times, np.arange(12) / 2.5)
+    assert tracks.agent_ids.tolist() == [1, 2, 3] and tracks.dense().valid.all()
+    np.testing.assert_allclose(tracks.dense().positions[:, 0, 0], 1.0 + 0.5 * np.arange(12))
+    assert tracks.geometry.walkable.equals(shapely.box(0, 0, 10, 5))
+
+
 def test_several_geometries_are_united(runs, tmp_path):
     path = _copy(runs["room"], tmp_path)
     _edit(path, "INSERT INTO geometry VALUES(1, 'POLYGON ((8 2, 10 2, 10 4, 8 4, 8 2))')")

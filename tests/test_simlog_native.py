@@ -31,8 +31,10 @@ DATA = ROOT / "tests" / "data" / "logs"
 
 
 def _read_quiet(path, **kw) -> Tracks:
+    """Read, failing on any warning but the network example's one about its two levels."""
     with warnings.catch_warnings():
         warnings.simplefilter("error", LogWarning)
+        warnings.filterwarnings("ignore", r".*: agents on 2 levels", LogWarning)
         return read_log(path, **kw)
 
 
@@ -73,7 +75,10 @@ def test_grid_example_places_agents_at_cell_centres():
 
 
 def test_network_example_interpolates_edges_and_levels():
-    tracks = _read_quiet(EXAMPLES / "network.rlog")
+    # Two levels joined by stairs: read, with the one warning that one floor is drawn.
+    with pytest.warns(LogWarning, match=r"^network\.rlog: agents on 2 levels \(0, 1\)") as caught:
+        tracks = read_log(EXAMPLES / "network.rlog")
+    assert len(caught) == 1
     net = tracks.geometry.network
     assert "stair_top" in net.node_ids and net.kinds[net.node_ids.index("exit")] == "door"
     place = tracks.metadata["network_place"]  # per row, like tracks.rows
@@ -211,7 +216,8 @@ def test_unknown_format_and_unrecognised_file(tmp_path):
     with pytest.raises(
         LogError,
         match=r"notes\.txt: not a simulation log .*known formats: "
-        r"native, jupedsim, jpscore, vadere, pedpy",
+        r"native, jupedsim, hdf5, jpscore, vadere, pedpy \(force one with --format NAME, "
+        r"log_format = NAME in a scene or format= in Python\)$",
     ):
         read_log(junk)
     with pytest.raises(LogError, match=r"missing\.rlog: no such file"):
@@ -226,7 +232,10 @@ def test_forced_native_on_another_file_says_what_it_expected(tmp_path):
 
 
 def test_misspelt_reader_option_is_a_log_error():
-    with pytest.raises(LogError, match=r"the native reader does not take option\(s\) chunk"):
+    with pytest.raises(
+        LogError,
+        match=r"the native reader does not take the option\(s\) chunk; it takes chunk_lines$",
+    ):
         read_log(EXAMPLES / "grid.rlog", chunk=10)
 
 

@@ -1,6 +1,7 @@
 """jpscore TXT, Vadere postvis.traj and PedPy-style CSV readers, on hand-made fixtures
 in each simulator's documented format (tests/data/logs/, see docs/readers.md)."""
 
+import re
 import shutil
 import warnings
 from pathlib import Path
@@ -111,7 +112,8 @@ def test_jpscore_fps_option_and_missing_framerate():
     with pytest.raises(
         LogError,
         match=r"^jpscore_no_framerate\.txt: no '#framerate: <frames "
-        r"per second>' line in the header; add one or pass fps=",
+        r"per second>' line in the header; add one or give the reader option fps "
+        r"\(-O fps=16; fps = 16 under a scene's \[log_options\]\)$",
     ):
         jpscore.read(DATA / "jpscore_no_framerate.txt")
 
@@ -136,12 +138,13 @@ def test_jpscore_fps_option_and_missing_framerate():
         ),
         (
             "jpscore_missing_column.txt",
-            r"^jpscore_missing_column\.txt: no column Y in the column "
-            r"header \(id fr x z a b angle color\)",
+            r"^jpscore_missing_column\.txt: no column 'y' in the header; expected id, "
+            r"frame, x, y \(found ID FR X Z A B ANGLE COLOR\); to name the fields in "
+            r"file order, give the reader option columns",
         ),
         (
             "jpscore_short_line.txt",
-            r"^jpscore_short_line\.txt:17: expected at least 4 fields, "
+            r"^jpscore_short_line\.txt:17: expected at least 5 fields, "
             r"got 3",
         ),
     ],
@@ -188,12 +191,14 @@ def test_pedpy_unit_from_header():
         (
             "pedpy_no_fps.csv",
             r"^pedpy_no_fps\.csv: no frame rate; add a comment line "
-            r"'# fps: <frames per second>' or give the fps option \(fps=25\)$",
+            r"'# fps: <frames per second>' or give the reader option fps \(-O fps=25; "
+            r"fps = 25 under a scene's \[log_options\]\)$",
         ),
         (
             "pedpy_missing_column.csv",
             r"^pedpy_missing_column\.csv:2: no column 'y' in the "
-            r"header; expected id, frame, x, y \(found id, frame, x, z\)$",
+            r"header; expected id, frame, x, y \(found id, frame, x, z\); to name the fields "
+            r"in file order, give the reader option columns \(-O columns=id,frame,x,y",
         ),
         (
             "pedpy_bad_number.csv",
@@ -273,7 +278,13 @@ def test_vadere_geometry_from_the_scenario_beside_it():
 
 def test_vadere_without_scenario(tmp_path):
     shutil.copy(DATA / "vadere_corridor" / "postvis.traj", tmp_path / "postvis.traj")
-    tracks = vadere.read(tmp_path / "postvis.traj")
+    with pytest.warns(
+        LogWarning,
+        match=r"^postvis\.traj: no \.scenario file beside it in .+; drawn without obstacles; "
+        r"give the reader option scenario \(-O scenario=PATH; scenario = \"PATH\" under a "
+        r"scene's \[log_options\]\)$",
+    ):
+        tracks = vadere.read(tmp_path / "postvis.traj")
     assert tracks.geometry is None and tracks.metadata["targets"] == []
     given = vadere.read(
         tmp_path / "postvis.traj", scenario=DATA / "vadere_corridor" / "corridor.scenario"
@@ -314,12 +325,13 @@ def test_vadere_bad_files(name, message, tmp_path):
 
 def test_vadere_truncated(tmp_path):
     shutil.copy(DATA / "vadere_truncated.traj", tmp_path / "postvis.traj")
-    with pytest.warns(
-        LogWarning,
-        match=r"postvis\.traj:8: file ends mid-line \(expected 8 "
-        r"fields, got 5\); read the 6 whole rows before it",
-    ):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
         tracks = vadere.read(tmp_path / "postvis.traj")
+    assert [str(w.message).split(";")[0] for w in caught] == [
+        "postvis.traj:8: file ends mid-line (expected 8 fields, got 5)",
+        f"postvis.traj: no .scenario file beside it in {tmp_path.resolve()}",
+    ]
     assert tracks.n_agents == 3
 
 
@@ -381,7 +393,7 @@ def test_jpscore_lone_cr_line_ends(tmp_path):
     path = tmp_path / "cr.txt"
     text = (DATA / "jpscore_corridor.txt").read_text().replace("\n", "\r")
     path.write_bytes(text.encode())
-    _check_corridor(jpscore.read(path))
+    _check_corridor(jpscore.read(path, geometry=DATA / "corridor_geometry.xml"))
 
 
 def test_jpscore_geometry_named_in_the_header():
@@ -393,7 +405,14 @@ def test_jpscore_geometry_named_in_the_header():
 
 def test_jpscore_geometry_missing_or_given(tmp_path):
     shutil.copy(DATA / "jpscore_corridor.txt", tmp_path / "run.txt")
-    tracks = jpscore.read(tmp_path / "run.txt")
+    with pytest.warns(
+        LogWarning,
+        match=r"^run\.txt: the header names the geometry 'corridor_geometry\.xml', found "
+        r"neither as given nor in the trajectory's folder .+; drawn without walls; give the "
+        r"reader option geometry \(-O geometry=PATH; geometry = \"PATH\" under a scene's "
+        r"\[log_options\]\)$",
+    ):
+        tracks = jpscore.read(tmp_path / "run.txt")
     assert tracks.geometry is None
     assert tracks.metadata["geometry_file"] == "corridor_geometry.xml"
     given = jpscore.read(tmp_path / "run.txt", geometry=DATA / "corridor_geometry.xml")
@@ -512,3 +531,192 @@ def test_read_log_detects_and_derives_actions(name, format):
     assert set(tracks.vocabulary) == {"idle", "walk", "run"}
     assert (tracks.dense().actions[tracks.dense().valid] >= 0).all()
     assert (tracks.dense().actions[~tracks.dense().valid] == -1).all()
+
+
+# --- real-world layouts: headerless PeTrack text, glued headers, Vadere time steps ---
+
+
+def _petrack_rows(n_agents=4, n_frames=40, fps=16.0, speed=1.3):
+    """(id, frame, x, y, z) in centimetres, agent by agent as PeTrack exports: agents
+    walking +x at ``speed`` m/s across a 6 m room, head height in z."""
+    rows = []
+    for a in range(1, n_agents + 1):
+        for frame in range(n_frames):
+            x = -300.0 + 100.0 * speed * frame / fps + 10.0 * a
+            rows.append((a, frame, x, -150.0 + 80.0 * a, 170.0 + a))
+    return rows
+
+
+def _write_rows(path, rows, header=""):
+    body = "".join(" ".join(f"{v:g}" for v in row) + "\n" for row in rows)
+    path.write_text(header + body)
+    return path
+
+
+def test_headerless_petrack_text_needs_fps_and_says_cm(tmp_path):
+    # PedPy's own notebook loads such a file with frame rate 16 and unit cm.
+    path = _write_rows(tmp_path / "bottleneck.txt", _petrack_rows())
+    assert jpscore.sniff(path, _head(path)) and not pedpy.sniff(path, _head(path))
+    from replay.simlog import detect_format, read_log
+
+    assert detect_format(path) == "jpscore"
+    with pytest.raises(
+        LogError,
+        match=r"^bottleneck\.txt: no frame rate: neither a '#framerate:' line nor a column "
+        r"header \(a bare id frame x y z table, as PeTrack and PedPy export\); give the "
+        r"reader option fps \(-O fps=25; fps = 25 under a scene's \[log_options\]\)$",
+    ):
+        read_log(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        tracks = read_log(path, fps=16)
+    assert [str(w.message) for w in caught] == [
+        "bottleneck.txt: agents move at a median 130 m/s, 8.12 m between samples, over a "
+        "site 346.9 m across, read as m: implausible for people; the unit is probably cm "
+        "(1.3 m/s, 0.081 m a sample, a site 3.47 m across); give the reader option unit "
+        '(-O unit=cm; unit = "cm" under a scene\'s [log_options]); jump check skipped'
+    ]
+    assert tracks.metadata["layout"] == "positional" and tracks.n_agents == 4
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        metres = read_log(path, fps=16, unit="cm")
+    np.testing.assert_allclose(metres.rows.xy, tracks.rows.xy / 100)
+    assert metres.metadata["z_range"] == pytest.approx((1.71, 1.74))
+
+
+def test_cm_read_as_metres_with_a_wrong_frame_rate_says_cm_from_the_steps(tmp_path):
+    # fps far too low hides the speed (8 "m/s"), not the centimetre steps over a site of
+    # hundreds of "metres".
+    path = _write_rows(tmp_path / "slow.txt", _petrack_rows())
+    from replay.simlog import read_log
+
+    with pytest.warns(
+        LogWarning, match=r"read as m: implausible for people; the unit is probably cm "
+    ):
+        read_log(path, fps=1)
+
+
+def test_glued_header_line_is_read_as_the_file_it_names(tmp_path):
+    shutil.copy(DATA / "corridor_geometry.xml", tmp_path / "corridor_geometry.xml")
+    text = (DATA / "jpscore_corridor.txt").read_text()
+    glued = text.replace("#geometry: corridor_geometry.xml\n", "#geometry: corridor_geometry.xml")
+    assert "corridor_geometry.xml#sources:" in glued
+    (tmp_path / "run.txt").write_text(glued)
+    with pytest.warns(
+        LogWarning,
+        match=r"^run\.txt:4: two header lines glued into one \(no line break before the "
+        r"second '#'\), read as two; read the geometry as 'corridor_geometry\.xml'$",
+    ):
+        tracks = jpscore.read(tmp_path / "run.txt")
+    assert tracks.geometry is not None and tracks.metadata["geometry_read"].endswith(
+        "corridor_geometry.xml"
+    )
+    _check_corridor(tracks)
+
+
+def test_glued_column_header(tmp_path):
+    path = tmp_path / "run.txt"
+    path.write_text("#framerate: 10\n#X,Y,Z: coordinates in cm#ID\tFR\tX\tY\n1\t0\t50\t100\n")
+    with pytest.warns(LogWarning, match=r"^run\.txt:2: two header lines glued"):
+        tracks = jpscore.read(path)
+    assert tracks.metadata["layout"] == "header" and tracks.metadata["unit"] == "cm"
+
+
+def test_jpscore_several_storeys_warns_once(tmp_path):
+    from replay.simlog import read_log
+
+    path = tmp_path / "subway.txt"
+    rows = "".join(
+        f"{a}\t{f}\t{1 + 0.1 * f}\t{a}\t{0.0 if a < 3 else 6.0}\n"
+        for f in range(10)
+        for a in (1, 2, 3)
+    )
+    path.write_text(f"#framerate: 10\n#ID\tFR\tX\tY\tZ\n{rows}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        read_log(path)
+    assert [str(w.message) for w in caught] == [
+        "subway.txt: z runs from 0 to 6 m, more than a storey (2.5 m): a multi-storey log; "
+        "multi-storey buildings are not drawn yet: it is drawn flattened onto one floor at "
+        "ground level (z is not used), every floor's people and geometry on the one plan"
+    ]
+    flat = tmp_path / "ramp.txt"
+    flat.write_text(path.read_text().replace("\t6.0\n", "\t1.2\n"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        assert read_log(flat).metadata["z_range"] == (0.0, 1.2)
+
+
+def _vadere_steps(folder, *, sep=" ", scenario_step=0.4):
+    """A Vadere per-time-step file (older output) beside a copy of the corridor scenario
+    with ``simTimeStepLength`` set (None: without attributesSimulation)."""
+    import json
+
+    folder.mkdir(exist_ok=True)
+    doc = json.loads((DATA / "vadere_corridor" / "corridor.scenario").read_text())
+    if scenario_step is not None:
+        doc["scenario"]["attributesSimulation"] = {"simTimeStepLength": scenario_step}
+    (folder / "corridor.scenario").write_text(json.dumps(doc))
+    names = ["timeStep", "pedestrianId", "x", "y", "targetId"]
+    lines = [sep.join(names)]
+    for step in range(1, 11):
+        for ped in (1, 2):
+            lines.append(sep.join(f"{v:g}" for v in (step, ped, 1 + 0.5 * step, 1.0 + ped, 4)))
+    path = folder / "postvis.trajectories"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("sep", [" ", ";"])
+def test_vadere_time_step_output(tmp_path, sep):
+    path = _vadere_steps(tmp_path / "out", sep=sep)
+    from replay.simlog import detect_format
+
+    assert vadere.sniff(path, _head(path)) and detect_format(path) == "vadere"
+    tracks = vadere.read(path)
+    np.testing.assert_allclose(tracks.times, 0.4 * np.arange(1, 11))
+    assert tracks.metadata["layout"] == "time steps" and tracks.metadata["fps"] == 2.5
+    np.testing.assert_allclose(tracks.dense().positions[:, 0, 0], 1 + 0.5 * np.arange(1, 11))
+    assert len(tracks.geometry.obstacles) == 3
+    np.testing.assert_allclose(vadere.read(path, fps=10).times, 0.1 * np.arange(1, 11))
+
+
+def test_vadere_time_step_output_without_a_step_length(tmp_path):
+    path = _vadere_steps(tmp_path / "out", scenario_step=None)
+    with pytest.raises(
+        LogError,
+        match=r"^postvis\.trajectories: no time step: per-time-step output needs the "
+        r"scenario's attributesSimulation\.simTimeStepLength \(none found\) or the steps per "
+        r"second; give the reader option fps \(-O fps=2\.5;",
+    ):
+        vadere.read(path)
+
+
+def test_vadere_several_scenarios_beside_it(tmp_path):
+    folder = tmp_path / "out"
+    path = _vadere_steps(folder)
+    shutil.copy(folder / "corridor.scenario", folder / "other.scenario")
+    with pytest.warns(
+        LogWarning,
+        match=r"^postvis\.trajectories: 2 \.scenario files beside it \(corridor\.scenario, "
+        r"other\.scenario\) in .+; drawn without obstacles; give the reader option scenario",
+    ):
+        tracks = vadere.read(path, fps=2.5)
+    assert tracks.geometry is None
+    picked = vadere.read(path, scenario=folder / "other.scenario")
+    assert picked.metadata["scenario"].endswith("other.scenario")
+
+
+def test_missing_scenario_or_geometry_names_the_full_path(tmp_path):
+    missing = tmp_path / "nowhere" / "bus_station.scenario"
+    with pytest.raises(
+        LogError,
+        match=rf"^bus_station\.scenario: cannot read the scenario file {re.escape(str(missing))} "
+        r"\(No such file or directory\)$",
+    ):
+        vadere.read(DATA / "vadere_corridor" / "postvis.traj", scenario=missing)
+    with pytest.raises(
+        LogError,
+        match=rf"^geo\.xml: cannot read the geometry file {re.escape(str(tmp_path / 'geo.xml'))}",
+    ):
+        jpscore.read(DATA / "jpscore_corridor.txt", geometry=tmp_path / "geo.xml")

@@ -4,19 +4,26 @@ Each format is a module here exposing ``NAME``, ``sniff(path, head) -> bool`` (a
 look at the file's first 64 KiB) and ``read(path, **options) -> Tracks``. :func:`read_log`
 picks the reader by content (in the order of :data:`READERS`, unless ``format=`` names
 one), derives ``idle`` / ``walk`` / ``run`` from speed when the log records no actions,
-and warns (:class:`LogWarning`) about agents that jump faster than a person can move.
+and warns (:class:`LogWarning`) about what the motion says was read wrong: agents that
+jump faster than a person can move, a unit that is not metres, agents outside the
+walkable area for their whole life, a log spanning several storeys.
+
+A reader's options are the keyword-only parameters of its ``read``; those naming files
+are listed in its ``PATH_OPTIONS`` (:func:`path_options`).
 """
 
 from __future__ import annotations
 
 import importlib
-import inspect
 from pathlib import Path
 from types import ModuleType
 
 from replay.errors import LogError, place
+from replay.simlog import options as _options
 from replay.simlog.actions import DERIVED_VOCABULARY, SpeedThresholds, derive_actions
 from replay.simlog.native import write_native
+from replay.simlog.options import FORMAT_HINT
+from replay.simlog.plausibility import warn_outside, warn_storeys, warn_units
 from replay.simlog.tracks import Geometry, Grid, Network, Tracks
 from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning, check_structure, warn_teleports
 
@@ -30,12 +37,14 @@ __all__ = [
     "SpeedThresholds",
     "Tracks",
     "detect_format",
+    "path_options",
     "read_log",
+    "reader_options",
     "write_native",
 ]
 
 #: Reader modules, in the order auto-detection tries them.
-READERS = ("native", "jupedsim", "jpscore", "vadere", "pedpy")
+READERS = ("native", "jupedsim", "hdf5", "jpscore", "vadere", "pedpy")
 
 # Enough for a header, a column line or an SQLite page with the schema.
 _HEAD_BYTES = 64 * 1024
@@ -43,6 +52,18 @@ _HEAD_BYTES = 64 * 1024
 
 def _reader(name: str) -> ModuleType:
     return importlib.import_module(f"{__name__}.{name}")
+
+
+def reader_options(format: str) -> dict[str, object]:
+    """The options the named reader takes, with their defaults (see its ``read``)."""
+    return _options.reader_options(_reader(format))
+
+
+def path_options(format: str | None = None) -> frozenset[str]:
+    """Names of the options of the named reader (of any reader, without one) whose values
+    are file paths: a scene resolves them against its own folder."""
+    names = READERS if format is None or format not in READERS else (format,)
+    return frozenset(k for name in names for k in _options.path_options(_reader(name)))
 
 
 def _check_file(path: Path) -> None:
@@ -72,8 +93,7 @@ def detect_format(path) -> str:
             return name
     raise LogError(
         f"{place(path)}: not a simulation log this version can read; known "
-        f"formats: {', '.join(READERS)} (force one with --format NAME, or "
-        f"format= in Python)"
+        f"formats: {', '.join(READERS)} ({FORMAT_HINT})"
     )
 
 
@@ -119,13 +139,13 @@ def read_log(
             f"{place(path)}: unknown log format {format!r}; known formats: {', '.join(READERS)}"
         )
     reader = _reader(format)
-    try:
-        inspect.signature(reader.read).bind(path, **options)
-    except TypeError as err:
+    takes = _options.reader_options(reader)
+    unknown = [k for k in options if k not in takes]
+    if unknown:
         raise LogError(
-            f"{place(path)}: the {format} reader does not take option(s) "
-            f"{', '.join(options)} ({err})"
-        ) from err
+            f"{place(path)}: the {format} reader does not take the option(s) "
+            f"{', '.join(unknown)}; it takes {', '.join(takes) or 'none'}"
+        )
     try:
         tracks = reader.read(path, **options)
     except OSError as err:
@@ -136,5 +156,11 @@ def read_log(
     if not tracks.vocabulary:
         codes = derive_actions(tracks, thresholds=thresholds)
         tracks = tracks.with_actions(codes, DERIVED_VOCABULARY, derived=True)
-    warn_teleports(tracks, max_speed=max_speed)
+    if not max_speed > 0:
+        raise LogError(f"max_speed must be a positive number of m/s, got {max_speed!r}")
+    unit_doubted = warn_units(tracks, options=takes)
+    if not unit_doubted:  # every step of a misread unit would be a "jump"
+        warn_teleports(tracks, max_speed=max_speed)
+    warn_outside(tracks, options=takes, path_options=_options.path_options(reader))
+    warn_storeys(tracks, use_z=not unit_doubted)
     return tracks

@@ -8,10 +8,12 @@ pandas ``to_csv`` of a PedPy frame, other simulators)::
     1,0,0.52,1.10
 
 - A header line names the columns, in any order, separated by commas, semicolons or
-  whitespace (the separator is taken from the header line). Accepted names (any case):
-  ``id`` (also ``ped_id``, ``pid``, ``person``, ``agent``, ``agent_id``),
-  ``frame`` (``fr``), ``x``, ``y``; a unit may follow the name (``x/cm``, ``x[m]``,
-  ``x (mm)``). Other columns (``z``, ``speed``, ...) are ignored.
+  whitespace (the separator is taken from the header line). Accepted names (any case,
+  :data:`replay.simlog.columns.ALIASES`): ``id`` (also ``ped``, ``ped_id``, ``pid``,
+  ``pedestrianId``, ``person``, ``agent``, ``agent_id``, ...), ``frame`` (``fr``,
+  ``timeStep``, ...), ``x``, ``y``; a unit may follow the name (``x/cm``, ``x[m]``,
+  ``x (mm)``). Other columns (``z``, ``speed``, ...) are ignored. ``columns=`` names the
+  fields in file order instead (``columns=frame,id,x,y``), for headers in other words.
 - Lines starting with ``#`` are comments; one of them may give the frame rate
   (``# fps: 25``, ``# framerate: 25``, ``# frame rate = 25``); the option ``fps=``
   overrides it, and one of the two is required. Frame ``k`` is at ``k / fps`` seconds.
@@ -27,19 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from replay.errors import LogError, place
+from replay.simlog.columns import find_roles, parse_columns, role
+from replay.simlog.options import option_hint
 from replay.simlog.rows import tracks_from_rows
 from replay.simlog.table import read_table
 from replay.simlog.tracks import Tracks
 
 NAME = "pedpy"
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-_ALIASES = {
-    "id": ("id", "ped_id", "pid", "person", "agent", "agent_id"),
-    "frame": ("frame", "fr"),
-    "x": ("x",),
-    "y": ("y",),
-}
-_NAME = re.compile(r"^\s*\"?([A-Za-z_]+)\s*(?:[/\[(]\s*(m|cm|mm)\s*[\])]?)?\"?\s*$", re.I)
 _FPS = re.compile(r"^#.*?\b(?:fps|frame\s*rate|framerate)\b\s*[:=]?\s*([-+0-9.eE]+)", re.I | re.M)
 _HEAD_BYTES = 65536
 
@@ -54,34 +51,23 @@ def _header(head: str) -> tuple[int, str, str | None]:
     return 0, "", None
 
 
-def _fields(text: str, sep: str | None) -> list[tuple[str, str | None]]:
-    out = []
-    for field in text.split(sep) if sep else text.split():
-        m = _NAME.match(field)
-        out.append((m.group(1).lower(), m.group(2)) if m else (field.strip().lower(), None))
-    return out
+def _fields(text: str, sep: str | None) -> list[str]:
+    return [f.strip() for f in text.split(sep)] if sep else text.split()
+
+
+def _numbers(fields: list[str]) -> bool:
+    try:
+        [float(f.strip('"')) for f in fields]
+    except ValueError:
+        return False
+    return bool(fields)
 
 
 def sniff(path: Path, head: bytes) -> bool:
     """True when the first non-comment line names an id and a frame column (a missing x
     or y is then reported by ``read`` rather than as an unknown format)."""
     _, text, sep = _header(head.decode("utf-8-sig", "replace"))
-    names = {n for n, _ in _fields(text, sep)}
-    return all(any(a in names for a in _ALIASES[key]) for key in ("id", "frame"))
-
-
-def _columns(fields, path: Path, line: int) -> tuple[int, ...]:
-    cols = []
-    for key, aliases in _ALIASES.items():
-        hits = [i for i, (n, _) in enumerate(fields) if n in aliases]
-        if not hits:
-            found = ", ".join(n for n, _ in fields) or "nothing"
-            raise LogError(
-                f"{place(path, line or None)}: no column {key!r} in the header; "
-                f"expected id, frame, x, y (found {found})"
-            )
-        cols.append(hits[0])
-    return tuple(cols)
+    return {"id", "frame"} <= {role(w)[0] for w in _fields(text, sep)}
 
 
 def _frame_rate(head: str, path: Path, fps) -> float:
@@ -90,7 +76,7 @@ def _frame_rate(head: str, path: Path, fps) -> float:
         if not match:
             raise LogError(
                 f"{place(path)}: no frame rate; add a comment line "
-                "'# fps: <frames per second>' or give the fps option (fps=25)"
+                "'# fps: <frames per second>' or " + option_hint("fps", 25)
             )
         fps = match.group(1)
     try:
@@ -102,7 +88,7 @@ def _frame_rate(head: str, path: Path, fps) -> float:
     return value
 
 
-def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tracks:
+def read(path: Path, *, fps: float | None = None, unit: str | None = None, columns=None) -> Tracks:
     """Read an ``id, frame, x, y`` table.
 
     Parameters
@@ -112,6 +98,9 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tr
         Frames per second (else from a ``# fps:`` comment).
     unit : {'m', 'cm', 'mm'}, optional
         Unit of x and y, overriding the header's.
+    columns : str or list of str, optional
+        The fields in file order (``'frame,id,x,y'``; other names skip a field), instead
+        of the header's names.
 
     Returns
     -------
@@ -126,10 +115,17 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tr
     if not text:
         raise LogError(f"{place(path)}: no header line; expected one naming id, frame, x, y")
     fields = _fields(text, sep)
-    cols = _columns(fields, path, line)
+    where = place(path, line or None)
+    if columns is None:
+        roles = find_roles(fields, where=where, found=", ".join(fields) or "nothing")
+    else:
+        roles = parse_columns(columns, where=place(path))
+    cols = tuple(roles[k] for k in ("id", "frame", "x", "y"))
     rate = _frame_rate(head, path, fps)
-    found_unit = fields[cols[2]][1] or fields[cols[3]][1]
-    unit = unit or (found_unit.lower() if found_unit else "m")
+    if columns is not None and _numbers(fields):  # no header line: the first is data
+        line, fields = line - 1, []
+    found_unit = next((u for c in cols[2:] if c < len(fields) and (u := role(fields[c])[1])), None)
+    unit = unit or found_unit or "m"
     if unit not in UNITS:
         raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
     values, lines = read_table(
@@ -138,7 +134,7 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None) -> Tr
         names=("id", "frame", "x", "y"),
         delimiter=sep,
         skip_lines=line,
-        n_fields=len(fields),
+        n_fields=len(fields) or None,
     )
     tracks = tracks_from_rows(
         values[:, 1],

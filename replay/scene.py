@@ -18,7 +18,8 @@ from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import SceneError
 from replay.render.camera import CAMERA_KINDS
-from replay.simlog import SpeedThresholds, Tracks, read_log
+from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
+from replay.simlog.options import resolve_paths
 
 SCENE_VERSION = 1
 # assets/ sits beside the package in the repository (the Makefile installs it editable).
@@ -158,10 +159,18 @@ class Scene:
     camera: CameraOptions = CameraOptions()
 
 
-def load_scene(path, *, catalog: str | None = None) -> Scene:
+def load_scene(
+    path,
+    *,
+    catalog: str | None = None,
+    log_format: str | None = None,
+    log_options: dict | None = None,
+) -> Scene:
     """A scene from a ``.toml`` file, or the default scene around a bare log file.
 
-    ``catalog`` (a name from CATALOGS or a path) overrides the scene's catalog.
+    ``catalog`` (a name from CATALOGS or a path) overrides the scene's catalog;
+    ``log_format`` its reader and ``log_options`` (paths relative to the current folder)
+    its ``[log_options]``, key by key.
     """
     path = Path(path)
     if not path.exists():
@@ -172,6 +181,12 @@ def load_scene(path, *, catalog: str | None = None) -> Scene:
         scene = _parse(path)
     if catalog is not None:
         scene = replace(scene, catalog=_catalog_path(catalog, Path.cwd(), path.name))
+    if log_format is not None or log_options:
+        scene = replace(
+            scene,
+            log_format=log_format or scene.log_format,
+            log_options={**scene.log_options, **(log_options or {})},
+        )
     return scene
 
 
@@ -203,7 +218,10 @@ def _parse(path: Path) -> Scene:
         source=str(path),
         log=base / spec["log"],
         log_format=spec.get("log_format"),
-        log_options=_table(spec, "log_options", name),
+        # Paths in [log_options] (a Vadere scenario, a jpscore geometry) are the scene's.
+        log_options=resolve_paths(
+            _table(spec, "log_options", name), base, path_options(spec.get("log_format"))
+        ),
         catalog=_catalog_path(spec.get("catalog", "default"), base, name),
         thresholds=_options(SpeedThresholds, _table(spec, "thresholds", name), name, "thresholds"),
         animation=_options(AnimationOptions, _table(spec, "animation", name), name, "animation"),

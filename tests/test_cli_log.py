@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from replay.cli import main
-from replay.simlog import read_log
+from replay.simlog import LogWarning, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "scenes" / "examples"
@@ -42,7 +43,9 @@ def jupedsim_run(tmp_path_factory):
 @pytest.mark.parametrize("name", ["grid", "network", "continuous"])
 def test_info_json_on_each_example(capsys, name):
     info = _info_json(capsys, EXAMPLES / f"{name}.rlog")
-    tracks = read_log(EXAMPLES / f"{name}.rlog")
+    with warnings.catch_warnings():  # the network example's two levels: said by info
+        warnings.simplefilter("ignore", LogWarning)
+        tracks = read_log(EXAMPLES / f"{name}.rlog")
     assert REQUIRED_KEYS <= info.keys()
     assert info["format"] == "native"
     assert info["agents"] == tracks.n_agents and info["ticks"] == tracks.n_ticks

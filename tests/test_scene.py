@@ -112,3 +112,104 @@ def test_log_info_on_every_shipped_example(name, capsys):
     assert main(["log", "info", str(EXAMPLE.parent / name), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["agents"] > 0 and info["ticks"] > 1
+
+
+# --- [log_options]: paths are the scene's, the command line's are the current folder's --
+
+LOGS = ROOT / "tests" / "data" / "logs"
+
+
+@pytest.fixture
+def bus_station(tmp_path, monkeypatch):
+    """A Vadere output whose scenario lives in another folder, named by a scene in a
+    third; the current folder is a fourth."""
+    import shutil
+
+    (tmp_path / "files" / "output").mkdir(parents=True)
+    (tmp_path / "files" / "scenarios").mkdir()
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    shutil.copy(LOGS / "vadere_corridor" / "postvis.traj", tmp_path / "files" / "output")
+    shutil.copy(
+        LOGS / "vadere_corridor" / "corridor.scenario",
+        tmp_path / "files" / "scenarios" / "bus_station.scenario",
+    )
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    return tmp_path
+
+
+def test_log_option_paths_resolve_against_the_scene(bus_station):
+    from replay.scene import load_tracks
+
+    scene = write(
+        bus_station / "scenes",
+        'log = "../files/output/postvis.traj"\n[log_options]\n'
+        'scenario = "../files/scenarios/bus_station.scenario"\nfps = 5\n',
+    )
+    tracks = load_tracks(load_scene(scene))
+    assert len(tracks.geometry.obstacles) == 3 and tracks.metadata["fps"] == 5
+    assert tracks.metadata["scenario"] == str(
+        bus_station / "scenes" / "../files/scenarios/bus_station.scenario"
+    )
+
+
+def test_a_missing_scene_path_is_named_in_full(bus_station, capsys):
+    scene = write(
+        bus_station / "scenes",
+        'log = "../files/output/postvis.traj"\n[log_options]\nscenario = "../files/bus.scenario"\n',
+    )
+    assert main(["metrics", str(scene)]) == 1
+    full = (bus_station / "files" / "bus.scenario").resolve()
+    assert capsys.readouterr().err == (
+        f"replay: error: LogError: bus.scenario: cannot read the scenario file {full} "
+        "(No such file or directory)\n"
+    )
+
+
+def test_command_line_paths_are_the_current_folders(bus_station, capsys):
+    # -O overrides the scene's option, relative to where the command runs.
+    import shutil
+
+    shutil.copy(
+        bus_station / "files" / "scenarios" / "bus_station.scenario", bus_station / "elsewhere"
+    )
+    scene = write(
+        bus_station / "scenes",
+        'log = "../files/output/postvis.traj"\n[log_options]\nscenario = "../files/bus.scenario"\n',
+    )
+    assert (
+        main(
+            [
+                "log",
+                "info",
+                "--json",
+                str(bus_station / "files" / "output" / "postvis.traj"),
+                "-O",
+                "scenario=bus_station.scenario",
+            ]
+        )
+        == 0
+    )
+    assert json.loads(capsys.readouterr().out)["geometry"]["obstacles"] == 3
+    # The scene's own scenario does not exist: only the override lets it read.
+    assert main(["metrics", str(scene)]) == 1
+    assert main(["metrics", str(scene), "-O", "scenario=bus_station.scenario", "--json"]) == 0
+
+
+def test_only_path_options_are_resolved(tmp_path):
+    from replay.simlog import path_options
+
+    assert path_options("vadere") == {"scenario"} and path_options("jpscore") == {"geometry"}
+    assert path_options() == {"scenario", "geometry"}
+    scene = write(
+        tmp_path,
+        'log = "run.txt"\nlog_format = "jpscore"\n[log_options]\n'
+        'geometry = "geo/corridor.xml"\nunit = "cm"\nparts = "run_*.txt"\n',
+    )
+    (tmp_path / "run.txt").write_text("")
+    options = load_scene(scene).log_options
+    assert options == {
+        "geometry": tmp_path / "geo/corridor.xml",
+        "unit": "cm",
+        "parts": "run_*.txt",
+    }

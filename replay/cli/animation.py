@@ -17,6 +17,7 @@ from pathlib import Path
 from replay.animation.catalog import CatalogWarning
 from replay.animation.export import export_agent, export_all
 from replay.animation.metrics import measure_motion
+from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import SceneError
 from replay.scene import CATALOGS, load_scene, scene_animation
 from replay.simlog.validate import LogWarning
@@ -47,6 +48,7 @@ def register(subparsers) -> None:
     )
     export.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     export.add_argument("--force", action="store_true", help="replace existing BVH files")
+    add_reader_options(export)
     export.set_defaults(func=_export)
 
     metrics = subparsers.add_parser(
@@ -60,6 +62,7 @@ def register(subparsers) -> None:
     metrics.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
     metrics.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
+    add_reader_options(metrics)
     metrics.set_defaults(func=_metrics)
 
 
@@ -79,9 +82,15 @@ def one_line_warnings():
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
+def load_scene_args(args):
+    """The scene a command names, with its --catalog and reader options applied."""
+    format, options = reader_arguments(args)
+    return load_scene(args.scene, catalog=args.catalog, log_format=format, log_options=options)
+
+
 def _animation(args):
     with one_line_warnings():
-        return scene_animation(load_scene(args.scene, catalog=args.catalog))
+        return scene_animation(load_scene_args(args))
 
 
 def _export(args) -> int:

@@ -2,11 +2,12 @@
 
 replay log info FILE [--json] [--format NAME] [-O KEY=VALUE ...] [--max-speed M/S]
 replay log convert FILE -o OUT [--force] [--format NAME] [-O KEY=VALUE ...]
+
+The reader options are those of every command that reads a log (replay.cli.reading).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -15,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import LogError, place
-from replay.simlog import READERS, Tracks, read_log, write_native
-from replay.simlog.validate import DEFAULT_MAX_SPEED, LogWarning
+from replay.simlog import Tracks, read_log, write_native
+from replay.simlog.validate import LogWarning
 
 
 def register(subparsers) -> None:
@@ -28,40 +30,19 @@ def register(subparsers) -> None:
         description="Inspect and convert simulation logs.",
     )
     sub = group.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
-    fmt_help = f"reader to use instead of detecting it ({', '.join(READERS)})"
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--format", choices=READERS, metavar="NAME", help=fmt_help)
-    common.add_argument(
-        "-O",
-        "--option",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="reader option, repeatable (e.g. -O fps=25, -O scenario=run.scenario)",
-    )
-    common.add_argument(
-        "--max-speed",
-        type=float,
-        default=DEFAULT_MAX_SPEED,
-        metavar="M/S",
-        help="warn about agents moving faster than this between ticks "
-        f"(default {DEFAULT_MAX_SPEED:g})",
-    )
-
     info = sub.add_parser(
         "info",
-        parents=[common],
         help="summarise a log: agents, ticks, bounds, actions",
         description="Summarise a log: format, agents, ticks, time step, "
         "duration (first to last tick), bounds, actions, geometry.",
     )
     info.add_argument("file", type=Path, metavar="FILE")
     info.add_argument("--json", action="store_true", help="print a JSON object instead")
+    add_reader_options(info)
     info.set_defaults(func=_info)
 
     convert = sub.add_parser(
         "convert",
-        parents=[common],
         help="write a log in the native replay-log format",
         description="Read any supported log and write it in the "
         "native replay-log format (see docs/log-format.md).",
@@ -69,40 +50,22 @@ def register(subparsers) -> None:
     convert.add_argument("file", type=Path, metavar="FILE")
     convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
     convert.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    add_reader_options(convert)
     convert.set_defaults(func=_convert)
 
 
 def _read(args) -> Tracks:
     """Read the log, printing reader warnings as one line each (no Python source lines)."""
+    format, options = reader_arguments(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
-        tracks = read_log(
-            args.file, format=args.format, max_speed=args.max_speed, **_options(args.option)
-        )
+        tracks = read_log(args.file, format=format, **options)
     for w in caught:
         if issubclass(w.category, LogWarning):
             print(f"replay: warning: {w.message}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return tracks
-
-
-def _options(pairs: list[str]) -> dict:
-    """``['fps=25', 'unit=cm']`` -> ``{'fps': 25, 'unit': 'cm'}`` (numbers where they parse)."""
-    out = {}
-    for pair in pairs:
-        key, eq, text = pair.partition("=")
-        if not eq or not key.strip().isidentifier():
-            raise LogError(f"reader option {pair!r}: expected KEY=VALUE, e.g. fps=25")
-        value: object = text
-        for kind in (int, float):
-            try:
-                value = kind(text)
-                break
-            except ValueError:
-                continue
-        out[key.strip()] = value
-    return out
 
 
 def summary(tracks: Tracks) -> dict:

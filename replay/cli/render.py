@@ -12,11 +12,12 @@ import sys
 import time as clock
 from pathlib import Path
 
-from replay.cli.animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
+from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
+from replay.cli.reading import add_reader_options
 from replay.errors import RenderError, SceneError
 from replay.render.camera import CAMERA_KINDS
 from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
-from replay.scene import COLORS, load_scene
+from replay.scene import COLORS
 
 
 def register(subparsers) -> None:
@@ -96,6 +97,7 @@ def _view_options(p) -> None:
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
     p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
+    add_reader_options(p)
 
 
 def _scene(args):
@@ -103,7 +105,7 @@ def _scene(args):
 
     from replay.pipeline import with_overrides
 
-    scene = load_scene(args.scene, catalog=args.catalog)
+    scene = load_scene_args(args)
     try:
         if args.fps is not None:
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))

@@ -102,6 +102,13 @@ def test_each_command_hints_only_its_own_options(name, bare_cm, tmp_path, capsys
     # ... and so does --format.
     assert _run(name, bare_cm, tmp_path, "--format", "pedpy", "-O", "fps=16") == 1
     assert "no column 'id' in the header" in capsys.readouterr().err
+    # A file no reader knows: the hint to force one names --format, which it has.
+    junk = tmp_path / "notes.txt"
+    junk.write_text("shopping list\neggs\n")
+    assert _run(name, junk, tmp_path) == 1
+    err = capsys.readouterr().err
+    assert "force one with --format NAME" in err
+    _check_hints(err, parser)
 
 
 @pytest.mark.parametrize("name", ["log info", "metrics"])
@@ -132,3 +139,19 @@ def test_max_speed_on_a_scene_command(tmp_path, capsys):
     assert "1 jump(s) faster than 10 m/s" in capsys.readouterr().err
     assert main(["metrics", str(teleport), "--max-speed", "60"]) == 0
     assert "jump" not in capsys.readouterr().err
+    assert main(["log", "info", str(teleport), "--max-speed", "0"]) == 1
+    assert capsys.readouterr().err == (
+        "replay: error: LogError: native_teleport.rlog: max_speed must be a positive number "
+        "of m/s, got 0.0\n"
+    )
+
+
+def test_max_speed_in_a_scene_is_checked_before_reading(tmp_path, capsys):
+    (tmp_path / "run.rlog").write_text("not read")
+    scene = tmp_path / "s.toml"
+    scene.write_text('log = "run.rlog"\n[log_options]\nmax_speed = "fast"\n')
+    assert main(["metrics", str(scene)]) == 1
+    assert capsys.readouterr().err == (
+        "replay: error: LogError: run.rlog: max_speed must be a positive number of m/s, "
+        "got 'fast'\n"
+    )

@@ -132,6 +132,10 @@ def read_log(
     """
     path = Path(path)
     _check_file(path)
+    if isinstance(max_speed, bool) or not isinstance(max_speed, int | float) or not max_speed > 0:
+        raise LogError(
+            f"{place(path)}: max_speed must be a positive number of m/s, got {max_speed!r}"
+        )
     if format is None:
         format = detect_format(path)
     elif format not in READERS:
@@ -156,8 +160,6 @@ def read_log(
     if not tracks.vocabulary:
         codes = derive_actions(tracks, thresholds=thresholds)
         tracks = tracks.with_actions(codes, DERIVED_VOCABULARY, derived=True)
-    if not max_speed > 0:
-        raise LogError(f"max_speed must be a positive number of m/s, got {max_speed!r}")
     unit_doubted = warn_units(tracks, options=takes)
     if not unit_doubted:  # every step of a misread unit would be a "jump"
         warn_teleports(tracks, max_speed=max_speed)

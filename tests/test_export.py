@@ -96,3 +96,22 @@ def test_export_all_writes_one_file_per_agent(tmp_path):
     )
     with pytest.raises(SceneError, match=r"no agent with id 5; the log has 2 agents: 3, 8"):
         export_agent(anim, 5, tmp_path / "x.bvh")
+
+
+def test_presence_is_the_span_of_the_agent_rows(catalog):
+    from replay.animation.export import presence
+
+    tracks = synthetic([1] * 30, [1.2] * 30)
+    valid = tracks.dense().valid.copy()
+    valid[:10] = False
+    late = Tracks.from_dense(
+        tracks.agent_ids,
+        tracks.times,
+        tracks.dense().positions,
+        valid,
+        tracks.dense().actions,
+        tracks.vocabulary,
+        source="late",
+    )
+    first, last = presence(animate(late, catalog), 0)
+    assert first == pytest.approx(1.0) and last == pytest.approx(2.9)

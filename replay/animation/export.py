@@ -68,6 +68,14 @@ def agent_clip(anim: Animation, index: int) -> Clip:
     )
 
 
+def presence(anim: Animation, index: int) -> tuple[float, float]:
+    """Seconds of agent ``index``'s first and last row (the span of its presence)."""
+    tl = anim.timeline
+    mine = tl.span_agent == index
+    half = 0.5 / anim.fps
+    return float(tl.span_begin[mine].min() + half), float(tl.span_end[mine].max() - half)
+
+
 def export_agent(anim: Animation, agent_id: int, path) -> Path:
     path = Path(path)
     write_bvh(path, agent_clip(anim, agent_index(anim.agent_ids, agent_id)))

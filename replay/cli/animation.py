@@ -15,7 +15,7 @@ import warnings
 from pathlib import Path
 
 from replay.animation.catalog import CatalogWarning
-from replay.animation.export import export_agent, export_all
+from replay.animation.export import export_agent, export_all, presence
 from replay.animation.metrics import measure_motion
 from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import SceneError
@@ -32,7 +32,9 @@ def register(subparsers) -> None:
         help="write agents' animation as world-space BVH",
         description="Animate a scene and write one agent's (or every agent's) whole "
         "animation as a BVH file: metres, Y up, the simulation's (x, y) at BVH "
-        "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate.",
+        "(X, Z) = (x, -y), frame 0 at the log's first tick, the scene's frame rate. The "
+        "file covers the whole log: before the agent's first row, after its last and "
+        "across gaps in its presence it holds its nearest pose.",
     )
     export.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     who = export.add_mutually_exclusive_group(required=True)
@@ -111,7 +113,11 @@ def _export(args) -> int:
         print(f"wrote {len(paths)} BVH files to {args.output}")
     else:
         path = export_agent(anim, args.agent, args.output)
-        print(f"wrote {path} ({anim.n_frames} frames at {anim.options.fps:g} fps)")
+        first, last = presence(anim, anim.agent_index(args.agent))
+        print(
+            f"wrote {path} ({anim.n_frames} frames at {anim.fps:g} fps; the agent is "
+            f"present {first:g}-{last:g} s, its nearest pose held outside)"
+        )
     return 0
 
 

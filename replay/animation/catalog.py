@@ -394,7 +394,7 @@ class _MotionBuilder:
     def _prepare(self, key, entry, mode, travel, where, **parts) -> Motion:
         clip, units = _read_entry(entry, self.clip_dir, self.default_units, where)
         clip = clips.retarget(clip, self.skeleton, units=units, where=where)
-        clip = clips.resample(clip, self.fps)
+        clip = clips.resample(clip, self.fps, source=where)
         loop_range, loop_error, advance = None, 0.0, None
         if mode == "loop" and entry.get("closed", False):
             # An authored loop: frame F would equal frame 0, so nothing is cut.

@@ -13,22 +13,33 @@ from dataclasses import replace
 
 import numpy as np
 
+from replay import limits
 from replay.errors import MotionError, SceneError
 from replay.motion import kinematics, quat
 from replay.motion.skeleton import Clip, Skeleton
 
 
 # ------------------------------------------------------------------ resample, trim
-def resample(clip: Clip, fps: float) -> Clip:
+def resample(clip: Clip, fps: float, *, source: str = "clip") -> Clip:
     """The clip sampled at ``fps``: slerp for rotations, linear for translations.
 
     Frames are taken at ``k / fps`` from 0 up to the clip's duration (the last source
-    frame is kept only if it falls on the new grid).
+    frame is kept only if it falls on the new grid). The rate and the frame count are
+    checked against the ``fps`` and ``frames`` limits (:mod:`replay.limits`) first;
+    ``source`` names the clip there.
     """
     fps = _positive(fps, "fps")
+    limits.check("fps", fps, where=source, asked="resampling rate")
     if clip.frames < 2 or fps == clip.fps:
         return replace(clip, fps=fps)
-    n = int(np.floor(clip.duration * fps + 1e-6)) + 1
+    size = np.floor(clip.duration * fps + 1e-6) + 1  # a float: it cannot overflow
+    limits.check(
+        "frames",
+        size,
+        where=source,
+        asked=f"{limits.count(clip.duration)} s at {limits.count(fps)} fps",
+    )
+    n = int(size)
     u = np.arange(n) * (clip.fps / fps)
     i0 = np.minimum(np.floor(u + 1e-9).astype(np.int64), clip.frames - 1)
     i1 = np.minimum(i0 + 1, clip.frames - 1)

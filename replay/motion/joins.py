@@ -269,7 +269,10 @@ def _prepare(clips: list[Clip], *, drop_tpose: bool, labels, minimum: int = 2) -
             )
     if drop_tpose:
         clips = [c[1:] if c.frames > 1 and has_tpose_frame(c) else c for c in clips]
-    out = [c if c.fps == clips[0].fps else resample(c, clips[0].fps) for c in clips]
+    out = [
+        c if c.fps == clips[0].fps else resample(c, clips[0].fps, source=name)
+        for c, name in zip(clips, names, strict=True)
+    ]
     for clip, name in zip(out, names, strict=True):
         if clip.frames < 1:
             raise MotionError(f"{name} has no frames")

@@ -15,6 +15,7 @@ the clip's own units (CMU: about 0.0564 m a unit) unless a name says ``_m``.
 
 from __future__ import annotations
 
+import itertools
 import re
 from functools import lru_cache
 
@@ -37,10 +38,11 @@ def _levels(parents: tuple[int, ...]) -> tuple[tuple[np.ndarray, np.ndarray], ..
     depth = np.zeros(len(parents), dtype=np.int64)
     for j, p in enumerate(parents):  # parents come before children: one pass suffices
         depth[j] = 0 if p < 0 else depth[p] + 1
-    par = np.asarray(parents)
-    return tuple(
-        (np.flatnonzero(depth == d), par[depth == d]) for d in range(1, depth.max(initial=0) + 1)
-    )
+    par = np.asarray(parents, dtype=np.int64)
+    # One stable sort, then a slice per level: linear in J for a chain as for a bush.
+    order = np.argsort(depth, kind="stable")
+    bounds = np.searchsorted(depth[order], np.arange(1, depth.max(initial=0) + 2))
+    return tuple((order[a:b], par[order[a:b]]) for a, b in itertools.pairwise(bounds) if b > a)
 
 
 def forward_kinematics(parents, rotations, positions) -> tuple[np.ndarray, np.ndarray]:

@@ -25,14 +25,14 @@ and the writer in :mod:`.writer`; :mod:`replay.motion.bvh` re-exports all three.
 from __future__ import annotations
 
 import io
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from replay.errors import BVHError
+from replay import limits
+from replay.errors import BVHError, echo, place
 from replay.motion.bvh.channels import clip_from_channels
 from replay.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 
@@ -113,17 +113,12 @@ def _decode(raw: bytes) -> str:
         return raw.decode("latin-1")
 
 
-def _place(source, line=None) -> str:
-    name = os.path.basename(str(source)) or str(source)
-    return f"{name}:{line}" if line is not None else name
-
-
 def _parse(data: bytes, source: str) -> tuple[Skeleton, np.ndarray, float]:
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
     if _BINARY.search(data, 0, 4096):
         raise BVHError(
-            f"{_place(source)}: expected a BVH text file, got binary data (starts {data[:8]!r})"
+            f"{place(source)}: expected a BVH text file, got binary data (starts {data[:8]!r})"
         )
     tokens = _Tokens(data, source)
     skeleton = _parse_hierarchy(tokens)
@@ -132,7 +127,7 @@ def _parse(data: bytes, source: str) -> tuple[Skeleton, np.ndarray, float]:
     values = _parse_frames(data, tokens.pos, tokens.line + 1, n_channels, source)
     if len(values) != n_frames:
         raise BVHError(
-            f"{_place(source, frames_line)}: expected {n_frames} frames as "
+            f"{place(source, frames_line)}: expected {n_frames} frames as "
             f"'Frames:' says, got {len(values)} data lines"
         )
     return skeleton, values, 1.0 / frame_time
@@ -143,22 +138,24 @@ class _Tokens:
 
     The lines before the first ``MOTION`` are split in one go; later lines are read one
     at a time, so a file without MOTION is not tokenised whole. Braces are tokens of
-    their own even when glued to a name (``JOINT Hips{``).
+    their own even when glued to a name (``JOINT Hips{``). Each line's tokens are kept
+    reversed, so taking the next one is a ``pop()``: linear in the tokens of a line
+    however many it holds (a whole hierarchy may sit on one line).
     """
 
     def __init__(self, data: bytes, source: str):
         self.data, self.source = data, source
         self.line = 0  # number of the current line (1-based once read)
-        self._toks: list[str] = []
+        self._toks: list[str] = []  # the current line's remaining tokens, reversed
         cut = data.find(b"MOTION")
         cut = max(data.rfind(b"\n", 0, cut), data.rfind(b"\r", 0, cut)) + 1 if cut > 0 else 0
         lines = _EOL_TEXT.split(_decode(data[:cut]).replace("{", " { ").replace("}", " } "))
         # The chunk ends with a line break, so the split's last item is the empty rest.
-        self._ahead = [line.split() for line in reversed(lines[:-1])]
+        self._ahead = [line.split()[::-1] for line in reversed(lines[:-1])]
         self.pos = cut  # byte offset just after the current line, once past the chunk
 
     def where(self, line=None) -> str:
-        return _place(self.source, self.line if line is None else line)
+        return place(self.source, self.line if line is None else line)
 
     def error(self, message: str, line=None) -> BVHError:
         return BVHError(f"{self.where(line)}: {message}")
@@ -174,7 +171,7 @@ class _Tokens:
         end, after = (eol.start(), eol.end()) if eol else (len(self.data), len(self.data))
         raw = self.data[self.pos : end]
         self.pos, self.line = after, self.line + 1
-        self._toks = _decode(raw).replace("{", " { ").replace("}", " } ").split()
+        self._toks = _decode(raw).replace("{", " { ").replace("}", " } ").split()[::-1]
         return True
 
     def peek(self) -> str | None:
@@ -182,13 +179,13 @@ class _Tokens:
         while not self._toks:
             if not self._read_line():
                 return None
-        return self._toks[0]
+        return self._toks[-1]
 
     def next(self, expected: str) -> str:
         tok = self.peek()
         if tok is None:
             raise self.error(f"expected {expected}, got end of file")
-        return self._toks.pop(0)
+        return self._toks.pop()
 
     def peek_line(self) -> bool:
         """Whether tokens remain on the current line."""
@@ -196,14 +193,14 @@ class _Tokens:
 
     def take_line(self) -> list[str]:
         """All remaining tokens of the current line."""
-        out, self._toks = self._toks, []
+        out, self._toks = self._toks[::-1], []
         return out
 
     def rest_of_line(self) -> list[str]:
         """The remaining tokens of the current line up to (not including) a brace."""
         out = []
-        while self._toks and self._toks[0] not in "{}":
-            out.append(self._toks.pop(0))
+        while self._toks and self._toks[-1] not in "{}":
+            out.append(self._toks.pop())
         return out
 
 
@@ -219,7 +216,7 @@ class _Block:
     @property
     def label(self) -> str:
         """``JOINT 'Spine'``, ``End Site 'tip'`` or, unnamed, ``End Site of 'Spine'``."""
-        return f"{self.kind} {self.name!r}" if self.name else f"End Site of {self.parent!r}"
+        return f"{self.kind} {echo(self.name)}" if self.name else f"End Site of {echo(self.parent)}"
 
     parent: str = ""  # for messages about an unnamed End Site
 
@@ -231,14 +228,15 @@ class _Hierarchy:
     offsets: list[np.ndarray] = field(default_factory=list)
     channels: list[tuple[str, ...]] = field(default_factory=list)
     end_sites: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    seen: dict[str, int] = field(default_factory=dict)  # joint name -> index
 
 
 def _parse_hierarchy(tok: _Tokens) -> Skeleton:
     first = tok.next("'HIERARCHY'")
     if first.upper() != "HIERARCHY":
-        raise tok.error(f"expected 'HIERARCHY' at the start of a BVH file, got {first!r}")
+        raise tok.error(f"expected 'HIERARCHY' at the start of a BVH file, got {echo(first)}")
     if (root := tok.next("'ROOT'")).upper() != "ROOT":
-        raise tok.error(f"expected 'ROOT' after HIERARCHY, got {root!r}")
+        raise tok.error(f"expected 'ROOT' after HIERARCHY, got {echo(root)}")
     h = _Hierarchy()
     root_line = tok.line
     stack = [_open_block(tok, h, "ROOT", parent=-1)]
@@ -274,7 +272,7 @@ def _parse_hierarchy(tok: _Tokens) -> Skeleton:
                 if block.kind == "End Site"
                 else "OFFSET, CHANNELS, JOINT, End Site or '}'"
             )
-            raise tok.error(f"expected {allowed} in {block.label}, got {word!r}")
+            raise tok.error(f"expected {allowed} in {block.label}, got {echo(word)}")
     if tok.peek() == "}":
         raise tok.error(
             "unbalanced braces: expected 'MOTION' after the ROOT block, got an extra '}'"
@@ -292,12 +290,13 @@ def _open_block(tok: _Tokens, h: _Hierarchy, kind: str, *, parent: int) -> _Bloc
     if not name:
         got = repr(tok.take_line()[0]) if tok.peek_line() else "end of line"
         raise tok.error(f"expected a joint name after {kind}, got {got}")
-    if name in h.names:
+    if name in h.seen:
         raise tok.error(
-            f"expected unique joint names, got {name!r} twice "
-            f"(first at joint {h.names.index(name)})"
+            f"expected unique joint names, got {echo(name)} twice (first at joint {h.seen[name]})"
         )
+    limits.check("joints", len(h.names) + 1, where=tok.where(), what="joints or more")
     _expect_open_brace(tok, f"{kind} {name}")
+    h.seen[name] = len(h.names)
     h.names.append(name)
     h.parents.append(parent)
     h.offsets.append(np.zeros(3))
@@ -309,7 +308,7 @@ def _open_end_site(tok: _Tokens, parent: int, parent_name: str) -> _Block:
     line = tok.line
     words = tok.rest_of_line()
     if not words or words[0].upper() != "SITE":
-        raise tok.error(f"expected 'End Site', got {' '.join(['End'] + words)!r}")
+        raise tok.error(f"expected 'End Site', got {echo(' '.join(['End'] + words))}")
     _expect_open_brace(tok, "End Site")
     return _Block("End Site", " ".join(words[1:]), line, parent, parent=parent_name)
 
@@ -317,7 +316,7 @@ def _open_end_site(tok: _Tokens, parent: int, parent_name: str) -> _Block:
 def _expect_open_brace(tok: _Tokens, what: str) -> None:
     got = tok.next(f"'{{' after {what}")
     if got != "{":
-        raise tok.error(f"expected '{{' after {what}, got {got!r}")
+        raise tok.error(f"expected '{{' after {what}, got {echo(got)}")
 
 
 def _close_block(tok: _Tokens, h: _Hierarchy, block: _Block) -> None:
@@ -332,13 +331,15 @@ def _close_block(tok: _Tokens, h: _Hierarchy, block: _Block) -> None:
 def _read_offset(tok: _Tokens) -> np.ndarray:
     words = tok.rest_of_line()
     if len(words) != 3:
-        raise tok.error(f"expected 3 numbers after OFFSET, got {len(words)} ({' '.join(words)!r})")
+        raise tok.error(
+            f"expected 3 numbers after OFFSET, got {len(words)} ({echo(' '.join(words))})"
+        )
     return np.array([_number(tok, w, "after OFFSET") for w in words])
 
 
 def _number(tok: _Tokens, word: str, where: str) -> float:
     if not (_NUMBER.fullmatch(word) and np.isfinite(float(word))):
-        raise tok.error(f"expected a finite number {where}, got {word!r}")
+        raise tok.error(f"expected a finite number {where}, got {echo(word)}")
     return float(word)
 
 
@@ -351,13 +352,13 @@ def _read_channels(tok: _Tokens) -> tuple[str, ...]:
     if len(names) != count:
         raise tok.error(
             f"expected {count} channel names after CHANNELS {count}, got "
-            f"{len(names)} ({' '.join(names)!r})"
+            f"{len(names)} ({echo(' '.join(names))})"
         )
     out = []
     for name in names:
         canonical = _CHANNEL_NAMES.get(name.lower())
         if canonical is None:
-            raise tok.error(f"expected a channel name ({_KNOWN_CHANNELS}), got {name!r}")
+            raise tok.error(f"expected a channel name ({_KNOWN_CHANNELS}), got {echo(name)}")
         if canonical in out:
             raise tok.error(f"expected each channel once per joint, got {canonical} twice")
         out.append(canonical)
@@ -367,19 +368,21 @@ def _read_channels(tok: _Tokens) -> tuple[str, ...]:
 def _parse_motion_header(tok: _Tokens) -> tuple[int, float, int]:
     word = tok.next("'MOTION' after the hierarchy")
     if word.upper() != "MOTION":
-        raise tok.error(f"expected 'MOTION' after the hierarchy, got {word!r}")
+        raise tok.error(f"expected 'MOTION' after the hierarchy, got {echo(word)}")
     if rest := tok.rest_of_line():
-        raise tok.error(f"expected nothing after MOTION on its line, got {' '.join(rest)!r}")
+        raise tok.error(f"expected nothing after MOTION on its line, got {echo(' '.join(rest))}")
     frames = _header_line(tok, _FRAMES, "'Frames: <count>' after MOTION")
     if not _COUNT.fullmatch(frames):
-        raise tok.error(f"expected a whole number of frames after 'Frames:', got {frames!r}")
+        raise tok.error(f"expected a whole number of frames after 'Frames:', got {echo(frames)}")
     frames_line = tok.line
     text = _header_line(tok, _FRAME_TIME, "'Frame Time: <seconds>' after 'Frames:'")
     if not _NUMBER.fullmatch(text):
-        raise tok.error(f"expected a number of seconds after 'Frame Time:', got {text!r}")
+        raise tok.error(f"expected a number of seconds after 'Frame Time:', got {echo(text)}")
     frame_time = float(text)
-    if not (np.isfinite(frame_time) and frame_time > 0 and np.isfinite(1.0 / frame_time)):
-        raise tok.error(f"expected a Frame Time > 0 seconds, got {text!r}")
+    if not (np.isfinite(frame_time) and frame_time > 0):
+        raise tok.error(f"expected a Frame Time > 0 seconds, got {echo(text)}")
+    # 1 / 1e-300 is finite, and 1e300 fps makes any resampling enormous.
+    limits.check("fps", 1.0 / frame_time, where=tok.where(), asked=f"Frame Time: {text} s")
     return int(frames), frame_time, frames_line
 
 
@@ -389,7 +392,7 @@ def _header_line(tok: _Tokens, pattern: re.Pattern, expected: str) -> str:
     line = " ".join(tok.take_line())
     match = pattern.fullmatch(line)
     if match is None:
-        raise tok.error(f"expected {expected}, got {line[:60]!r}")
+        raise tok.error(f"expected {expected}, got {echo(line)}")
     return match.group(1).strip()
 
 
@@ -399,7 +402,7 @@ def _parse_frames(
     """MOTION numbers (F, C) from ``data[start:]``; F comes from the data, never the header."""
     if _NON_BLANK.search(data, start) is None:
         raise BVHError(
-            f"{_place(source, first_line - 1)}: expected frame data after "
+            f"{place(source, first_line - 1)}: expected frame data after "
             "'Frame Time:', got no frames (empty MOTION section)"
         )
     block = io.BytesIO(data)
@@ -438,17 +441,19 @@ def _frames_error(
         if not words:
             continue
         frame += 1
-        at = f"{_place(source, line_no)}: expected"
+        at = f"{place(source, line_no)}: expected"
         for col, word in enumerate(words, 1):
             if not (_NUMBER.fullmatch(word) and np.isfinite(float(word))):
                 kind = "a finite number" if _non_finite(word) else "a number"
-                return BVHError(f"{at} {kind} on frame line {frame}, got {word!r} (value {col})")
+                return BVHError(
+                    f"{at} {kind} on frame line {frame}, got {echo(word)} (value {col})"
+                )
         if len(words) != n_channels:
             return BVHError(
                 f"{at} {n_channels} numbers on frame line {frame} (one per "
                 f"channel), got {len(words)}"
             )
-    return BVHError(f"{_place(source)}: cannot read the MOTION numbers: {err}")
+    return BVHError(f"{place(source)}: cannot read the MOTION numbers: {err}")
 
 
 def _non_finite(word: str) -> bool:

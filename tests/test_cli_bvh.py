@@ -203,7 +203,7 @@ def test_missing_input_and_missing_output_folder(tmp_path, capsys):
         "-o",
         tmp_path / "no" / "such" / "dir.bvh",
     )
-    assert code == 1 and "BVHError: dir.bvh: cannot write" in err
+    assert code == 1 and "OutputError: dir.bvh: folder " in err and "does not exist" in err
 
 
 def test_never_overwrites_input_or_existing_output(tmp_path, capsys):
@@ -211,12 +211,12 @@ def test_never_overwrites_input_or_existing_output(tmp_path, capsys):
     shutil.copyfile(cmu(WALK), src)
     before = src.read_bytes()
     code, _, err = run(capsys, "bvh", "resample", src, "--fps", "30", "-o", src, "--force")
-    assert code == 1 and "output would overwrite an input file" in err
+    assert code == 1 and "walk.bvh: the output is an input file" in err
     assert src.read_bytes() == before
     out = tmp_path / "out.bvh"
     out.write_text("mine")
     code, _, err = run(capsys, "bvh", "resample", src, "--fps", "30", "-o", out)
-    assert code == 1 and "out.bvh: exists; pass --force to overwrite it" in err
+    assert code == 1 and "out.bvh: exists; pass --force to replace it" in err
     assert out.read_text() == "mine"
     assert run(capsys, "bvh", "resample", src, "--fps", "30", "-o", out, "--force")[0] == 0
     assert read_bvh(out).fps == pytest.approx(30.0)

@@ -97,12 +97,12 @@ def test_convert_refuses_to_overwrite(capsys, tmp_path):
     out = tmp_path / "out.rlog"
     out.write_text("keep me")
     assert main(["log", "convert", str(EXAMPLES / "grid.rlog"), "-o", str(out)]) == 1
-    assert "out.rlog: exists; pass --force to overwrite it" in capsys.readouterr().err
+    assert "out.rlog: exists; pass --force to replace it" in capsys.readouterr().err
     assert out.read_text() == "keep me"
     assert main(["log", "convert", str(EXAMPLES / "grid.rlog"), "-o", str(out), "--force"]) == 0
     assert out.read_text().startswith("# replay-log 1")
     assert main(["log", "convert", str(out), "-o", str(out), "--force"]) == 1
-    assert "the output is the input file" in capsys.readouterr().err
+    assert "the output is an input file" in capsys.readouterr().err
 
 
 def test_bad_log_is_one_line_and_exit_1(capsys):

@@ -120,10 +120,10 @@ def test_cli_output_errors_are_one_line(tmp_path, capsys):
     missing = tmp_path / "no" / "such"
     assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"), *SMALL]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("replay: error: RenderError:") and "cannot write" in err
+    assert err.startswith("replay: error: OutputError: f.png: folder") and "does not exist" in err
     assert len(err.splitlines()) == 1
     assert main(["render", str(EXAMPLE), "-o", str(missing / "v.mp4"), *SMALL]) == 1
-    assert "output folder" in capsys.readouterr().err
+    assert "v.mp4: folder" in capsys.readouterr().err
     assert main(["render", str(EXAMPLE), "-o", str(tmp_path / "v.avi"), *SMALL]) == 1
     assert "unknown output type '.avi'" in capsys.readouterr().err
 
@@ -139,9 +139,9 @@ def test_cli_refuses_to_replace_files_and_checks_times(tmp_path, capsys):
         main(["frame", str(EXAMPLE), "--time", "100", "-o", str(tmp_path / "f.png"), *SMALL]) == 1
     )
     assert "outside the log, which runs from 0 to" in capsys.readouterr().err
-    assert (
-        main(["frame", str(EXAMPLE), "--time", "nan", "-o", str(tmp_path / "f.png"), *SMALL]) == 1
-    )
+    with pytest.raises(SystemExit):  # argparse: "expected a finite number, got 'nan'"
+        main(["frame", str(EXAMPLE), "--time", "nan", "-o", str(tmp_path / "f.png"), *SMALL])
+    assert "--time: expected a finite number, got 'nan'" in capsys.readouterr().err
     assert (
         main(
             [

@@ -74,7 +74,7 @@ def test_odd_size_is_refused_not_resized(tmp_path):
 )
 @pytest.mark.parametrize("kind", ["mp4", "png"])
 def test_bad_frames_are_named(tmp_path, bad, message, kind):
-    target = tmp_path / ("v.mp4" if kind == "mp4" else "frames")
+    target = tmp_path / "v.mp4" if kind == "mp4" else f"{tmp_path / 'frames'}/"
     with pytest.raises(RenderError, match=message), open_writer(target) as writer:
         writer.write(frame(0))
         writer.write(bad)
@@ -152,7 +152,7 @@ def test_open_writer_picks_by_destination(tmp_path):
         assert isinstance(writer, MP4Writer)
         writer.write(frame(0))
     assert (tmp_path / "a.MP4").stat().st_size > 0
-    with open_writer(tmp_path / "pngs") as writer:
+    with open_writer(f"{tmp_path / 'pngs'}/") as writer:
         assert isinstance(writer, PNGWriter)
         writer.write(frame(0))
 

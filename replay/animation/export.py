@@ -8,10 +8,12 @@ after it leaves, its first and last poses are held.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 
+from replay import files
 from replay.animation.schedule import Animation
 from replay.errors import SceneError
 from replay.motion.bvh import write_bvh
@@ -76,13 +78,33 @@ def presence(anim: Animation, index: int) -> tuple[float, float]:
     return float(tl.span_begin[mine].min() + half), float(tl.span_end[mine].max() - half)
 
 
-def export_agent(anim: Animation, agent_id: int, path) -> Path:
+def export_agent(anim: Animation, agent_id: int, path, *, overwrite: bool = True) -> Path:
+    """Write agent ``agent_id``'s whole animation to the BVH file ``path``."""
     path = Path(path)
-    write_bvh(path, agent_clip(anim, agent_index(anim.agent_ids, agent_id)))
+    write_bvh(path, agent_clip(anim, agent_index(anim.agent_ids, agent_id)), overwrite=overwrite)
     return path
 
 
-def export_all(anim: Animation, folder) -> list[Path]:
+def export_all(anim: Animation, folder, *, overwrite: bool = True) -> list[Path]:
+    """Write every agent to ``folder/agent_<id>.bvh``, all files or none.
+
+    ``folder`` is created if missing (its parent must exist). The files are written to a
+    temporary folder inside it and moved together at the end (:func:`replay.files.commit_all`):
+    an error or an interrupt part way leaves no new file. With ``overwrite`` existing
+    regular files of those names are replaced; without, one of them fails the export.
+    """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    return [export_agent(anim, int(a), folder / f"agent_{int(a)}.bvh") for a in anim.agent_ids]
+    created = files.make_folder(folder)
+    tmp = files.temporary_folder(folder)
+    try:
+        names = [f"agent_{int(a)}.bvh" for a in anim.agent_ids]
+        for index, name in enumerate(names):
+            files.check_interrupt()
+            write_bvh(tmp / name, agent_clip(anim, index))
+        return files.commit_all([(tmp / n, folder / n) for n in names], overwrite=overwrite)
+    except BaseException:
+        if created:
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -17,8 +17,9 @@ from pathlib import Path
 from replay.animation.catalog import CatalogWarning
 from replay.animation.export import export_agent, export_all, presence
 from replay.animation.metrics import measure_motion
+from replay.cli import prepare_output
 from replay.cli.reading import add_reader_options, reader_arguments
-from replay.errors import SceneError
+from replay.errors import SceneError, place
 from replay.scene import CATALOGS, load_scene, scene_animation
 from replay.simlog.validate import LogWarning
 
@@ -98,21 +99,21 @@ def _animation(args):
 def _export(args) -> int:
     out = args.output
     if args.all and out.exists() and not out.is_dir():
-        raise SceneError(f"{out}: is a file; --all writes one BVH per agent into a folder")
+        raise SceneError(f"{place(out)}: is a file; --all writes one BVH per agent into a folder")
     if not args.all and out.is_dir():
-        raise SceneError(f"{out}: is a folder; expected a .bvh file name (or use --all)")
-    if not args.force and (
-        out.is_file() if not args.all else out.is_dir() and any(out.glob("agent_*.bvh"))
-    ):
-        raise SceneError(
-            f"{out}: {'holds agent BVH files' if args.all else 'exists'}; pass --force to replace"
-        )
+        raise SceneError(f"{place(out)}: is a folder; expected a .bvh file name (or use --all)")
+    if args.all and not args.force and out.is_dir() and any(out.glob("agent_*.bvh")):
+        raise SceneError(f"{place(out)}: holds agent BVH files; pass --force to replace them")
+    if args.all:
+        prepare_output(out, force=True, folder=True)  # other files in it are left alone
+    else:
+        prepare_output(out, force=args.force, inputs=[args.scene])
     _, _, anim = _animation(args)
     if args.all:
-        paths = export_all(anim, args.output)
+        paths = export_all(anim, args.output, overwrite=args.force)
         print(f"wrote {len(paths)} BVH files to {args.output}")
     else:
-        path = export_agent(anim, args.agent, args.output)
+        path = export_agent(anim, args.agent, args.output, overwrite=args.force)
         first, last = presence(anim, anim.agent_index(args.agent))
         print(
             f"wrote {path} ({anim.n_frames} frames at {anim.fps:g} fps; the agent is "

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from replay.cli import prepare_output
 from replay.errors import MotionError, ReplayError, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
@@ -158,11 +159,14 @@ def _seconds(text: str) -> float:
 
 def _weights(text: str) -> list[float]:
     try:
-        return [float(w) for w in text.split(",")]
+        weights = [float(w) for w in text.split(",")]
     except ValueError:
+        weights = [np.nan]
+    if not np.isfinite(weights).all():
         raise argparse.ArgumentTypeError(
             f"expected comma-separated numbers such as 0.5,0.5, got {text!r}"
-        ) from None
+        )
+    return weights
 
 
 # ----------------------------------------------------------------------- commands
@@ -245,8 +249,8 @@ def _join(args) -> int:
             continue
         lines.append(where + describe_metrics(m, fps=joined.fps))
     if args.fps is not None:
-        joined = resample(joined, args.fps)
-    write_bvh(args.output, joined)
+        joined = resample(joined, args.fps, source=place(args.output))
+    write_bvh(args.output, joined, overwrite=args.force)
     _wrote(args.output, joined)
     print("\n".join(lines))
     return 0
@@ -273,7 +277,7 @@ def _blend(args) -> int:
         )
     clips = [read_bvh(p) for p in args.files]
     out = joins.blend(clips, args.weights, labels=[place(p) for p in args.files])
-    write_bvh(args.output, out)
+    write_bvh(args.output, out, overwrite=args.force)
     _wrote(args.output, out)
     return 0
 
@@ -282,7 +286,7 @@ def _resample(args) -> int:
     _check_output(args)
     clip = read_bvh(args.file)
     if has_tpose_frame(clip):
-        out = resample(clip[1:], args.fps)
+        out = resample(clip[1:], args.fps, source=place(args.file))
         if not args.drop_tpose:  # keep the file CMU-shaped for tools that skip frame 0
             out = Clip(
                 out.skeleton,
@@ -291,21 +295,15 @@ def _resample(args) -> int:
                 out.fps,
             )
     else:
-        out = resample(clip, args.fps)
-    write_bvh(args.output, out)
+        out = resample(clip, args.fps, source=place(args.file))
+    write_bvh(args.output, out, overwrite=args.force)
     _wrote(args.output, out)
     return 0
 
 
 def _check_output(args) -> None:
     inputs = getattr(args, "files", None) or [args.file]
-    out = args.output.resolve()
-    if any(out == p.resolve() for p in inputs):
-        raise ReplayError(
-            f"{place(args.output)}: output would overwrite an input file; choose another -o"
-        )
-    if args.output.exists() and not args.force:
-        raise ReplayError(f"{place(args.output)}: exists; pass --force to overwrite it")
+    prepare_output(args.output, force=args.force, inputs=inputs)
 
 
 def _wrote(path: Path, clip: Clip) -> None:

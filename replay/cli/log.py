@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from replay.cli import prepare_output
 from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import LogError, place
 from replay.simlog import Tracks, read_log, write_native
@@ -188,18 +189,11 @@ def _print(text: str) -> None:
 
 
 def _convert(args) -> int:
-    src, out = Path(args.file), Path(args.output)
-    if out.exists() and src.exists() and out.resolve() == src.resolve():
-        raise LogError(f"{place(out)}: the output is the input file; choose another -o")
-    if out.is_dir():
-        raise LogError(f"{place(out)}: is a folder; expected a file name for -o")
-    if out.exists() and not args.force:
-        raise LogError(f"{place(out)}: exists; pass --force to overwrite it")
-    if not out.parent.is_dir():
-        raise LogError(f"{place(out)}: folder {out.parent} does not exist")
+    out = Path(args.output)
+    prepare_output(out, force=args.force, inputs=[args.file])
     tracks = _read(args)
     try:
-        write_native(out, tracks)
+        write_native(out, tracks, overwrite=args.force)
     except OSError as err:
         raise LogError(f"{place(out)}: cannot write: {err.strerror or err}") from err
     print(f"wrote {out} ({tracks.n_agents} agents, {tracks.n_ticks} ticks, native format)")

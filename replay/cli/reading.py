@@ -10,7 +10,10 @@ can print such a message takes the option it names.
 
 from __future__ import annotations
 
-from replay.errors import LogError
+import math
+
+from replay.cli import finite
+from replay.errors import LogError, echo
 from replay.simlog import READERS
 from replay.simlog.validate import DEFAULT_MAX_SPEED
 
@@ -35,7 +38,7 @@ def add_reader_options(parser) -> None:
     )
     group.add_argument(
         "--max-speed",
-        type=float,
+        type=finite,
         metavar="M/S",
         help="warn about agents moving faster than this between ticks "
         f"(default {DEFAULT_MAX_SPEED:g})",
@@ -49,7 +52,7 @@ def parse_options(pairs: list[str]) -> dict:
     for pair in pairs:
         key, eq, text = pair.partition("=")
         if not eq or not key.strip().isidentifier():
-            raise LogError(f"reader option {pair!r}: expected KEY=VALUE, e.g. fps=25")
+            raise LogError(f"reader option {echo(pair)}: expected KEY=VALUE, e.g. fps=25")
         value: object = text
         for kind in (int, float):
             try:
@@ -57,6 +60,8 @@ def parse_options(pairs: list[str]) -> dict:
                 break
             except ValueError:
                 continue
+        if isinstance(value, float) and not math.isfinite(value):
+            raise LogError(f"reader option {echo(pair)}: expected a finite number")
         out[key.strip()] = value
     return out
 

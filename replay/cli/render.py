@@ -7,16 +7,24 @@ replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE
 
 from __future__ import annotations
 
-import os
 import sys
 import time as clock
 from pathlib import Path
 
+from replay import files
+from replay.cli import finite, prepare_output
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
 from replay.cli.reading import add_reader_options
-from replay.errors import RenderError, SceneError
+from replay.errors import RenderError, SceneError, place
 from replay.render.camera import CAMERA_KINDS
-from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
+from replay.render.snapshot import (
+    PIXEL_THRESHOLD,
+    TOLERANCE,
+    check,
+    diff_name,
+    golden_name,
+    write_png,
+)
 from replay.scene import COLORS
 
 
@@ -36,8 +44,8 @@ def register(subparsers) -> None:
         metavar="OUT",
         help="renders/NAME.mp4, or DIR/ for PNG frames",
     )
-    render.add_argument("--start", type=float, metavar="S", help="first second to render")
-    render.add_argument("--end", type=float, metavar="S", help="last second to render")
+    render.add_argument("--start", type=finite, metavar="S", help="first second to render")
+    render.add_argument("--end", type=finite, metavar="S", help="last second to render")
     render.add_argument(
         "--force",
         action="store_true",
@@ -52,7 +60,7 @@ def register(subparsers) -> None:
         description="Render only the frame nearest --time (seconds on the log's clock).",
     )
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    frame.add_argument("--time", type=float, required=True, metavar="T")
+    frame.add_argument("--time", type=finite, required=True, metavar="T")
     frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
     frame.add_argument("--force", action="store_true", help="replace an existing PNG")
     _view_options(frame)
@@ -71,7 +79,7 @@ def register(subparsers) -> None:
     snap.add_argument("--update", action="store_true", help="write the golden images")
     snap.add_argument(
         "--tolerance",
-        type=float,
+        type=finite,
         default=TOLERANCE,
         metavar="SHARE",
         help=f"share of pixels allowed to differ (default {TOLERANCE})",
@@ -90,7 +98,7 @@ def register(subparsers) -> None:
 def _view_options(p) -> None:
     p.add_argument("--width", type=int, help="image width in pixels (even)")
     p.add_argument("--height", type=int, help="image height in pixels (even)")
-    p.add_argument("--fps", type=float, help="output frame rate (the animation's)")
+    p.add_argument("--fps", type=finite, help="output frame rate (the animation's)")
     p.add_argument("--camera", choices=CAMERA_KINDS, help="camera kind")
     p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
@@ -133,47 +141,29 @@ def _renderer(args):
         return SceneRenderer(_scene(args))
 
 
-def _check_output(path, *, force: bool, folder: bool) -> None:
-    """Refuse, before any rendering, an output that cannot be written or would replace a
-    user's file without --force."""
-    path = Path(path)
-    parent = path if folder else path.parent
-    if not folder and path.is_dir():
-        raise RenderError(f"{path}: is a folder; expected a file name")
-    if folder and path.exists() and not path.is_dir():
-        raise RenderError(f"{path}: is a file; expected a folder for PNG frames")
-    existing = parent if folder else path.parent
-    while not existing.exists():
-        existing = existing.parent
-    if not os.access(existing, os.W_OK):
-        raise RenderError(f"{path}: cannot write into {existing} (permission denied)")
-    if force:
-        return
-    if not folder and path.exists():
-        raise RenderError(f"{path}: exists; pass --force to replace it")
-    if folder and path.is_dir() and any(path.iterdir()):
-        raise RenderError(f"{path}: folder is not empty; pass --force to write into it")
-
-
 def _render(args) -> int:
     from tqdm import tqdm
 
-    from replay.render.video import open_writer
+    from replay.render.video import is_folder_output, open_writer
 
     text = str(args.output)
-    folder = text.endswith(("/", os.sep)) or Path(text).suffix == "" or Path(text).is_dir()
-    _check_output(args.output, force=args.force, folder=folder)
+    folder = is_folder_output(text)
     if not folder and Path(text).suffix.lower() != ".mp4":
+        got = repr(Path(text).suffix) if Path(text).suffix else "(no suffix)"
         raise RenderError(
-            f"{text}: unknown output type {Path(text).suffix!r}; expected a "
-            f".mp4 file or a folder (ending in /) for PNG frames"
+            f"{place(text)}: unknown output type {got}; expected a .mp4 file, or a folder "
+            "for PNG frames (end the name with /)"
         )
+    prepare_output(args.output, force=args.force, folder=folder)
     with _renderer(args) as r:
         frames = r.frames()
         start = clock.perf_counter()
         with (
             open_writer(
-                args.output, fps=r.animation.options.fps, quality=r.options.quality
+                args.output,
+                fps=r.animation.options.fps,
+                quality=r.options.quality,
+                overwrite=args.force,
             ) as writer,
             tqdm(
                 total=len(frames),
@@ -196,11 +186,11 @@ def _render(args) -> int:
 
 def _frame(args) -> int:
     if args.output.suffix.lower() != ".png":
-        raise RenderError(f"{args.output}: expected a .png file name")
-    _check_output(args.output, force=args.force, folder=False)
+        raise RenderError(f"{place(args.output)}: expected a .png file name")
+    prepare_output(args.output, force=args.force)
     with _renderer(args) as r:
         index = r.frame_index(args.time)
-        write_png(args.output, r.frame(index))
+        write_png(args.output, r.frame(index), overwrite=args.force)
         t = r.animation.times[index]
     print(f"wrote {args.output}: frame {index} (t = {t:.3f} s)")
     return 0
@@ -218,22 +208,30 @@ def _snapshot(args) -> int:
     if not 0 <= args.pixel_threshold <= 255:
         raise SceneError(f"--pixel-threshold: expected 0..255, got {args.pixel_threshold}")
     if args.golden.exists() and not args.golden.is_dir():
-        raise SceneError(f"--golden {args.golden}: is a file; expected a folder")
+        raise SceneError(f"--golden {place(args.golden)}: is a file; expected a folder")
     if args.update:
-        args.golden.mkdir(parents=True, exist_ok=True)
-    failed = 0
+        prepare_output(args.golden, force=True, folder=True)
+    elif not args.golden.is_dir():
+        raise SceneError(f"--golden {place(args.golden)}: no such folder (--update creates it)")
     with _renderer(args) as r:
-        for t in times:
-            image = r.frame(r.frame_index(t))
-            verdict = check(
-                image,
-                args.golden / golden_name(t),
-                update=args.update,
-                pixel_threshold=args.pixel_threshold,
-                tolerance=args.tolerance,
-            )
-            print(verdict.message)
-            failed += not verdict.ok
+        # Every frame first, then the files: an interrupt while rendering writes none.
+        images = [r.frame(r.frame_index(t)) for t in times]
+    if args.update:
+        files.make_folder(args.golden)
+    failed = 0
+    for t, image in zip(times, images, strict=True):
+        golden = args.golden / golden_name(t)
+        prepare_output(golden, force=True)
+        prepare_output(diff_name(golden), force=True)
+        verdict = check(
+            image,
+            golden,
+            update=args.update,
+            pixel_threshold=args.pixel_threshold,
+            tolerance=args.tolerance,
+        )
+        print(verdict.message)
+        failed += not verdict.ok
     if failed:
         print(f"{failed} of {len(times)} frames differ", file=sys.stderr)
     return 1 if failed else 0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.errors import RenderError
+from replay.errors import RenderError, place
 from replay.files import atomic_output
 
 PIXEL_THRESHOLD = 40
@@ -41,18 +41,24 @@ def read_png(path) -> np.ndarray:
     try:
         image = iio.imread(path)
     except Exception as err:  # imageio raises many kinds for a bad file
-        raise RenderError(f"{path}: cannot read golden image ({err})") from err
+        raise RenderError(f"{place(path)}: cannot read golden image ({err})") from err
     return np.asarray(image)[..., :3]
 
 
-def write_png(path, image) -> None:
+def diff_name(golden: Path) -> Path:
+    """Where a mismatch against ``golden`` writes its diff image."""
+    return golden.with_name(golden.stem + ".diff.png")
+
+
+def write_png(path, image, *, overwrite: bool = True) -> None:
+    """Write ``image`` (H, W, 3) uint8 as a PNG, atomically (:func:`replay.files.atomic_output`)."""
     import imageio.v3 as iio
 
     try:
-        with atomic_output(path, suffix=".png") as tmp:
+        with atomic_output(path, suffix=".png", overwrite=overwrite) as tmp:
             iio.imwrite(tmp, np.asarray(image, dtype=np.uint8), extension=".png")
     except OSError as err:
-        raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
+        raise RenderError(f"{place(path)}: cannot write ({err.strerror or err})") from err
 
 
 def compare(
@@ -92,7 +98,7 @@ def check(
         share, mask = compare(image, golden, pixel_threshold=pixel_threshold)
     except RenderError as err:
         return Verdict(name, False, 1.0, f"{name}: {err}")
-    diff = golden_path.with_name(golden_path.stem + ".diff.png")
+    diff = diff_name(golden_path)
     if share <= tolerance:
         diff.unlink(missing_ok=True)  # a diff left by an earlier mismatch is stale now
         return Verdict(name, True, share, f"{name}: ok ({share:.4%} of pixels differ)")

@@ -2,8 +2,10 @@
 
 Both are context managers that write under a temporary name in the destination
 folder and move the result to its final name only when the ``with`` block ends
-normally. An exception or Ctrl-C inside the block removes the temporary output, so a
-half-written video never sits under the final name.
+normally (:mod:`replay.files`: without ``overwrite`` that move never replaces a file
+that appeared meanwhile; with it, only a regular file). An exception, Ctrl-C or SIGTERM
+inside the block removes the temporary output, so a half-written video never sits under
+the final name.
 
 Frames are (H, W, 3) uint8 RGB arrays, all of one size.
 """
@@ -12,14 +14,13 @@ from __future__ import annotations
 
 import os
 import re
-import secrets
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from replay import files
 from replay.errors import RenderError, place
 
 
@@ -37,8 +38,9 @@ def _check_frame(frame, size, where: str) -> np.ndarray:
 class _Writer:
     """Common life cycle: open a temporary target, commit or discard it on exit."""
 
-    def __init__(self, path):
+    def __init__(self, path, overwrite: bool):
         self.path = Path(path)
+        self.overwrite = bool(overwrite)
         self.count = 0
         self._size = None
         self._done = False
@@ -85,6 +87,9 @@ class MP4Writer(_Writer):
         ``-crf int((1 - quality / 10) * 51)``, so 7 is CRF 15 and 5 is CRF 25.
     codec : str
         ffmpeg video codec.
+    overwrite : bool
+        Replace a regular file under ``path`` when done; False: fail if one is there by
+        then (``OutputError``), even one that appeared while writing.
 
     Notes
     -----
@@ -92,8 +97,16 @@ class MP4Writer(_Writer):
     is never changed behind your back (``macro_block_size=1``).
     """
 
-    def __init__(self, path, *, fps: float = 25.0, quality: float = 7.0, codec: str = "libx264"):
-        super().__init__(path)
+    def __init__(
+        self,
+        path,
+        *,
+        fps: float = 25.0,
+        quality: float = 7.0,
+        codec: str = "libx264",
+        overwrite: bool = True,
+    ):
+        super().__init__(path, overwrite)
         if not fps > 0:
             raise RenderError(f"{place(path)}: fps must be > 0, got {fps}")
         if not 1 <= quality <= 10:
@@ -102,11 +115,12 @@ class MP4Writer(_Writer):
             raise RenderError(f"{place(path)}: output folder {self.path.parent} does not exist")
         self.fps, self.quality, self.codec = float(fps), float(quality), codec
         # Named, not created: ffmpeg creates it with the user's usual permissions.
-        self._tmp = self.path.parent / f".{self.path.stem}.{secrets.token_hex(4)}.partial.mp4"
+        self._tmp = files.temporary_name(self.path, ".partial.mp4")
         self._writer = None
 
     def write(self, frame) -> None:
         """Append one (H, W, 3) uint8 frame."""
+        files.check_interrupt()
         a = _check_frame(frame, self._size, place(self.path))
         if self._writer is None:
             self._open(a.shape[:2])
@@ -151,7 +165,7 @@ class MP4Writer(_Writer):
             raise RenderError(f"{place(self.path)}: no frames were written")
         self._writer.close()
         self._verify()
-        os.replace(self._tmp, self.path)
+        files.commit(self._tmp, self.path, overwrite=self.overwrite)
 
     def _verify(self) -> None:
         # imageio does not report ffmpeg's exit status (a bad codec, a full disk): count
@@ -200,8 +214,10 @@ class PNGWriter(_Writer):
     """Write frames as numbered PNGs into a folder.
 
     Frames go to a hidden temporary folder inside `path` and are moved to
-    ``{prefix}{index:05d}.png`` when the writer closes. Existing files of the same
-    names are replaced; other files in the folder are left alone.
+    ``{prefix}{index:05d}.png`` when the writer closes, all or none. With ``overwrite``
+    existing regular files of the same names are replaced; without, a file of one of
+    those names fails the move (``OutputError``). Other files in the folder are left
+    alone.
 
     Parameters
     ----------
@@ -211,22 +227,24 @@ class PNGWriter(_Writer):
         File name before the frame number.
     start : int
         Number of the first frame.
+    overwrite : bool
+        Replace regular files of the frames' names (see above).
     """
 
-    def __init__(self, path, *, prefix: str = "frame_", start: int = 0):
-        super().__init__(path)
+    def __init__(self, path, *, prefix: str = "frame_", start: int = 0, overwrite: bool = True):
+        super().__init__(path, overwrite)
         if not self.path.parent.is_dir():
             raise RenderError(f"{place(path)}: parent folder {self.path.parent} does not exist")
         if self.path.exists() and not self.path.is_dir():
             raise RenderError(f"{place(path)}: expected a folder for PNG frames, found a file")
-        self._created = not self.path.exists()
-        self.path.mkdir(exist_ok=True)
+        self._created = files.make_folder(self.path)
         self.prefix, self.start = prefix, int(start)
-        self._tmp = Path(tempfile.mkdtemp(dir=self.path, prefix=".partial-"))
+        self._tmp = files.temporary_folder(self.path)
         self.files: list[Path] = []
 
     def write(self, frame) -> None:
         """Add one (H, W, 3) uint8 frame."""
+        files.check_interrupt()
         a = _check_frame(frame, self._size, place(self.path))
         self._size = a.shape[:2]
         import imageio.v3 as iio
@@ -240,10 +258,10 @@ class PNGWriter(_Writer):
     def _finish(self) -> None:
         if self.count == 0:
             raise RenderError(f"{place(self.path)}: no frames were written")
-        for i in range(self.count):
-            target = self.path / self._name(i)
-            os.replace(self._tmp / self._name(i), target)
-            self.files.append(target)
+        names = [self._name(i) for i in range(self.count)]
+        self.files = files.commit_all(
+            [(self._tmp / n, self.path / n) for n in names], overwrite=self.overwrite
+        )
         self._tmp.rmdir()
 
     def _discard(self) -> None:
@@ -255,19 +273,28 @@ class PNGWriter(_Writer):
                 pass
 
 
-def open_writer(path, *, fps: float = 25.0, quality: float = 7.0) -> _Writer:
-    """A writer chosen by the destination: a ``.mp4`` file, else a PNG folder.
-
-    A path ending in a separator, or an existing folder, or one without a suffix means
-    numbered PNGs in that folder.
-    """
+def is_folder_output(path) -> bool:
+    """Whether ``path`` names a folder of PNG frames: it ends in a separator or is an
+    existing folder. Anything else names a file (docs/reliability.md, "Outputs")."""
     text = os.fspath(path)
-    p = Path(text)
-    if p.suffix.lower() == ".mp4" and not text.endswith(("/", os.sep)):
-        return MP4Writer(p, fps=fps, quality=quality)
-    if p.suffix and not text.endswith(("/", os.sep)) and not p.is_dir():
-        raise RenderError(
-            f"{place(p)}: unknown output type {p.suffix!r}; expected a .mp4 "
-            f"file or a folder (ending in /) for PNG frames"
-        )
-    return PNGWriter(p)
+    return text.endswith(("/", os.sep)) or Path(text).is_dir()
+
+
+def open_writer(
+    path, *, fps: float = 25.0, quality: float = 7.0, overwrite: bool = True
+) -> _Writer:
+    """A writer chosen by the destination: a ``.mp4`` file, or numbered PNGs in a
+    folder (a path ending in a separator, or an existing folder).
+
+    A path with another suffix, or none, is refused: ``renders/out`` could mean either.
+    """
+    p = Path(os.fspath(path))
+    if is_folder_output(path):
+        return PNGWriter(p, overwrite=overwrite)
+    if p.suffix.lower() == ".mp4":
+        return MP4Writer(p, fps=fps, quality=quality, overwrite=overwrite)
+    got = repr(p.suffix) if p.suffix else "(no suffix)"
+    raise RenderError(
+        f"{place(p)}: unknown output type {got}; expected a .mp4 file, or a folder "
+        "for PNG frames (end the name with /)"
+    )

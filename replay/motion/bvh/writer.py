@@ -11,15 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.errors import BVHError
+from replay.errors import BVHError, place
 from replay.files import atomic_output
 from replay.motion.bvh.channels import channels_from_clip
 from replay.motion.skeleton import Clip, Skeleton
 
 
-def write_bvh(path, clip: Clip, *, decimals: int = 6) -> None:
-    """Write a clip as BVH, atomically (a temporary file in the same folder, then
-    ``os.replace``), with each joint's channel layout and order from its skeleton.
+def write_bvh(path, clip: Clip, *, decimals: int = 6, overwrite: bool = True) -> None:
+    """Write a clip as BVH, atomically (a temporary file in the same folder, then a
+    rename: :func:`replay.files.atomic_output`; without ``overwrite`` it never replaces
+    a file), with each joint's channel layout and order from its skeleton.
 
     Joints are written depth first, children in index order; End Sites follow a joint's
     children. End Site names are not kept by :class:`Skeleton` and are written unnamed.
@@ -27,10 +28,10 @@ def write_bvh(path, clip: Clip, *, decimals: int = 6) -> None:
     path = Path(path)
     text = format_bvh(clip, decimals=decimals)
     try:
-        with atomic_output(path) as tmp:
+        with atomic_output(path, overwrite=overwrite) as tmp:
             tmp.write_text(text, encoding="utf-8", newline="\n")
     except OSError as err:
-        raise BVHError(f"{path.name}: cannot write: {err.strerror or err}") from err
+        raise BVHError(f"{place(path)}: cannot write: {err.strerror or err}") from err
 
 
 def format_bvh(clip: Clip, *, decimals: int = 6) -> str:

@@ -165,8 +165,8 @@ def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK
         yield [",".join(map(str, row)) + "\n" for row in zip(*cols.values(), strict=True)]
 
 
-def write_native(path, tracks: Tracks) -> Path:
-    """Write ``tracks`` as a native log (atomically: temp file, then ``os.replace``).
+def write_native(path, tracks: Tracks, *, overwrite: bool = True) -> Path:
+    """Write ``tracks`` as a native log (atomically: :func:`replay.files.atomic_output`).
 
     Grid tracks whose positions are all cell centres are written in grid space, network
     tracks read from a native log in network space, anything else in continuous space;
@@ -179,6 +179,8 @@ def write_native(path, tracks: Tracks) -> Path:
     path : str or Path
         Output file; its folder must exist.
     tracks : Tracks
+    overwrite : bool, keyword-only
+        Replace a regular file under ``path``; False: never replace anything.
 
     Returns
     -------
@@ -191,7 +193,10 @@ def write_native(path, tracks: Tracks) -> Path:
     space, located = _space(tracks)
     ticks, step = _tick_numbers(tracks)
     head = _header_lines(tracks, space, step)
-    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+    with (
+        atomic_output(path, overwrite=overwrite) as tmp,
+        open(tmp, "w", encoding="utf-8", newline="\n") as fh,
+    ):
         fh.writelines(head)
         for block in _row_blocks(tracks, space, located, ticks, step):
             fh.writelines(block)

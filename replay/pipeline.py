@@ -38,7 +38,7 @@ from replay.render.camera import (
 )
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
-from replay.scene import Scene, load_scene_catalog, load_tracks
+from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
 from replay.simlog import Tracks
 
 CHUNK = 32  # frames of poses evaluated together
@@ -64,6 +64,10 @@ class SceneRenderer:
 
     def __init__(self, scene: Scene, *, tracks: Tracks | None = None):
         """``tracks`` replaces reading the scene's log (benchmarks, tests)."""
+        with scene_limits(scene):
+            self._set_up(scene, tracks)
+
+    def _set_up(self, scene: Scene, tracks: Tracks | None) -> None:
         self.scene = scene
         self.options = scene.render
         self.camera_options = scene.camera

@@ -7,6 +7,7 @@ seed 0. Relative paths in a scene are relative to the scene file.
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field, fields, replace
@@ -14,9 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from replay import limits
 from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
-from replay.errors import SceneError
+from replay.errors import LimitError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
 from replay.simlog.options import resolve_paths
@@ -37,9 +39,15 @@ _KEYS = {
     "building",
     "render",
     "camera",
+    "limits",
 }
-
+MIN_HEIGHT = 0.001  # metres: thinner walls and obstacles cannot be built
 COLORS = ("id", "action", "speed")
+
+
+def _number(value) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -54,14 +62,16 @@ class BuildingOptions:
 
     def __post_init__(self):
         if self.up not in ("y", "z"):
-            raise ValueError(f'up must be "y" or "z", got {self.up!r}')
-        for key in ("units", "wall_height"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
-        if self.obstacle_height is not None and not (
-            isinstance(self.obstacle_height, int | float) and self.obstacle_height > 0
-        ):
-            raise ValueError(f"obstacle_height must be > 0, got {self.obstacle_height!r}")
+            raise ValueError(f'up must be "y" or "z", got {echo(self.up)}')
+        if not (_number(self.units) and self.units > 0):
+            raise ValueError(f"units must be a positive number, got {echo(self.units)}")
+        for key in ("wall_height", "obstacle_height"):
+            value = getattr(self, key)
+            if value is None and key == "obstacle_height":
+                continue
+            if not (_number(value) and value >= MIN_HEIGHT):
+                raise ValueError(f"{key} must be at least {MIN_HEIGHT} m, got {echo(value)}")
+            limits.check("extent", value, where=key)
 
 
 @dataclass(frozen=True)
@@ -82,25 +92,39 @@ class RenderOptions:
 
     def __post_init__(self):
         if not 1 <= self.quality <= 10:
-            raise ValueError(f"quality must be in 1..10, got {self.quality!r}")
+            raise ValueError(f"quality must be in 1..10, got {echo(self.quality)}")
         if not self.antialias >= 1:
-            raise ValueError(f"antialias must be >= 1, got {self.antialias!r}")
+            raise ValueError(f"antialias must be >= 1, got {echo(self.antialias)}")
         for key in ("start", "end"):
             if getattr(self, key) is not None and not np.isfinite(getattr(self, key)):
                 raise ValueError(f"{key} must be a finite number of seconds")
         if len(self.background) != 3 or not all(
             isinstance(c, int | float) and 0 <= c <= 1 for c in self.background
         ):
-            raise ValueError(f"background must be 3 numbers in 0..1 (RGB), got {self.background!r}")
+            raise ValueError(
+                f"background must be 3 numbers in 0..1 (RGB), got {echo(self.background)}"
+            )
         if self.skinning not in ("linear", "dual_quaternion"):
-            raise ValueError(f"skinning must be linear or dual_quaternion, got {self.skinning!r}")
+            raise ValueError(
+                f"skinning must be linear or dual_quaternion, got {echo(self.skinning)}"
+            )
         if self.color not in COLORS:
-            raise ValueError(f"color must be one of {', '.join(COLORS)}, got {self.color!r}")
+            raise ValueError(f"color must be one of {', '.join(COLORS)}, got {echo(self.color)}")
+        for key in ("width", "height", "antialias"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise ValueError(f"{key} must be a whole number, got {echo(value)}")
         if self.width % 2 or self.height % 2 or self.width < 2 or self.height < 2:
             raise ValueError(
                 f"width and height must be even and positive (MP4 needs it), "
                 f"got {self.width}x{self.height}"
             )
+        limits.check(
+            "pixels",
+            float(self.width) * self.height * self.antialias**2,
+            where="width x height",
+            asked=f"{self.width} x {self.height} at antialias {self.antialias}",
+        )
 
 
 @dataclass(frozen=True)
@@ -118,24 +142,26 @@ class CameraOptions:
 
     def __post_init__(self):
         if not 0 < self.yfov < 180:
-            raise ValueError(f"yfov must be in (0, 180) degrees, got {self.yfov!r}")
+            raise ValueError(f"yfov must be in (0, 180) degrees, got {echo(self.yfov)}")
         for key in ("distance", "orbit_seconds"):
             if not getattr(self, key) > 0:
-                raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
+                raise ValueError(f"{key} must be > 0, got {echo(getattr(self, key))}")
         for key in ("eye", "target"):
             value = getattr(self, key)
             if value is not None and (
                 not isinstance(value, tuple)
                 or len(value) != 3
-                or not all(isinstance(v, int | float) for v in value)
+                or not all(_number(v) for v in value)
             ):
-                raise ValueError(f"{key} must be [x, y, z] in metres, got {value!r}")
+                raise ValueError(f"{key} must be [x, y, z] in metres, got {echo(value)}")
         if self.agent is not None and (
             isinstance(self.agent, bool) or not isinstance(self.agent, int)
         ):
-            raise ValueError(f"agent must be an agent id (a whole number), got {self.agent!r}")
+            raise ValueError(f"agent must be an agent id (a whole number), got {echo(self.agent)}")
         if self.kind not in CAMERA_KINDS:
-            raise ValueError(f"kind must be one of {', '.join(CAMERA_KINDS)}, got {self.kind!r}")
+            raise ValueError(
+                f"kind must be one of {', '.join(CAMERA_KINDS)}, got {echo(self.kind)}"
+            )
         if self.kind == "fixed" and (self.eye is None or self.target is None):
             raise ValueError("a fixed camera needs eye = [x, y, z] and target = [x, y, z]")
         if self.kind in ("follow", "first_person") and self.agent is None:
@@ -157,6 +183,13 @@ class Scene:
     building: BuildingOptions = BuildingOptions()
     render: RenderOptions = RenderOptions()
     camera: CameraOptions = CameraOptions()
+    limits: dict = field(default_factory=dict)  # [limits]: name -> value (replay.limits)
+
+
+def scene_limits(scene: Scene):
+    """The scene's ``[limits]`` in force inside the ``with`` block (the command line's
+    ``--limit`` values win over them)."""
+    return limits.using(scene.limits, origin=f"{place(scene.source)} [limits]", weak=True)
 
 
 def load_scene(
@@ -204,16 +237,24 @@ def _parse(path: Path) -> Scene:
         )
     if spec.get("version", SCENE_VERSION) != SCENE_VERSION:
         raise SceneError(
-            f"{name}: scene version {spec['version']!r} unknown; this reader knows {SCENE_VERSION}"
+            f"{name}: scene version {echo(spec['version'])} unknown; "
+            f"this reader knows {SCENE_VERSION}"
         )
     if not isinstance(spec.get("log"), str):
-        found = f"{spec['log']!r}" if "log" in spec else "no log key"
+        found = f"{echo(spec['log'])}" if "log" in spec else "no log key"
         raise SceneError(f'{name}: expected log = "path/to/log", found {found}')
+    scene_limits_ = _table(spec, "limits", name)
+    with limits.using(scene_limits_, origin=f"{name} [limits]", weak=True):
+        return _parse_tables(path, spec, scene_limits_)
+
+
+def _parse_tables(path: Path, spec: dict, scene_limits_: dict) -> Scene:
+    name = place(path)
     base = path.parent
     actions = _table(spec, "actions", name)
     for word, target in actions.items():
         if not isinstance(target, str):
-            raise SceneError(f"{name}: [actions] {word} must name a motion, got {target!r}")
+            raise SceneError(f"{name}: [actions] {word} must name a motion, got {echo(target)}")
     return Scene(
         source=str(path),
         log=base / spec["log"],
@@ -229,6 +270,7 @@ def _parse(path: Path) -> Scene:
         building=_building(_table(spec, "building", name), base, name),
         render=_options(RenderOptions, _table(spec, "render", name), name, "render"),
         camera=_options(CameraOptions, _table(spec, "camera", name), name, "camera"),
+        limits=dict(scene_limits_),
     )
 
 
@@ -236,7 +278,7 @@ def _building(values: dict, base: Path, name: str) -> BuildingOptions:
     values = dict(values)
     mesh = values.pop("mesh", None)
     if mesh is not None and not isinstance(mesh, str):
-        raise SceneError(f"{name}: [building] mesh must be a file path, got {mesh!r}")
+        raise SceneError(f"{name}: [building] mesh must be a file path, got {echo(mesh)}")
     options = _options(BuildingOptions, values, name, "building")
     return options if mesh is None else replace(options, mesh=base / mesh)
 
@@ -244,7 +286,7 @@ def _building(values: dict, base: Path, name: str) -> BuildingOptions:
 def _table(spec: dict, key: str, name: str) -> dict:
     value = spec.get(key, {})
     if not isinstance(value, dict):
-        raise SceneError(f"{name}: [{key}] must be a table, got {value!r}")
+        raise SceneError(f"{name}: [{key}] must be a table, got {echo(value)}")
     return value
 
 
@@ -253,25 +295,50 @@ def _options(cls, values: dict, name: str, section: str):
     known = {f.name: f for f in fields(cls)}
     for key, value in values.items():
         if key not in known:
-            raise SceneError(f"{name}: [{section}] unknown key {key!r}; known: {', '.join(known)}")
+            raise SceneError(
+                f"{name}: [{section}] unknown key {echo(key)}; known: {', '.join(known)}"
+            )
         if not _fits(value, known[key].default):
             raise SceneError(
-                f"{name}: [{section}] {key} must be {_kind(known[key].default)}, got {value!r}"
+                f"{name}: [{section}] {key} must be {_kind(known[key].default)}, got {echo(value)}"
             )
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    values = {k: _converted(v, known[k].default) for k, v in values.items()}
     try:
         return cls(**values)
+    except LimitError as err:
+        raise LimitError(f"{name}: [{section}] {err}") from err
     except Exception as err:  # the dataclass's own validation, e.g. SpeedThresholds
         raise SceneError(f"{name}: [{section}] {err}") from err
 
 
+def _converted(value, default):
+    """Lists as tuples; a whole float (``720.0``) where a whole number is expected as int."""
+    if isinstance(value, list):
+        return tuple(value)
+    if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float):
+        return int(value)
+    return value
+
+
+def _number(value) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# Whole numbers a float may stand for exactly (TOML writes 720.0 as readily as 720).
+_EXACT = 2.0**53
+
+
 def _fits(value, default) -> bool:
-    number = isinstance(value, int | float) and not isinstance(value, bool)
+    """Whether ``value`` is of the kind of ``default``; numbers must be finite."""
+    number = _number(value)
     if isinstance(default, bool):
         return isinstance(value, bool)
     if isinstance(default, int | float):
         return number and (
-            not isinstance(default, int) or isinstance(value, int) or float(value).is_integer()
+            not isinstance(default, int)
+            or isinstance(value, int)
+            or (float(value).is_integer() and abs(value) < _EXACT)
         )
     if isinstance(default, str):
         return isinstance(value, str)
@@ -280,7 +347,7 @@ def _fits(value, default) -> bool:
             value is None
             or number
             or isinstance(value, str)
-            or (isinstance(value, list) and all(isinstance(v, int | float) for v in value))
+            or (isinstance(value, list) and all(_number(v) for v in value))
         )
     return isinstance(value, type(default))
 
@@ -289,16 +356,16 @@ def _kind(default) -> str:
     if isinstance(default, bool):
         return "true or false"
     if isinstance(default, int | float):
-        return "a whole number" if isinstance(default, int) else "a number"
+        return "a whole number" if isinstance(default, int) else "a finite number"
     if isinstance(default, str):
         return "a string"
-    return "a number, a string or a list of numbers"
+    return "a finite number, a string or a list of finite numbers"
 
 
 def _catalog_path(value, base: Path, name: str) -> Path:
     if not isinstance(value, str):
         raise SceneError(
-            f"{name}: catalog must be a name ({', '.join(CATALOGS)}) or a path, got {value!r}"
+            f"{name}: catalog must be a name ({', '.join(CATALOGS)}) or a path, got {echo(value)}"
         )
     if value in CATALOGS:
         return ASSETS / CATALOGS[value]
@@ -306,17 +373,19 @@ def _catalog_path(value, base: Path, name: str) -> Path:
 
 
 def load_tracks(scene: Scene) -> Tracks:
-    return read_log(
-        scene.log, format=scene.log_format, thresholds=scene.thresholds, **scene.log_options
-    )
+    with scene_limits(scene):
+        return read_log(
+            scene.log, format=scene.log_format, thresholds=scene.thresholds, **scene.log_options
+        )
 
 
 def load_scene_catalog(scene: Scene) -> Catalog:
-    catalog = load_catalog(scene.catalog)
+    with scene_limits(scene):
+        catalog = load_catalog(scene.catalog)
     for word, target in scene.actions.items():
         if target not in catalog.motions:
             raise SceneError(
-                f"{Path(scene.source).name}: [actions] {word} = {target!r} "
+                f"{Path(scene.source).name}: [actions] {word} = {echo(target)} "
                 f"names no motion; motions: {', '.join(catalog.motions)}"
             )
     return replace(catalog, aliases={**catalog.aliases, **scene.actions}, _warned=set())
@@ -324,6 +393,7 @@ def load_scene_catalog(scene: Scene) -> Catalog:
 
 def scene_animation(scene: Scene) -> tuple[Tracks, Catalog, Animation]:
     """Read the log and the catalog and schedule every agent."""
-    tracks = load_tracks(scene)
-    catalog = load_scene_catalog(scene)
-    return tracks, catalog, animate(tracks, catalog, scene.animation)
+    with scene_limits(scene):
+        tracks = load_tracks(scene)
+        catalog = load_scene_catalog(scene)
+        return tracks, catalog, animate(tracks, catalog, scene.animation)

@@ -237,7 +237,7 @@ def test_bad_geometry_is_reported():
         r"area, got LineString",
     ):
         building_from_geometry(Geometry(walkable=shapely.LineString([(0, 0), (1, 1)])))
-    with pytest.raises(SceneError, match="wall_height must be a positive number of metres, got -1"):
+    with pytest.raises(SceneError, match="wall_height must be a number of metres >= 0.001, got -1"):
         building_from_geometry(Geometry(walkable=ROOM), wall_height=-1)
     with pytest.raises(SceneError, match=r"opening 0 must be a shapely geometry, got tuple"):
         building_from_geometry(Geometry(walkable=ROOM), openings=[(1, 2)])

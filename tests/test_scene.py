@@ -51,7 +51,7 @@ hurry = "run"
         ("catalog = 'x.toml'", 'expected log = "path/to/log", found no log key'),
         ("log = 'a'\nversion = 2", "scene version 2 unknown; this reader knows 1"),
         ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
-        ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a number"),
+        ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a finite number"),
         ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
         ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
         ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),

@@ -18,6 +18,7 @@ Lengths are metres, times seconds.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tomllib
@@ -27,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.errors import ReplayError, SceneError
+from replay import limits
+from replay.errors import ReplayError, SceneError, echo
 from replay.motion import clips, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh
 from replay.motion.skeleton import Clip, Skeleton
@@ -121,8 +123,8 @@ class Catalog:
         if action not in self._warned:
             self._warned.add(action)
             warnings.warn(
-                f"{Path(self.source).name}: action {action!r} has no motion; "
-                f"using {self.fallback!r} (known: {', '.join(self.known())})",
+                f"{Path(self.source).name}: action {echo(action)} has no motion; "
+                f"using {echo(self.fallback)} (known: {', '.join(self.known())})",
                 CatalogWarning,
                 stacklevel=2,
             )
@@ -158,19 +160,22 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     version = spec.get("version", CATALOG_VERSION)
     if version != CATALOG_VERSION:
         raise SceneError(
-            f"{name}: catalog version {version!r} unknown; this reader knows {CATALOG_VERSION}"
+            f"{name}: catalog version {echo(version)} unknown; this reader knows {CATALOG_VERSION}"
         )
     entries = spec.get("motions")
     if not isinstance(entries, dict) or not entries:
         raise SceneError(f"{name}: expected a [motions.<name>] table per motion, found none")
     clip_dir = _clip_dir(spec.get("clip_dir", "."), source)
     fps = _number(spec.get("fps", DEFAULT_FPS), f"{name}: fps")
+    if fps < 1:
+        raise SceneError(f"{name}: fps: expected at least 1 frame per second, got {fps:g}")
+    limits.check("fps", fps, where=f"{name}: fps")
     default_units = spec.get("units", 1.0)
     first = next(iter(entries))
     ref_name = spec.get("skeleton", first)
     if ref_name not in entries:
         raise SceneError(
-            f"{name}: skeleton = {ref_name!r} is not a motion; motions: {', '.join(entries)}"
+            f"{name}: skeleton = {echo(ref_name)} is not a motion; motions: {', '.join(entries)}"
         )
     ref_clip, ref_units = _read_entry(
         entries[ref_name], clip_dir, default_units, f"{name}: motions.{ref_name}"
@@ -190,7 +195,7 @@ def build_catalog(spec: dict, *, source) -> Catalog:
         if g not in motions or not gait_motion(motions[g]):
             fit = [m for m, v in motions.items() if gait_motion(v)]
             raise SceneError(
-                f"{name}: gait motion {g!r} must be a travelling loop with a "
+                f"{name}: gait motion {echo(g)} must be a travelling loop with a "
                 f"measured gait cycle; such motions: {', '.join(fit) or 'none'}"
             )
     gait = tuple(sorted(gait, key=lambda g: motions[g].facts.speed))
@@ -205,11 +210,11 @@ def build_catalog(spec: dict, *, source) -> Catalog:
     for key, value in (("idle", idle), ("fallback", fallback)):
         if value not in motions:
             raise SceneError(
-                f"{name}: {key} = {value!r} is not a motion; motions: {', '.join(motions)}"
+                f"{name}: {key} = {echo(value)} is not a motion; motions: {', '.join(motions)}"
             )
     if motions[idle].travel:
         raise SceneError(
-            f"{name}: idle = {idle!r} travels; standing agents need an in-place motion"
+            f"{name}: idle = {echo(idle)} travels; standing agents need an in-place motion"
         )
     return Catalog(skeleton, motions, aliases, gait, idle, fallback, fps, str(source), feet)
 
@@ -270,8 +275,12 @@ def _clip_dir(text: str, source: Path) -> Path:
 
 
 def _number(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise SceneError(f"{what}: expected a positive number, got {value!r}")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise SceneError(f"{what}: expected a positive number, got {echo(value)}")
     return float(value)
 
 
@@ -280,7 +289,7 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
     if isinstance(entry, str):
         entry = {"file": entry}
     if not isinstance(entry, dict) or "file" not in entry:
-        raise SceneError(f'{where}: expected a table with file = "clip.bvh", got {entry!r}')
+        raise SceneError(f'{where}: expected a table with file = "clip.bvh", got {echo(entry)}')
     path = clip_dir / entry["file"]
     if not path.is_file():
         raise SceneError(f"{where}: clip file {path} not found")
@@ -299,12 +308,12 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
         ):
             raise SceneError(
                 f"{where}: frames must be [start, stop] (whole numbers, stop "
-                f"exclusive, negative counts from the end), got {frames!r}"
+                f"exclusive, negative counts from the end), got {echo(frames)}"
             )
         clip = clip[frames[0] : frames[1]]
     if clip.frames < 2:
         raise SceneError(
-            f"{where}: frames {frames!r} leave {clip.frames} frame(s) of "
+            f"{where}: frames {echo(frames)} leave {clip.frames} frame(s) of "
             f"{path.name}; need at least 2"
         )
     units = entry.get("units", default_units)
@@ -316,7 +325,14 @@ def _read_entry(entry, clip_dir: Path, default_units, where: str) -> tuple[Clip,
                 f"human-sized; give units (metres per file unit)"
             )
         units = found[1]
-    return clip, _number(units, f"{where}: units")
+    units = _number(units, f"{where}: units")
+    limits.check(
+        "extent",
+        kinematics.rest_height(clip.skeleton) * units,
+        where=f"{where}: units",
+        what="m tall skeleton",
+    )
+    return clip, units
 
 
 def _scaled_skeleton(skeleton: Skeleton, units: float) -> Skeleton:
@@ -330,7 +346,8 @@ def _aliases(table, motions, name: str) -> dict[str, str]:
     for word, target in table.items():
         if target not in motions:
             raise SceneError(
-                f"{name}: alias {word} = {target!r} names no motion; motions: {', '.join(motions)}"
+                f"{name}: alias {word} = {echo(target)} names no motion; "
+                f"motions: {', '.join(motions)}"
             )
     return dict(table)
 
@@ -370,11 +387,11 @@ class _MotionBuilder:
         if isinstance(entry, str):
             entry = {"file": entry}
         if not isinstance(entry, dict):
-            raise SceneError(f"{where}: expected a table, got {entry!r}")
+            raise SceneError(f"{where}: expected a table, got {echo(entry)}")
         _known_keys(entry, MOTION_KEYS, where)
         mode = entry.get("mode", "loop")
         if mode not in MODES:
-            raise SceneError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+            raise SceneError(f"{where}: mode must be one of {', '.join(MODES)}, got {echo(mode)}")
         travel = bool(entry.get("travel", False))
         enter = self._part(key, entry, "enter")
         exit_ = self._part(key, entry, "exit")

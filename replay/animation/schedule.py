@@ -32,11 +32,12 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import Timeline, build_timeline
-from replay.errors import SceneError
+from replay.errors import SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
 from replay.simlog.tracks import Tracks
@@ -79,6 +80,7 @@ class AnimationOptions:
                     raise SceneError(f"{f.name} must be finite, got {value!r}")
         if not self.fps > 0:
             raise SceneError(f"fps must be > 0, got {self.fps!r}")
+        limits.check("fps", self.fps, where="fps")
         for name in (
             "smoothing_s",
             "heading_window_s",
@@ -94,6 +96,18 @@ class AnimationOptions:
         ):
             if not getattr(self, name) >= 0:
                 raise SceneError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("smoothing_s", "heading_smoothing_s", "blend_smoothing_s"):
+            # scipy's Gaussian kernel spans 4 sigma either side: 8 sigma + 1 frames, and
+            # a window computes that much beyond its frames.
+            seconds = getattr(self, name)
+            limits.check(
+                "frames",
+                8 * seconds * self.fps + 1,
+                where=name,
+                what="frames of smoothing kernel",
+                asked=f"8 x {limits.count(seconds)} s at {limits.count(self.fps)} fps",
+            )
+        limits.check("extent", self.level_height_m, where="level_height_m")
         if not self.walk_above_m_s > self.idle_below_m_s:
             raise SceneError(
                 f"walk_above_m_s ({self.walk_above_m_s}) must exceed "
@@ -157,7 +171,7 @@ class Animation:
         self.fps = float(options.fps)
         self.start_s = float(tracks.times[0])
         self.end_s = float(tracks.times[-1])
-        self.n_frames = _frame_count(self.end_s - self.start_s, self.fps)
+        self.n_frames = _frame_count(self.end_s - self.start_s, self.fps, tracks.source)
         self.agent_ids = tracks.agent_ids
         self.states, state_of_action = _states(tracks, catalog)
         self.bank = ClipBank(catalog)
@@ -397,9 +411,17 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
 
 
 # ------------------------------------------------------------------ the frame grid
-def _frame_count(duration: float, fps: float) -> int:
-    """Frames from the first tick until one at or just after the last tick."""
-    n = int(np.floor(duration * fps + 1e-6)) + 1
+def _frame_count(duration: float, fps: float, source: str = "") -> int:
+    """Frames from the first tick until one at or just after the last tick, checked
+    against the ``frames`` limit before any array of that many frames exists."""
+    size = np.floor(duration * fps + 1e-6) + 1  # a float: it cannot overflow
+    limits.check(
+        "frames",
+        size,
+        where=place(source or None),
+        asked=f"{limits.count(duration)} s at {limits.count(fps)} fps",
+    )
+    n = int(size)
     return n + 1 if (n - 1) / fps < duration - 1e-9 else n
 
 

@@ -11,7 +11,7 @@ import sys
 import time as clock
 from pathlib import Path
 
-from replay import files
+from replay import files, limits
 from replay.cli import finite, prepare_output
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
 from replay.cli.reading import add_reader_options
@@ -25,7 +25,7 @@ from replay.render.snapshot import (
     golden_name,
     write_png,
 )
-from replay.scene import COLORS
+from replay.scene import COLORS, scene_limits
 
 
 def register(subparsers) -> None:
@@ -109,13 +109,19 @@ def _view_options(p) -> None:
 
 
 def _scene(args):
+    scene = load_scene_args(args)
+    with scene_limits(scene):
+        return _overridden(scene, args)
+
+
+def _overridden(scene, args):
     from dataclasses import replace
 
     from replay.pipeline import with_overrides
 
-    scene = load_scene_args(args)
     try:
         if args.fps is not None:
+            limits.check("fps", args.fps, where="--fps")
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
         return with_overrides(
             scene,
@@ -131,7 +137,7 @@ def _scene(args):
         )
     except ValueError as err:  # the options' own checks; name the command-line spelling
         text = str(err).replace("agent = <id>", "--agent ID")
-        raise SceneError(f"{args.scene.name}: {text}") from err
+        raise SceneError(f"{place(args.scene)}: {text}") from err
 
 
 def _renderer(args):

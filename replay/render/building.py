@@ -32,6 +32,7 @@ import shapely
 import trimesh
 from shapely.geometry.base import BaseGeometry
 
+from replay import limits
 from replay.errors import SceneError, place
 from replay.simlog.tracks import Geometry, Grid, Network
 
@@ -41,6 +42,7 @@ WALL_COLOR = (150, 160, 175, 255)
 OBSTACLE_COLOR = (120, 128, 140, 255)
 FLOOR_THICKNESS = 0.05  # metres below h = 0, so the floor is a closed slab
 NETWORK_MARGIN = 1.0  # metres of floor beyond a network's outermost nodes
+MIN_SIZE = 0.001  # metres: the thinnest wall, the lowest obstacle that can be built
 # Plane (x, y, z=h) -> world (x, h, -y): a proper rotation, so face winding is kept.
 PLANE_TO_WORLD = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
@@ -80,7 +82,19 @@ def load_building(path, *, units: float = 1.0, up: str = "y") -> trimesh.Trimesh
     if not path.is_file():
         raise SceneError(f"{place(path)}: building mesh not found ({path})")
     mesh = _read_mesh(path, kind)
-    mesh.apply_transform(_UP_AXES[up] @ np.diag([units, units, units, 1.0]))
+    with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+        mesh.apply_transform(_UP_AXES[up] @ np.diag([units, units, units, 1.0]))
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise SceneError(
+            f"{place(path)}: vertex coordinates times units = {units:g} are not all finite"
+        )
+    limits.check(
+        "extent",
+        float(np.abs(mesh.vertices).max()),
+        where=place(path),
+        what="m from the origin",
+        asked=f"the farthest vertex coordinate, with units = {units:g}",
+    )
     mesh.metadata["source"] = str(path)
     return mesh
 
@@ -141,8 +155,13 @@ def building_from_geometry(
         ("wall_thickness", wall_thickness),
         ("obstacle_height", obstacle_height),
     ):
-        if not (np.isfinite(value) and value > 0):
-            raise SceneError(f"{where}: {name} must be a positive number of metres, got {value!r}")
+        # Thinner than this, trimesh cannot extrude ("Height must be nonzero!").
+        if not (np.isfinite(value) and value >= MIN_SIZE):
+            raise SceneError(
+                f"{where}: {name} must be a number of metres >= {MIN_SIZE:g}, got {value!r}"
+            )
+        limits.check("extent", value, where=f"{where}: {name}")
+    _check_size(geometry, where)
     walls, solids, ground = _plan(geometry, wall_thickness, _openings(openings, where), where)
     parts = []
     if floor:
@@ -150,6 +169,30 @@ def building_from_geometry(
     parts.append(("walls", _extrude(walls, 0.0, wall_height), WALL_COLOR))
     parts.append(("obstacles", _extrude(solids, 0.0, obstacle_height), OBSTACLE_COLOR))
     return _assemble(parts, source)
+
+
+def _check_size(geometry: Geometry, where: str) -> None:
+    """Refuse geometry too large to build before building any of it: the vertices of the
+    shapes (the grid's walls counted as the rectangles they merge into) against the
+    ``vertices`` limit, and every coordinate against ``extent``."""
+    shapes = [g for g in (geometry.walkable, *geometry.obstacles) if isinstance(g, BaseGeometry)]
+    count = sum(int(shapely.get_num_coordinates(g)) for g in shapes)
+    grid = geometry.grid
+    if grid is not None and np.shape(grid.blocked) == tuple(grid.shape)[::-1]:
+        count += 4 * len(_wall_runs(grid)[0])  # a bad mask is reported by _grid_plan
+    limits.check("vertices", count, where=where, asked="of the geometry to build")
+    farthest = max(
+        (float(np.abs(shapely.bounds(g)).max()) for g in shapes if not g.is_empty), default=0.0
+    )
+    if geometry.grid is not None:
+        g = geometry.grid
+        corner = np.abs(np.asarray(g.origin, float)) + np.asarray(g.shape, float) * g.cell_size
+        farthest = max(farthest, float(corner.max()))
+    if geometry.network is not None and len(geometry.network.coordinates):
+        farthest = max(farthest, float(np.abs(geometry.network.coordinates).max()))
+    if not np.isfinite(farthest):
+        raise SceneError(f"{where}: geometry coordinates are not all finite")
+    limits.check("extent", farthest, where=where, what="m from the origin", asked="the geometry")
 
 
 def _plan(geometry: Geometry, thickness: float, doors: BaseGeometry, where: str):
@@ -219,13 +262,27 @@ def _grid_plan(grid: Grid, where: str):
             f"{where}: grid blocked mask must have shape (rows, columns) = "
             f"{(rows, cols)}, got {blocked.shape}"
         )
+    r, c0, c1 = _wall_runs(grid)
+    boxes = shapely.box(ox + c0 * size, oy + r * size, ox + c1 * size, oy + (r + 1) * size)
+    # The union merges neighbouring runs into one polygon per connected wall.
+    return shapely.union_all(boxes), floor
+
+
+def _wall_runs(grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Blocked cells (exits open) as runs along each row: row, first column, end column.
+
+    One rectangle per run instead of one per cell: a wall along a row is one box, and
+    the union that merges them has far fewer shapes to merge.
+    """
+    cols, rows = grid.shape
+    blocked = np.array(grid.blocked, dtype=bool)
     exits = np.asarray(grid.exits, dtype=np.int64).reshape(-1, 2)
     inside = (exits[:, 0] >= 0) & (exits[:, 0] < cols) & (exits[:, 1] >= 0) & (exits[:, 1] < rows)
     blocked[exits[inside, 1], exits[inside, 0]] = False
-    r, c = np.nonzero(blocked)
-    boxes = shapely.box(ox + c * size, oy + r * size, ox + (c + 1) * size, oy + (r + 1) * size)
-    # The union merges neighbouring cells into one polygon per connected wall.
-    return shapely.union_all(boxes), floor
+    edges = np.diff(np.pad(blocked, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    r0, c0 = np.nonzero(edges == 1)  # row-major: starts and ends pair up in order
+    _, c1 = np.nonzero(edges == -1)
+    return r0, c0, c1
 
 
 def _network_floor(network: Network, where: str):

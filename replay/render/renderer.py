@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from replay import limits
 from replay.errors import RenderError
 from replay.render import glcompat
 from replay.render.camera import Camera, look_at, overview, top_down
@@ -156,6 +157,12 @@ class Renderer:
                 f"{width}x{height}, antialias {antialias}"
             )
         self.width, self.height, self.antialias = int(width), int(height), int(antialias)
+        limits.check(
+            "pixels",
+            float(self.width) * self.height * self.antialias**2,
+            where="renderer",
+            asked=f"{self.width} x {self.height} at antialias {self.antialias}",
+        )
         background = _rgba(background, 1, "background")[0, :3]
         self._offscreen = None
         self._avatar = self._avatar_node = None

@@ -11,6 +11,7 @@ the input to :data:`ECHO_LIMIT` characters (with ``…``).
 
 from __future__ import annotations
 
+import functools
 import os
 
 #: Characters of input text (a token, a line, a file name) an error message shows.
@@ -85,7 +86,13 @@ def place(path, line=None) -> str:
     if path is None:
         name = "<input>"
     else:
-        text = os.fsdecode(path) if isinstance(path, bytes | os.PathLike) else str(path)
-        name = os.path.basename(text.rstrip("/" + os.sep)) or text
-    name = _cut(one_line(name), ECHO_LIMIT)
+        name = _shown_name(
+            os.fsdecode(path) if isinstance(path, bytes | os.PathLike) else str(path)
+        )
     return f"{name}:{line}" if line is not None else name
+
+
+@functools.lru_cache(maxsize=256)  # readers name the same file on every line they check
+def _shown_name(text: str) -> str:
+    name = os.path.basename(text.rstrip("/" + os.sep)) or text
+    return _cut(one_line(name), ECHO_LIMIT)

@@ -30,6 +30,8 @@ from replay.simlog.tracks import Geometry, Rows, Tracks
 
 # Rows of one tick may carry times that differ by float noise (text round-off).
 _TIME_TOLERANCE = 1e-6
+# Integers a float64 holds exactly (ticks and ids read as floats, e.g. from SQLite).
+_EXACT = 2.0**53
 
 
 def _where(source: str, rows: np.ndarray | None, i: int) -> str:
@@ -53,7 +55,7 @@ def _agent_column(agent_ids, n: int, source: str, rows) -> np.ndarray:
     if ids.dtype.kind in "iu":
         return ids.astype(np.int64, copy=False)
     if ids.dtype.kind == "f":
-        bad = ~np.isfinite(ids) | (ids != np.round(ids))
+        bad = ~np.isfinite(ids) | (ids != np.round(ids)) | (np.abs(ids) >= _EXACT)
         if bad.any():
             i = int(np.argmax(bad))
             raise LogError(
@@ -69,10 +71,13 @@ def _tick_column(ticks, source: str, rows) -> np.ndarray:
         raise LogError(f"{place(source or None)}: ticks have shape {arr.shape}, expected (N,)")
     if arr.dtype.kind == "f":
         bad = ~np.isfinite(arr) | (arr != np.round(arr))
-        if bad.any():
-            i = int(np.argmax(bad))
+        # Above 2**53 a float no longer holds every integer: the tick would be a guess.
+        big = ~bad & (np.abs(arr) >= _EXACT)
+        if bad.any() or big.any():
+            i = int(np.argmax(bad | big))
+            limit = " below 2**53 (exact as a float)" if big[i] else ""
             raise LogError(
-                f"{_where(source, rows, i)}: expected an integer tick, got {arr[i].item()!r}"
+                f"{_where(source, rows, i)}: expected an integer tick{limit}, got {arr[i].item()!r}"
             )
     elif arr.dtype.kind not in "iu":
         raise LogError(f"{place(source or None)}: ticks must be integers, got dtype {arr.dtype}")

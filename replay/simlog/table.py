@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 
 _CHUNK = 1 << 24
 _NOT_DATA = (ord("#"), ord("\n"), ord("\r"))
@@ -64,14 +64,14 @@ def _find_bad_line(path: Path, usecols, names, delimiter, skip_lines, comment) -
         if len(fields) < need:
             return LogError(
                 f"{place(path, number)}: expected at least {need} fields, "
-                f"got {len(fields)} ({text[:60]!r})"
+                f"got {len(fields)} ({echo(text)})"
             )
         for col, name in zip(usecols, names, strict=False):
             try:
                 float(fields[col].strip('"'))
             except ValueError:
                 return LogError(
-                    f"{place(path, number)}: expected a number for {name}, got {fields[col][:30]!r}"
+                    f"{place(path, number)}: expected a number for {name}, got {echo(fields[col])}"
                 )
     return LogError(f"{place(path)}: could not read the numeric table")
 

@@ -14,7 +14,8 @@ import warnings
 
 import numpy as np
 
-from replay.errors import LogError, place
+from replay import limits
+from replay.errors import LimitError, LogError, place
 from replay.simlog.tracks import Tracks
 
 #: Faster than any person runs (sprinters peak near 12 m/s, evacuees far below); a jump
@@ -27,10 +28,6 @@ _MAX_LISTED = 5
 
 class LogWarning(UserWarning):
     """A log was read, but something in it looks wrong (teleports, truncation)."""
-
-
-# No building is 10,000 km across: larger coordinates are a units or parsing error.
-MAX_COORDINATE = 1e7
 
 
 def check_structure(tracks: Tracks) -> None:
@@ -60,13 +57,16 @@ def check_structure(tracks: Tracks) -> None:
         raise LogError(f"{name}: rows must be sorted by tick, then agent, one per pair")
     if not np.isfinite(rows.xy).all():
         raise LogError(f"{name}: some rows have no finite position")
-    far = np.abs(rows.xy) > MAX_COORDINATE
+    # No building is 10,000 km across (the default extent limit): larger coordinates are
+    # a units or parsing error.
+    reach = limits.value("extent")
+    far = np.abs(rows.xy) > reach
     if far.any():
         i = int(np.argmax(far.any(axis=1)))
-        raise LogError(
+        raise LimitError(
             f"{name}: agent {tracks.agent_ids[rows.agent[i]]} at tick {rows.tick[i]} is at "
             f"{rows.xy[i].tolist()} m; expected coordinates within "
-            f"+-{MAX_COORDINATE:g} m (wrong units?)"
+            f"+-{limits.count(reach)} m (wrong units? raise it with --limit extent=N)"
         )
     if tracks.n_ticks > 1 and not np.all(np.diff(tracks.times) > 0):
         bad = int(np.argmin(np.diff(tracks.times) > 0)) + 1

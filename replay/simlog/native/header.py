@@ -9,11 +9,13 @@ WKT shapes). The format is specified in ``docs/log-format.md``; the reader is in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from replay.errors import LogError, place
+from replay import limits
+from replay.errors import LogError, echo, place
 from replay.simlog.tracks import Geometry, Grid, Network
 
 MAGIC = "# replay-log"
@@ -78,9 +80,11 @@ class _Header:
     network: Network | None = None
     walkable: object = None
     obstacles: tuple = ()
+    # Sorted keys a * N + b of the network's edges, both directions: a sparse lookup
+    # (a dense N x N table would be 37 GiB for 200,000 nodes).
+    edge_keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def add(self, key: str, value: str, line: int) -> None:
-        where = place(self.name, line)
         if key.startswith("x-"):
             self.extra[key] = value
         elif key in REPEATED_KEYS:
@@ -88,13 +92,14 @@ class _Header:
         elif key in SINGLE_KEYS:
             if key in self.values:
                 raise LogError(
-                    f"{where}: header key {key!r} given twice (first on line {self.values[key][1]})"
+                    f"{place(self.name, line)}: header key {key!r} given twice "
+                    f"(first on line {self.values[key][1]})"
                 )
             self.values[key] = (value, line)
         else:
             known = ", ".join(SINGLE_KEYS + REPEATED_KEYS)
             raise LogError(
-                f"{where}: unknown header key {key!r}; known: {known} "
+                f"{place(self.name, line)}: unknown header key {echo(key)}; known: {known} "
                 "(or x-anything for your own metadata)"
             )
 
@@ -111,7 +116,7 @@ class _Header:
         self.space = self.values["space"][0]
         if self.space not in SPACES:
             raise LogError(
-                f"{self._where('space')}: space {self.space!r} is unknown; "
+                f"{self._where('space')}: space {echo(self.space)} is unknown; "
                 f"expected one of {', '.join(SPACES)}"
             )
         if "tick" in self.values:
@@ -119,7 +124,7 @@ class _Header:
             if not (np.isfinite(self.tick) and self.tick > 0):
                 raise LogError(
                     f"{self._where('tick')}: tick: expected a positive number of "
-                    f"seconds, got {self.values['tick'][0]!r}"
+                    f"seconds, got {echo(self.values['tick'][0])}"
                 )
         if "actions" in self.values:
             self.actions = tuple(self.values["actions"][0].split())
@@ -127,7 +132,7 @@ class _Header:
             flag = self.values["actions-derived"][0].lower()
             if flag not in ("yes", "no", "true", "false"):
                 raise LogError(
-                    f"{self._where('actions-derived')}: expected yes or no, got {flag!r}"
+                    f"{self._where('actions-derived')}: expected yes or no, got {echo(flag)}"
                 )
             self.actions_derived = flag in ("yes", "true")
         self._finish_grid()
@@ -162,25 +167,33 @@ class _Header:
                 f"{self._where('grid')}: grid: expected COLUMNS ROWS >= 1, "
                 f"got {shape[0]} {shape[1]}"
             )
+        # The blocked and exit masks are one byte a cell: check before making them.
+        limits.check(
+            "cells",
+            float(shape[0]) * shape[1],
+            where=self._where("grid"),
+            asked=f"grid: {shape[0]:,} x {shape[1]:,}",
+        )
         origin = (0.0, 0.0)
         if "origin" in self.values:
             origin = tuple(
                 _numbers(self.values["origin"][0], (2,), "origin", self._where("origin"))
             )
+        far = max(abs(origin[0]), abs(origin[1])) + max(shape) * size
+        limits.check(
+            "extent", far, where=self._where("grid"), what="m from the origin", asked="grid corner"
+        )
         blocked = self._cells("blocked", shape)
         exits = self._cells("exit", shape)
-        mask = None
-        if blocked.size:
-            mask = np.zeros((shape[1], shape[0]), dtype=bool)
-            mask[blocked[:, 1], blocked[:, 0]] = True
-        exit_cells = (
-            tuple((int(c), int(r)) for c, r in np.unique(exits, axis=0)) if exits.size else ()
-        )
+        # (col, row) pairs sorted by column, then row.
+        exit_cells = tuple((int(c), int(r)) for c, r in zip(*np.nonzero(exits.T), strict=True))
+        mask = blocked if blocked.any() else None
         self.grid = Grid(float(size), origin, (shape[0], shape[1]), mask, exit_cells)
 
     def _cells(self, key: str, shape) -> np.ndarray:
-        """Cells (K, 2) of 'C R' or 'C0 R0 C1 R1' (inclusive rectangle) lines."""
-        cells = []
+        """Mask (rows, columns) of the cells of 'C R' or 'C0 R0 C1 R1' (inclusive
+        rectangle) lines; filled by slices, so a rectangle costs no cell list."""
+        mask = np.zeros((shape[1], shape[0]), dtype=bool) if self.repeated[key] else None
         for text, line in self.repeated[key]:
             where = place(self.name, line)
             v = _numbers(text, (2, 4), key, where, int)
@@ -192,14 +205,11 @@ class _Header:
                 and max(r0, r1) < shape[1]
             ):
                 raise LogError(
-                    f"{where}: {key}: cells {text!r} are outside the grid; "
+                    f"{where}: {key}: cells {echo(text)} are outside the grid; "
                     f"expected col 0-{shape[0] - 1}, row 0-{shape[1] - 1}"
                 )
-            cc, rr = np.meshgrid(
-                np.arange(min(c0, c1), max(c0, c1) + 1), np.arange(min(r0, r1), max(r0, r1) + 1)
-            )
-            cells.append(np.stack([cc.ravel(), rr.ravel()], axis=-1))
-        return np.concatenate(cells) if cells else np.zeros((0, 2), dtype=int)
+            mask[min(r0, r1) : max(r0, r1) + 1, min(c0, c1) : max(c0, c1) + 1] = True
+        return mask if mask is not None else np.zeros((0, 0), dtype=bool)
 
     def _finish_network(self) -> None:
         nodes, edges = self.repeated["node"], self.repeated["edge"]
@@ -216,13 +226,15 @@ class _Header:
             where = place(self.name, line)
             parts = text.split()
             if len(parts) < 3 or len(parts) > 5:
-                raise LogError(f"{where}: node: expected 'ID X Y [LEVEL [KIND]]', got {text!r}")
+                raise LogError(f"{where}: node: expected 'ID X Y [LEVEL [KIND]]', got {echo(text)}")
             if parts[0] in seen:
                 raise LogError(
-                    f"{where}: node {parts[0]!r} declared twice (first on line {seen[parts[0]]})"
+                    f"{where}: node {echo(parts[0])} declared twice "
+                    f"(first on line {seen[parts[0]]})"
                 )
             seen[parts[0]] = line
             x, y = _numbers(" ".join(parts[1:3]), (2,), "node coordinates", where)
+            limits.check("extent", max(abs(x), abs(y)), where=where, what="m from the origin")
             level = _numbers(parts[3], (1,), "node level", where, int)[0] if len(parts) > 3 else 0
             ids.append(parts[0])
             coords.append((x, y))
@@ -233,19 +245,24 @@ class _Header:
         for text, line in edges:
             parts = text.split()
             if len(parts) != 2:
-                raise LogError(f"{place(self.name, line)}: edge: expected 'A B', got {text!r}")
+                raise LogError(f"{place(self.name, line)}: edge: expected 'A B', got {echo(text)}")
             for node in parts:
                 if node not in index:
                     raise LogError(
                         f"{place(self.name, line)}: edge names unknown node "
-                        f"{node!r}; declare it with '# node:' first"
+                        f"{echo(node)}; declare it with '# node:' first"
                     )
             pairs.append((index[parts[0]], index[parts[1]]))
+        edges = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        n = np.int64(len(ids))
+        self.edge_keys = np.unique(
+            np.concatenate([edges[:, 0] * n + edges[:, 1], edges[:, 1] * n + edges[:, 0]])
+        )
         self.network = Network(
             tuple(ids),
             np.asarray(coords, dtype=float),
             np.asarray(levels, dtype=np.int64),
-            np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
+            edges,
             tuple(kinds) if any(kinds) else (),
         )
 
@@ -277,7 +294,7 @@ def _wkt(text: str, line: int, name: str):
     except Exception as err:  # shapely raises its own GEOSException type
         raise LogError(
             f"{place(name, line)}: expected WKT geometry such as "
-            f"'POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))', got {text[:60]!r}"
+            f"'POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))', got {echo(text)}"
         ) from err
 
 
@@ -287,10 +304,14 @@ def _numbers(text, count, what, where, kind=float):
         values = [kind(p) for p in parts]
     except ValueError:
         values = None
-    if values is None or len(values) not in count:
+    if (
+        values is None
+        or len(values) not in count
+        or (kind is float and not all(map(math.isfinite, values)))
+    ):
         want = " or ".join(str(c) for c in count)
-        noun = "integers" if kind is int else "numbers"
-        raise LogError(f"{where}: {what}: expected {want} {noun}, got {text.strip()!r}")
+        noun = "integers" if kind is int else "finite numbers"
+        raise LogError(f"{where}: {what}: expected {want} {noun}, got {echo(text.strip())}")
     return values
 
 
@@ -298,11 +319,13 @@ def _version(first: str, name: str) -> int:
     if not first.startswith(MAGIC):
         raise LogError(
             f"{place(name, 1)}: expected '{MAGIC} {KNOWN_VERSIONS[-1]}' on the "
-            f"first line, got {first.strip()[:60]!r}"
+            f"first line, got {echo(first.strip())}"
         )
     text = first[len(MAGIC) :].strip()
     if not text.isdigit():
-        raise LogError(f"{place(name, 1)}: expected a version number after '{MAGIC}', got {text!r}")
+        raise LogError(
+            f"{place(name, 1)}: expected a version number after '{MAGIC}', got {echo(text)}"
+        )
     version = int(text)
     if version not in KNOWN_VERSIONS:
         newer = "newer than this reader" if version > KNOWN_VERSIONS[-1] else "unknown"
@@ -332,7 +355,7 @@ def _parse_header(fh, name: str) -> tuple[_Header, list[str], int]:
         if not colon:
             raise LogError(
                 f"{place(name, number)}: expected '# key: value' (or '## comment'), "
-                f"got {text[:60]!r}"
+                f"got {echo(text)}"
             )
         head.add(key, value.strip(), number)
     raise LogError(

@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.native.header import (
     _FLOAT,
     _INT,
@@ -34,12 +34,12 @@ def _check_columns(columns: list[str], space: str, name: str, line: int) -> None
     for col in columns:
         if col not in allowed:
             raise LogError(
-                f"{place(name, line)}: unknown column {col!r} for space {space}; "
+                f"{place(name, line)}: unknown column {echo(col)} for space {space}; "
                 f"expected some of: {', '.join(sorted(allowed))}"
             )
     if len(set(columns)) != len(columns):
         dup = next(c for c in columns if columns.count(c) > 1)
-        raise LogError(f"{place(name, line)}: column {dup!r} appears twice")
+        raise LogError(f"{place(name, line)}: column {echo(dup)} appears twice")
     missing = [c for c in REQUIRED[space] if c not in columns]
     if missing:
         raise LogError(
@@ -57,7 +57,7 @@ def _diagnose(lines, numbers, columns, name) -> tuple[int, str]:
         if len(fields) != len(columns):
             return number, (
                 f"expected {len(columns)} comma-separated fields "
-                f"({','.join(columns)}), got {len(fields)} ({text.strip()!r})"
+                f"({','.join(columns)}), got {len(fields)} ({echo(text.strip())})"
             )
         for col, value in zip(columns, fields, strict=True):
             kind = COLUMN_TYPES[col]
@@ -68,7 +68,7 @@ def _diagnose(lines, numbers, columns, name) -> tuple[int, str]:
                     float(value)
             except ValueError:
                 what = "an integer" if kind == _INT else "a number"
-                return number, f"column {col!r}: expected {what}, got {value.strip()!r}"
+                return number, f"column {echo(col)}: expected {what}, got {echo(value.strip())}"
     return numbers[0], "could not parse these lines"
 
 
@@ -112,7 +112,7 @@ class _Words:
             if word not in self.codes:
                 if self.declared:
                     raise LogError(
-                        f"{place(name, int(numbers[i]))}: {col} {word!r} is not "
+                        f"{place(name, int(numbers[i]))}: {col} {echo(word)} is not "
                         f"declared; known: {', '.join(self.codes)}"
                     )
                 self.codes[word] = len(self.codes)
@@ -213,7 +213,7 @@ def _locate(data, numbers, header, nodes, name) -> dict:
     if header.space == "grid":
         return {"xy": _grid_positions(data["col"], data["row"], numbers, header.grid, name)}
     if header.space == "network":
-        return _network_positions(data, numbers, header.network, nodes, name)
+        return _network_positions(data, numbers, header.network, header.edge_keys, nodes, name)
     xy = np.stack([data["x"], data["y"]], axis=-1)
     bad = ~np.isfinite(xy).all(axis=1)
     if bad.any():
@@ -244,14 +244,14 @@ def _fractions(values, numbers, name):
         bad = next(i for i, s in enumerate(stripped.tolist()) if not _is_float(s or "nan"))
         raise LogError(
             f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
-            f"number from 0 to 1, got {str(stripped[bad])!r}"
+            f"number from 0 to 1, got {echo(str(stripped[bad]))}"
         ) from err
     bad = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
     if bad.any():
         i = int(np.argmax(bad))
         raise LogError(
             f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
-            f"from 0 to 1, got {str(stripped[i])!r}"
+            f"from 0 to 1, got {echo(str(stripped[i]))}"
         )
     return frac
 
@@ -275,7 +275,7 @@ def _grid_positions(cols_, rows_, lines, grid, name):
     return grid.cell_centres(cols_, rows_)
 
 
-def _network_positions(data, numbers, network, nodes, name) -> dict:
+def _network_positions(data, numbers, network, edge_keys, nodes, name) -> dict:
     """Plane positions, levels and (node, to, fraction) of agents at nodes or on edges."""
     node = _encode_nodes(data["node"], numbers, nodes, name, "node")
     if "to" in data.dtype.names:
@@ -291,12 +291,11 @@ def _network_positions(data, numbers, network, nodes, name) -> dict:
             "given (agent on an edge) or both be empty (agent at a node)"
         )
     on_edge = to >= 0
-    n = len(network.node_ids)
-    known = np.zeros(n * n, dtype=bool)
-    if network.edges.size:
-        known[network.edges[:, 0] * n + network.edges[:, 1]] = True
-        known[network.edges[:, 1] * n + network.edges[:, 0]] = True
-    missing = on_edge & ~known[node * n + np.maximum(to, 0)]
+    # Sorted edge keys (see _Header.edge_keys): memory follows the edges, not nodes^2.
+    key = node.astype(np.int64) * len(network.node_ids) + np.maximum(to, 0)
+    at = np.minimum(np.searchsorted(edge_keys, key), max(edge_keys.size - 1, 0))
+    known = edge_keys[at] == key if edge_keys.size else np.zeros(key.shape, dtype=bool)
+    missing = on_edge & ~known
     if missing.any():
         i = int(np.argmax(missing))
         raise LogError(

@@ -103,13 +103,21 @@ def _checked(name: str, raw, where: str) -> float:
 
 
 @contextlib.contextmanager
-def using(values: Mapping[str, object] | None = None, *, origin: str = "", weak: bool = False):
-    """Limits changed inside the ``with`` block.
+def using(
+    values: Mapping[str, object] | None = None,
+    *,
+    origin: str = "",
+    weak: bool = False,
+    **more: object,
+):
+    """Limits changed inside the ``with`` block: ``with limits.using(frames=5_000_000):``.
 
     Parameters
     ----------
     values : mapping of name -> number
         Limits to set (names as in :class:`Limits`); numbers as such or as text.
+    **more
+        More limits, by keyword.
     origin : str, keyword-only
         Who sets them, for messages: ``"--limit"`` for the command line, a scene's
         ``"demo.toml [limits]"``.
@@ -119,7 +127,7 @@ def using(values: Mapping[str, object] | None = None, *, origin: str = "", weak:
     limits, origins = _current.get()
     changed, origins = {}, dict(origins)
     where = origin or "limits"
-    for name, raw in (values or {}).items():
+    for name, raw in {**(values or {}), **more}.items():
         if name not in NAMES:
             raise LimitError(f"{where}: unknown limit {name!r}; known: {', '.join(NAMES)}")
         number = _checked(name, raw, f"{where}: {name}")

@@ -4,7 +4,8 @@ import shapely
 import trimesh
 from jupedsim_runs import run_scenario
 
-from replay.errors import SceneError
+from replay import limits
+from replay.errors import LimitError, SceneError
 from replay.render.building import (
     FLOOR_COLOR,
     FLOOR_THICKNESS,
@@ -237,7 +238,9 @@ def test_bad_geometry_is_reported():
         r"area, got LineString",
     ):
         building_from_geometry(Geometry(walkable=shapely.LineString([(0, 0), (1, 1)])))
-    with pytest.raises(SceneError, match="wall_height must be a number of metres >= 0.001, got -1"):
+    with pytest.raises(
+        SceneError, match=r"wall_height must be a number of metres >= 0\.001, got -1"
+    ):
         building_from_geometry(Geometry(walkable=ROOM), wall_height=-1)
     with pytest.raises(SceneError, match=r"opening 0 must be a shapely geometry, got tuple"):
         building_from_geometry(Geometry(walkable=ROOM), openings=[(1, 2)])
@@ -271,3 +274,56 @@ def test_missing_triangulator_is_named(monkeypatch):
     monkeypatch.setattr(trimesh.creation, "_engines", [("earcut", False)])
     with pytest.raises(SceneError, match="needs a polygon triangulator: pip install mapbox-earcut"):
         building_from_geometry(Geometry(walkable=ROOM))
+
+
+# ---------------------------------------------------- sizes past the limits
+def test_random_grid_walls_cover_exactly_the_blocked_cells():
+    # Row runs instead of one box per cell: the same footprint, for any pattern.
+    rng = np.random.default_rng(3)
+    blocked = rng.random((9, 13)) < 0.4
+    grid = Grid(cell_size=0.5, origin=(1.0, 2.0), shape=(13, 9), blocked=blocked, exits=((0, 0),))
+    walls = part(building_from_geometry(Geometry(grid=grid), wall_height=1.0), "walls")
+    open_cells = blocked.copy()
+    open_cells[0, 0] = False
+    np.testing.assert_allclose(walls.volume, open_cells.sum() * 0.25)
+
+
+def test_geometry_with_more_vertices_than_the_limit_is_refused_before_building():
+    circle = shapely.Point(0, 0).buffer(10, quad_segs=600)  # 2,401 vertices
+    with limits.using(vertices=2000):
+        with pytest.raises(
+            LimitError,
+            match=r"^run\.rlog: 2,401 vertices \(of the geometry to build\); the limit is 2,000 "
+            r"vertices \(raise it with --limit vertices=N\)$",
+        ):
+            building_from_geometry(Geometry(walkable=circle), source="run.rlog")
+        blocked = np.zeros((40, 40), bool)
+        blocked[::2] = True  # 20 wall runs: 80 vertices, however long the rows
+        building_from_geometry(Geometry(grid=Grid(0.5, (0.0, 0.0), (40, 40), blocked)))
+        blocked[:, ::2] = True  # and now a comb: 20 + 20 * 20 runs
+        with pytest.raises(LimitError, match=r"1,680 vertices"):
+            with limits.using(vertices=1000):
+                building_from_geometry(Geometry(grid=Grid(0.5, (0.0, 0.0), (40, 40), blocked)))
+
+
+def test_far_and_thin_geometry_is_refused():
+    far = shapely.box(0, 0, 1e9, 1e9)
+    with pytest.raises(LimitError, match=r"geometry: 1,000,000,000 m from the origin"):
+        building_from_geometry(Geometry(walkable=far))
+    with pytest.raises(SceneError, match=r"obstacle_height must be a number of metres >= 0\.001"):
+        building_from_geometry(Geometry(walkable=ROOM), obstacle_height=1e-300)
+
+
+@pytest.mark.parametrize(
+    ("vertices", "units", "message"),
+    [
+        ("v 0 0 0\nv 1e300 0 0\nv 0 0 -1e300", 1.0, r"huge\.obj: 1e\+300 m from the origin"),
+        ("v 0 0 0\nv 10 0 0\nv 0 0 -10", 1e300, r"huge\.obj: 1e\+301 m from the origin"),
+        ("v 0 0 0\nv 1e300 0 0\nv 0 0 -10", 1e300, r"times units = 1e\+300 are not all finite"),
+    ],
+)
+def test_mesh_coordinates_past_the_extent(tmp_path, vertices, units, message):
+    path = tmp_path / "huge.obj"
+    path.write_text(f"{vertices}\nf 1 2 3\n")
+    with pytest.raises((LimitError, SceneError), match=message):
+        load_building(path, units=units)

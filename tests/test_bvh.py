@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from replay.errors import BVHError
+from replay import limits
+from replay.errors import BVHError, LimitError
 from replay.motion import bvh, quat
 from replay.motion.skeleton import Clip, Skeleton
 
@@ -444,3 +445,72 @@ def test_frame_token_kinds(token, kind):
     data = (DATA / "bad_frame_token.bvh").read_bytes().replace(b"2l.0", token.encode())
     with pytest.raises(BVHError, match=rf":20: expected {kind} on frame line 2, got '{token}'"):
         bvh.parse_bvh(data, source="t.bvh")
+
+
+# ------------------------------------------------------ extreme values, long input
+def nested_bvh(joints: int, *, frame_time: str = "0.033333") -> str:
+    """A chain of ``joints`` joints, each nested in the one before (one frame)."""
+    lines = [
+        "HIERARCHY",
+        "ROOT j0",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 3 Zrotation Xrotation Yrotation",
+    ]
+    for i in range(1, joints):
+        lines += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * joints
+    lines += ["MOTION", "Frames: 1", f"Frame Time: {frame_time}", " ".join(["0"] * (3 * joints))]
+    return "\n".join(lines) + "\n"
+
+
+def test_depth_up_to_the_joint_limit_reads():
+    clip = bvh.parse_bvh(nested_bvh(1000), source="deep.bvh")
+    assert len(clip.skeleton) == 1000 and clip.skeleton.parents[-1] == 998
+
+
+def test_more_joints_than_the_limit_are_refused_where_they_start():
+    # Joint 1,001 opens on line 2 + 4 * 1000.
+    with pytest.raises(
+        LimitError,
+        match=r"^deep\.bvh:4002: 1,001 joints or more; the limit is 1,000 joints "
+        r"\(raise it with --limit joints=N\)$",
+    ):
+        bvh.parse_bvh(nested_bvh(1001), source="deep.bvh")
+    with limits.using(joints=1001):
+        assert len(bvh.parse_bvh(nested_bvh(1001)).skeleton) == 1001
+
+
+def test_a_line_of_many_tokens_is_read_in_one_pass():
+    # A joint name may hold spaces; 200,000 of them once took a pop(0) per token.
+    name = " ".join(["x"] * 200_000)
+    clip = bvh.parse_bvh(nested_bvh(2).replace("JOINT j1", f"JOINT {name}"))
+    assert clip.skeleton.names[1] == name
+
+
+@pytest.mark.parametrize("frame_time", ["1e-300", "0.00001"])
+def test_frame_rates_past_the_limit_are_refused_at_the_frame_time(frame_time):
+    with pytest.raises(LimitError, match=rf"fast\.bvh:\d+: .* fps \(Frame Time: {frame_time} s\)"):
+        bvh.parse_bvh(nested_bvh(2, frame_time=frame_time), source="fast.bvh")
+
+
+def test_echoed_tokens_are_cut_and_on_one_line():
+    long = "x" * 1_000_000
+    text = nested_bvh(2).replace("OFFSET 0 1 0", f"OFFSET 0 1 {long}", 1)
+    with pytest.raises(BVHError) as err:
+        bvh.parse_bvh(text, source="long.bvh")
+    message = str(err.value)
+    assert len(message) < 200 and "\n" not in message and "xxx…" in message
+    # A CR-only file whose hierarchy is broken: the message shows a line, not the file.
+    cr = nested_bvh(2).replace("OFFSET 0 1 0", "OFFSET 0 1", 1).replace("\n", "\r") * 2000
+    with pytest.raises(BVHError) as err:
+        bvh.parse_bvh(cr, source="cr.bvh")
+    assert len(str(err.value)) < 200
+
+
+def test_a_file_name_with_a_line_break_stays_on_one_line(tmp_path):
+    path = tmp_path / "two\nlines.bvh"
+    path.write_text("HIERARCHY\nROOT\n")
+    with pytest.raises(BVHError, match=r"^two\\nlines\.bvh:2: expected a joint name") as err:
+        bvh.read_bvh(path)
+    assert "\n" not in str(err.value)

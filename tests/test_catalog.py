@@ -6,7 +6,7 @@ import pytest
 from conftest import ROOT, require_mocap
 
 from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog
-from replay.errors import SceneError
+from replay.errors import LimitError, SceneError
 from replay.motion import kinematics, quat
 from replay.motion.bvh import read_bvh
 from replay.motion.clips import retarget
@@ -182,6 +182,9 @@ def test_bad_catalogs(tmp_path, text, message):
             "idle = 'a' travels; standing agents need an in-place motion",
         ),
         ("fallback = 'dance'", "", "", "fallback = 'dance' is not a motion; motions: a"),
+        ("fps = 1e-9", "", "", r"cat\.toml: fps: expected at least 1 frame per second, got 1e-09"),
+        ("fps = inf", "", "", r"cat\.toml: fps: expected a positive number, got inf"),
+        ("", "mode = 'once'\nunits = nan", "", "units: expected a positive number, got nan"),
     ],
 )
 def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
@@ -191,4 +194,21 @@ def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
         f"[motions.a]\nfile = '{clip.name}'\n{entry}\n{tail}\n"
     )
     with pytest.raises(SceneError, match=message):
+        load_catalog(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    ("head", "entry", "message"),
+    [
+        ("fps = 1e9", "", r"cat\.toml: fps: 1,000,000,000 fps; the limit is 10,000 fps"),
+        ("", "units = 1e300", r"motions\.a: units: .* m tall skeleton; the limit is 10,000,000 m"),
+    ],
+)
+def test_catalog_sizes_past_the_limits(tmp_path, head, entry, message):
+    clip = require_mocap("stand_still_cmu_113_21.bvh")
+    text = (
+        f"clip_dir = '{clip.parent}'\nunits = 0.056444\n{head}\n"
+        f"[motions.a]\nfile = '{clip.name}'\n{entry}\n"
+    )
+    with pytest.raises(LimitError, match=message):
         load_catalog(write(tmp_path, text))

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from capped import refused, run_capped
 from conftest import require_mocap
 
 from replay.cli import main
@@ -311,3 +312,39 @@ def test_demo_names_a_missing_mocap_folder(tmp_path, capsys, monkeypatch):
         f"REPLAY_MOCAP_DIR" in err
     )
     assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------ sizes the input implies
+def two_frame_bvh(frame_time: str) -> str:
+    return (
+        "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n"
+        "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+        "  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\nMOTION\nFrames: 3\n"
+        f"Frame Time: {frame_time}\n0 1 0 0 0 0\n0 1 1 1 0 0\n0 1 2 2 0 0\n"
+    )
+
+
+def test_time_and_rate_past_the_limits_are_refused_within_a_memory_cap(tmp_path):
+    # Each of these once allocated gigabytes (or raised numpy's size errors).
+    (tmp_path / "ok.bvh").write_text(two_frame_bvh("0.04"))
+    (tmp_path / "slow.bvh").write_text(two_frame_bvh("1e6"))  # 2,000,000 s long
+    (tmp_path / "fast.bvh").write_text(two_frame_bvh("1e-300"))
+    out = tmp_path / "out.bvh"
+    results = run_capped(
+        ["bvh", "join", tmp_path / "ok.bvh", tmp_path / "slow.bvh", "-o", out],
+        ["bvh", "join", tmp_path / "fast.bvh", tmp_path / "ok.bvh", "-o", out],
+        ["bvh", "resample", tmp_path / "ok.bvh", "--fps", "1e300", "-o", out],
+        ["bvh", "resample", tmp_path / "ok.bvh", "--fps", "1e9", "-o", out],
+        ["bvh", "resample", tmp_path / "slow.bvh", "--fps", "30", "-o", out],
+    )
+    patterns = [
+        r"LimitError: slow\.bvh: 50,000,001 frames \(2,000,000 s at 25 fps\); the limit is "
+        r"1,000,000 frames \(raise it with --limit frames=N\)$",
+        r"LimitError: fast\.bvh:13: 1e\+300 fps \(Frame Time: 1e-300 s\); the limit is 10,000",
+        r"LimitError: ok\.bvh: 1e\+300 fps \(resampling rate\)",
+        r"LimitError: ok\.bvh: 1,000,000,000 fps",
+        r"LimitError: slow\.bvh: 60,000,001 frames",
+    ]
+    for result, pattern in zip(results, patterns, strict=True):
+        assert refused(result, pattern), result
+    assert not out.exists()

@@ -5,7 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from replay.errors import MotionError
+from replay import limits
+from replay.errors import LimitError, MotionError
 from replay.motion import kinematics, quat
 from replay.motion.clips import resample, trim
 from replay.motion.skeleton import Clip, Skeleton
@@ -40,6 +41,18 @@ def test_fk_matches_per_joint_scipy_loop(seed, j, f):
     ref_rot, ref_pos = reference_fk(parents, rot, pos)
     assert np.allclose(gpos, ref_pos, atol=1e-10)
     assert np.all(quat.angle_between(grot, ref_rot) < 1e-7)
+
+
+def test_fk_of_a_long_chain_matches_the_loop():
+    # Depth levels are found with one sort: a 300-deep chain has 299 levels of one joint.
+    rng = np.random.default_rng(7)
+    parents = np.arange(-1, 299)
+    rot = quat.normalize(rng.normal(size=(1, 300, 4)))
+    pos = rng.normal(size=(1, 300, 3))
+    grot, gpos = kinematics.forward_kinematics(parents, rot, pos)
+    ref_rot, ref_pos = reference_fk(parents, rot, pos)
+    assert np.allclose(gpos, ref_pos, atol=1e-8)
+    assert np.all(quat.angle_between(grot, ref_rot) < 1e-6)
 
 
 def test_fk_batched_equals_per_item_and_broadcasts():
@@ -98,6 +111,21 @@ def test_resample_of_constant_spin_is_exact():
         quat.angle_between(out.rotations[:, 0], kinematics.yaw_rotation(rate * t2)) < 1e-9
     )
     assert np.allclose(out.root_positions[:, 0], 3.0 * t2)
+
+
+@pytest.mark.parametrize(
+    "fps, message",
+    [
+        (1e9, r"^walk\.bvh: 1,000,000,000 fps \(resampling rate\); the limit is 10,000 fps"),
+        (9000.0, r"^walk\.bvh: 1,800,001 frames \(200 s at 9,000 fps\); the limit is 1,000,000"),
+    ],
+)
+def test_resample_checks_rate_and_frame_count_before_allocating(fps, message):
+    clip = walker(frames=2, fps=1 / 200)  # two frames 200 s apart
+    with pytest.raises(LimitError, match=message):
+        resample(clip, fps, source="walk.bvh")
+    with limits.using(frames=20_001):
+        assert resample(clip, 100.0).frames == 20_001
 
 
 def test_resample_rejects_bad_fps():

@@ -5,7 +5,7 @@ from conftest import ROOT
 
 from replay.animation.schedule import AnimationOptions
 from replay.cli import main
-from replay.errors import SceneError
+from replay.errors import LimitError, SceneError
 from replay.scene import ASSETS, load_scene, scene_animation
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
@@ -65,12 +65,78 @@ hurry = "run"
         ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
         ("log = 'a'\n[building]\nup = 'x'", 'up must be "y" or "z"'),
         ("log = 5", 'expected log = "path/to/log", found 5'),
+        # Numbers are refused where they are read, naming the key.
+        (
+            "log = 'a'\n[animation]\nfps = inf",
+            r"\[animation\] fps must be a finite number, got inf",
+        ),
+        (
+            "log = 'a'\n[animation]\nsmoothing_s = nan",
+            r"smoothing_s must be a finite number, got nan",
+        ),
+        (
+            "log = 'a'\n[render]\nheight = 1e308",
+            r"\[render\] height must be a whole number, got 1e\+308",
+        ),
+        ("log = 'a'\n[render]\nwidth = 641.5", r"\[render\] width must be a whole number"),
+        (
+            "log = 'a'\n[camera]\nkind = 'fixed'\neye = [1, inf, 2]\ntarget = [0, 0, 0]",
+            "eye must be",
+        ),
+        (
+            "log = 'a'\n[building]\nobstacle_height = 1e-300",
+            r"\[building\] obstacle_height must be at least 0\.001 m, got 1e-300",
+        ),
+        ("log = 'a'\n[building]\nunits = inf", r"\[building\] units must be a finite number"),
+        ("log = 'a'\nlimits = 3", r"\[limits\] must be a table"),
         ("log = [", "not valid TOML"),
     ],
 )
 def test_bad_scenes(tmp_path, text, message):
     with pytest.raises(SceneError, match=message):
         load_scene(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[animation]\nfps = 1e9",
+            r"^s\.toml: \[animation\] fps: 1,000,000,000 fps; the limit is 10,000 fps "
+            r"\(raise it with --limit fps=N\)$",
+        ),
+        (
+            "[animation]\nsmoothing_s = 1e6",
+            r"\[animation\] smoothing_s: 240,000,001 frames of smoothing kernel \(8 x 1,000,000 s "
+            r"at 30 fps\); the limit is 1,000,000 frames",
+        ),
+        (
+            "[render]\nwidth = 100000\nheight = 100000",
+            r"\[render\] width x height: 40,000,000,000 pixels \(100000 x 100000 at antialias 2\)",
+        ),
+        ("[building]\nwall_height = 1e300", r"\[building\] wall_height: 1e\+300 m; the limit is"),
+        ("[limits]\nframe = 3", r"s\.toml \[limits\]: unknown limit 'frame'; known: frames"),
+        ("[limits]\nfps = -3", r"s\.toml \[limits\]: fps: expected a positive number, got -3"),
+    ],
+)
+def test_sizes_past_the_limits_are_refused_where_read(tmp_path, text, message):
+    with pytest.raises(LimitError, match=message):
+        load_scene(write(tmp_path, f"log = 'a'\n{text}"))
+
+
+def test_a_whole_float_is_taken_for_a_whole_number(tmp_path):
+    scene = load_scene(write(tmp_path, "log = 'a'\n[render]\nwidth = 640.0\nheight = 360"))
+    assert scene.render.width == 640 and isinstance(scene.render.width, int)
+
+
+def test_a_scene_raises_its_own_limits_and_the_command_line_wins(tmp_path, capsys):
+    text = f"log = '{EXAMPLE}'\n[animation]\nfps = 20000\n[limits]\nfps = 30000\nframes = 3e6\n"
+    path = write(tmp_path, text)
+    scene = load_scene(path)
+    assert scene.animation.fps == 20000 and scene.limits == {"fps": 30000, "frames": 3e6}
+    assert main(["metrics", str(path), "--limit", "fps=100"]) == 1
+    err = capsys.readouterr().err
+    assert "LimitError: s.toml: [animation] fps: 20,000 fps; the limit is 100 fps" in err
 
 
 def test_building_mesh_path(tmp_path):

@@ -1,3 +1,4 @@
+import re
 import warnings
 from pathlib import Path
 
@@ -5,11 +6,12 @@ import numpy as np
 import pytest
 from conftest import CATALOGS, ROOT, require_mocap, synthetic
 
+from replay import limits
 from replay.animation.catalog import load_catalog
 from replay.animation.metrics import measure_motion
 from replay.animation.poses import layers
 from replay.animation.schedule import AnimationOptions, animate
-from replay.errors import SceneError
+from replay.errors import LimitError, SceneError
 from replay.scene import load_scene, scene_animation
 from replay.simlog import read_log
 from replay.simlog.tracks import Tracks
@@ -339,3 +341,43 @@ def test_the_timeline_is_the_same_built_in_chunks(catalog, jupedsim_logs, monkey
         a, b = getattr(whole, f.name), getattr(parts, f.name)
         if isinstance(a, np.ndarray):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-6, err_msg=f.name)
+
+
+# ------------------------------------------------------ sizes past the limits
+@pytest.mark.parametrize("last", [1e12, 1e17])
+def test_frames_past_the_limit_are_refused_before_allocating(last):
+    catalog = load_catalog(CATALOGS["default"])
+    tracks = Tracks.from_dense(
+        np.array([7]),
+        np.array([0.0, last]),
+        np.zeros((2, 1, 2)),
+        np.ones((2, 1), bool),
+        np.ones((2, 1), np.int16),
+        ("idle", "walk"),
+        source="/logs/long.rlog",
+    )
+    with pytest.raises(
+        LimitError,
+        match=rf"^long\.rlog: {re.escape(limits.count(last * 30 + 1))} frames "
+        rf"\({re.escape(limits.count(last))} s at 30 fps\); the limit is 1,000,000 frames "
+        r"\(raise it with --limit frames=N\)$",
+    ):
+        animate(tracks, catalog)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"fps": 1e9}, r"^fps: 1,000,000,000 fps; the limit is 10,000 fps"),
+        ({"fps": float("inf")}, r"^fps must be finite, got inf"),
+        (
+            {"blend_smoothing_s": 1e9},
+            r"blend_smoothing_s: 240,000,000,001 frames of smoothing kernel",
+        ),
+        ({"level_height_m": 1e300}, r"level_height_m: 1e\+300 m; the limit is 10,000,000 m"),
+        ({"seed": 1, "transition_s": float("nan")}, r"transition_s must be finite, got nan"),
+    ],
+)
+def test_option_numbers_past_the_limits(options, message):
+    with pytest.raises((LimitError, SceneError), match=message):
+        AnimationOptions(**options)

@@ -12,6 +12,7 @@ import sqlite3
 import numpy as np
 import pytest
 import shapely
+from capped import refused, run_capped
 from jupedsim_runs import run_scenario
 
 from replay.errors import LogError
@@ -276,3 +277,34 @@ def test_read_log_detects_a_real_run_and_derives_actions(runs):
     assert (tracks.dense().actions[tracks.dense().valid] >= 0).all()
     # Nobody runs in a jammed corridor (desired speed 1.2 m/s).
     assert not (tracks.dense().actions == tracks.vocabulary.index("run")).any()
+
+
+# ------------------------------------------------------ sizes past the limits
+LAST = "(SELECT max(rowid) FROM trajectory_data)"
+
+
+def test_frame_numbers_a_float_cannot_hold_are_refused(runs, tmp_path):
+    path = _copy(runs["room"], tmp_path)
+    _edit(path, f"UPDATE trajectory_data SET frame = {2**62} WHERE rowid = {LAST}")
+    with pytest.raises(LogError, match=r"copy\.sqlite:\d+: expected an integer tick below 2\*\*53"):
+        reader.read(path)
+
+
+def test_far_frames_and_slow_rates_read_but_are_refused_for_animation(runs, tmp_path):
+    # One row at frame 10^9, or fps = 1e-9: a log that lasts years. Reading it is cheap;
+    # animating it would allocate frames x agents arrays.
+    far, slow = (
+        _copy(runs["room"], tmp_path, "far.sqlite"),
+        _copy(runs["room"], tmp_path, "slow.sqlite"),
+    )
+    _edit(far, f"UPDATE trajectory_data SET frame = 1000000000 WHERE rowid = {LAST}")
+    _edit(slow, "UPDATE metadata SET value = '1e-9' WHERE key = 'fps'")
+    info_far, info_slow, metrics_far, metrics_slow = run_capped(
+        ["log", "info", far, "--json"],
+        ["log", "info", slow, "--json"],
+        ["metrics", far],
+        ["metrics", slow],
+    )
+    assert info_far["code"] == 0 and info_slow["code"] == 0
+    assert refused(metrics_far, r"LimitError: far\.sqlite: [\d,]+ frames \([\d,]+ s at 30 fps\)")
+    assert refused(metrics_slow, r"LimitError: slow\.sqlite: [\d,]+ frames \(.* s at 30 fps\)")

@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from capped import refused, run_capped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replay.errors import LogError
+from replay.errors import LimitError, LogError
 from replay.simlog import (
     DERIVED_VOCABULARY,
     Geometry,
@@ -577,3 +578,128 @@ def test_too_long_word_is_an_error(tmp_path):
         r"than 63 characters",
     ):
         native.read(path)
+
+
+# ------------------------------------------------------ sizes past the limits
+def native_log(tmp_path, name, header, columns="tick,agent,col,row", rows=("0,1,0,0", "1,1,1,0")):
+    path = tmp_path / name
+    path.write_text("# replay-log 1\n" + header + columns + "\n" + "\n".join(rows) + "\n")
+    return path
+
+
+GRID = "# space: grid\n# tick: 0.3\n# cell: 0.4\n"
+
+
+def test_grids_past_the_cell_limit_are_refused_at_their_line_within_a_memory_cap(tmp_path):
+    # Each of these once allocated 7-10 GiB (a dense mask, or a cell list per rectangle).
+    one = native_log(tmp_path, "one.rlog", GRID + "# grid: 100000 100000\n# blocked: 5 5\n")
+    full = native_log(
+        tmp_path, "full.rlog", GRID + "# grid: 31623 31623\n# blocked: 0 0 31622 31622\n"
+    )
+    exits = native_log(
+        tmp_path,
+        "exits.rlog",
+        GRID + "# grid: 1000000000 1000000000\n# exit: 0 0 999999999 999999999\n",
+    )
+    results = run_capped(["log", "info", one], ["log", "info", full], ["metrics", exits])
+    for result, pattern in zip(
+        results,
+        [
+            r"LimitError: one\.rlog:5: 10,000,000,000 cells \(grid: 100,000 x 100,000\); the limit "
+            r"is 4,000,000 cells \(raise it with --limit cells=N\)$",
+            r"LimitError: full\.rlog:5: 1,000,014,129 cells",
+            r"LimitError: exits\.rlog:5: 1e\+18 cells",
+        ],
+        strict=True,
+    ):
+        assert refused(result, pattern), result
+
+
+def test_a_rectangle_fills_the_mask_without_a_cell_list(tmp_path):
+    path = native_log(
+        tmp_path,
+        "big.rlog",
+        GRID
+        + "# grid: 2000 1000\n# blocked: 0 0 1999 999\n# blocked: 3 3\n# exit: 1999 0 1998 9\n",
+    )
+    grid = native.read(path).geometry.grid
+    assert grid.blocked.shape == (1000, 2000) and grid.blocked.all()
+    assert grid.exits == tuple((c, r) for c in (1998, 1999) for r in range(10))
+
+
+def test_a_large_network_is_read_with_memory_for_its_edges(tmp_path):
+    # 60,000 nodes: a dense node x node table of edges would take 3.4 GiB.
+    n = 60_000
+    nodes = "".join(f"# node: n{i} {i * 0.5} 0\n" for i in range(n))
+    path = native_log(
+        tmp_path,
+        "net.rlog",
+        "# space: network\n# tick: 0.5\n" + nodes + "# edge: n1 n0\n# edge: n7 n8\n",
+        columns="tick,agent,node,to,fraction",
+        rows=("0,1,n0,n1,0.5", "1,1,n1,,", "2,1,n8,n7,0.25"),
+    )
+    (info,) = run_capped(["log", "info", path, "--json"])
+    assert info["code"] == 0, info
+    tracks = native.read(path)
+    np.testing.assert_allclose(tracks.positions[:, 0], [[0.25, 0], [0.5, 0], [3.875, 0]])
+    bad = native_log(
+        tmp_path,
+        "bad.rlog",
+        "# space: network\n# tick: 0.5\n# node: a 0 0\n# node: b 1 0\n# node: c 2 0\n# edge: a b\n",
+        columns="tick,agent,node,to,fraction",
+        rows=("0,1,a,b,0.5", "1,1,b,c,0.5"),
+    )
+    with pytest.raises(LogError, match=r"bad\.rlog:10: no edge b - c in the header"):
+        native.read(bad)
+
+
+@pytest.mark.parametrize(
+    ("header", "message"),
+    [
+        ("# node: a nan 0\n", r":4: node coordinates: expected 2 finite numbers, got 'nan 0'"),
+        ("# node: a 1e300 0\n", r":4: 1e\+300 m from the origin; the limit is 10,000,000 m"),
+        ("# origin: inf 0\n# cell: 1\n# grid: 2 2\n", r":4: origin: expected 2 finite numbers"),
+        ("# cell: 1e300\n# grid: 2 2\n", r":5: 2e\+300 m from the origin \(grid corner\)"),
+    ],
+)
+def test_header_numbers_out_of_range_are_refused_where_read(tmp_path, header, message):
+    path = native_log(
+        tmp_path,
+        "h.rlog",
+        "# space: continuous\n# tick: 1\n" + header,
+        "tick,agent,x,y",
+        ("0,1,0,0",),
+    )
+    with pytest.raises((LogError, LimitError), match=message):
+        native.read(path)
+
+
+def test_far_ticks_and_times_read_but_are_refused_for_animation(tmp_path):
+    head = "# space: continuous\n"
+    ticks = native_log(
+        tmp_path,
+        "ticks.rlog",
+        head + "# tick: 0.1\n",
+        "tick,agent,x,y",
+        ("0,1,0,0", f"{10**18},1,1,1"),
+    )
+    step = native_log(
+        tmp_path, "step.rlog", head + "# tick: 1e9\n", "tick,agent,x,y", ("0,1,0,0", "1,1,1,1")
+    )
+    times = native_log(
+        tmp_path, "times.rlog", head, "tick,agent,time,x,y", ("0,1,0,0,0", "1,1,1e12,1,1")
+    )
+    results = run_capped(
+        ["log", "info", ticks], ["metrics", ticks], ["metrics", step], ["metrics", times]
+    )
+    assert results[0]["code"] == 0, results[0]
+    for result, pattern in zip(
+        results[1:],
+        [
+            r"LimitError: ticks\.rlog: 3e\+18 frames \(1e\+17 s at 30 fps\)",
+            r"LimitError: step\.rlog: 30,000,000,001 frames \(1,000,000,000 s at 30 fps\)",
+            r"LimitError: times\.rlog: 30,000,000,000,001 frames",
+        ],
+        strict=True,
+    ):
+        assert refused(result, pattern), result

@@ -27,9 +27,8 @@ The rules every command follows (docs/reliability.md, "Outputs"):
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import errno
+import functools
 import os
 import re
 import secrets
@@ -70,17 +69,20 @@ def _on_signal(signum, frame) -> None:
 
 
 @contextlib.contextmanager
-def handling_signals() -> Iterator[None]:
+def handling_signals(early: Iterable[int] = ()) -> Iterator[None]:
     """Within the block SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` (so the
     writers' clean-up runs for each alike) and are held once a commit begins.
 
     A signal that was ignored when the block began stays ignored: a background job
     started with SIGINT ignored (POSIX shells do that for ``cmd &``) is not meant to
-    see the terminal's Ctrl-C, and ``nohup`` ignores SIGHUP.
+    see the terminal's Ctrl-C, and ``nohup`` ignores SIGHUP. ``early``: signals that
+    arrived before (noted by ``replay.__main__`` during start-up); the first is pending.
     """
     wanted = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
     previous = {s: signal.getsignal(s) for s in wanted}
-    _Signals.pending, _Signals.hold, _Signals.committed = None, False, False
+    early = list(early)
+    _Signals.pending = early[0] if early else None
+    _Signals.hold, _Signals.committed = False, False
     try:
         for s, handler in previous.items():
             if handler is not signal.SIG_IGN:
@@ -291,8 +293,12 @@ _RENAME_NOREPLACE = 1
 _AT_FDCWD = -100
 
 
+@functools.cache
 def _renameat2():
     """libc's ``renameat2`` (glibc 2.28+), or None where there is none."""
+    import ctypes  # here, not at start-up: ctypes.util imports subprocess, locale, re ...
+    import ctypes.util
+
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
         fn = libc.renameat2
@@ -303,15 +309,17 @@ def _renameat2():
     return fn
 
 
-_RENAMEAT2 = _renameat2()
 _UNSUPPORTED = {errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP}
 
 
 def _rename_noreplace(src: Path, dst: Path) -> bool:
     """Atomic rename that fails if ``dst`` exists; False where the system cannot."""
-    if _RENAMEAT2 is None:
+    renameat2 = _renameat2()
+    if renameat2 is None:
         return False
-    if _RENAMEAT2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), _RENAME_NOREPLACE):
+    if renameat2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), _RENAME_NOREPLACE):
+        import ctypes
+
         code = ctypes.get_errno()
         if code in _UNSUPPORTED:
             return False

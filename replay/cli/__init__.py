@@ -83,9 +83,12 @@ def prepare_output(path, *, force: bool, folder: bool = False, inputs=()) -> Non
         say(f"removed {stale.name}, left beside {path} by an interrupted replay run")
 
 
-def main(argv: list[str] | None = None) -> int:
-    with files.handling_signals():
+def main(argv: list[str] | None = None, *, early=()) -> int:
+    """Run the command line; ``early``: signals noted before it took over
+    (:mod:`replay.__main__`)."""
+    with files.handling_signals(early):
         try:
+            files.check_interrupt()
             code = _run(argv)
         except KeyboardInterrupt:  # never a traceback, even with --debug
             code = None

@@ -1,0 +1,250 @@
+"""``replay render``, ``frame``, ``snapshot`` and ``export`` as a user runs them: outputs
+that are complete or absent, never clobbered, whatever signal arrives when."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import imageio.v3 as iio
+from conftest import ROOT
+
+from replay.cli import main
+
+EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
+SMALL = ["--width", "64", "--height", "64", "--antialias", "1"]
+ENV = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+
+
+def default_signals() -> None:
+    """As a terminal starts a program, whatever started the tests (a shell job ignoring
+    SIGINT would pass SIG_IGN on)."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_DFL)
+
+
+def start(*argv, preexec=default_signals, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "replay", *map(str, argv)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=ENV,
+        preexec_fn=preexec,
+        **kw,
+    )
+
+
+def wait_for(predicate, proc, timeout=120.0) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+def partial(folder: Path) -> list[Path]:
+    return [p for p in folder.iterdir() if ".replay-" in p.name]
+
+
+def complete_png(path: Path) -> bool:
+    return path.is_file() and iio.imread(path).shape == (64, 64, 3)
+
+
+# --------------------------------------------------------------------- signals
+def test_ctrl_c_at_any_moment_of_start_up_ends_clean(tmp_path):
+    # Eight runs at once, each interrupted at another moment: while importing, reading,
+    # animating, rendering or writing. Every one ends as 130 with nothing written, or
+    # as 0 with the whole frame; never with both, never with a traceback.
+    delays = [0.4, 0.8, 1.2, 1.8, 2.5, 3.5, 5.0, 8.0]
+    procs = []
+    for i, delay in enumerate(delays):
+        out = tmp_path / f"f{i}.png"
+        procs.append((delay, out, start("frame", EXAMPLE, "--time", "3", "-o", out, *SMALL)))
+    began = time.monotonic()
+    for delay, _, proc in procs:
+        time.sleep(max(0.0, began + delay - time.monotonic()))
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    codes = set()
+    for delay, out, proc in procs:
+        _, err = proc.communicate(timeout=180)
+        text = err.decode()
+        assert "Traceback" not in text, (delay, text)
+        assert proc.returncode in (0, 130), (delay, proc.returncode, text)
+        if proc.returncode == 130:
+            assert not out.exists() and text.strip().endswith("no output was written"), text
+        else:
+            assert complete_png(out), delay
+        codes.add(proc.returncode)
+    assert partial(tmp_path) == []
+    assert 130 in codes, "no run was interrupted: the delays missed the start-up"
+
+
+CTRL_C_IN_AN_OPTIONAL_IMPORT = """
+import os, signal, sys
+
+class CtrlC:
+    # Ctrl-C arrives while trimesh imports networkx, inside trimesh's
+    # `try: ... except BaseException`, which swallows the KeyboardInterrupt.
+    def find_spec(self, name, path=None, target=None):
+        if name == "networkx":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+from replay.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_a_library_swallows_still_ends_as_interrupted(tmp_path):
+    out = tmp_path / "f.png"
+    proc = subprocess.run(
+        [sys.executable, "-c", CTRL_C_IN_AN_OPTIONAL_IMPORT, "frame", str(EXAMPLE)]
+        + ["--time", "3", "-o", str(out), *SMALL],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        preexec_fn=default_signals,
+        timeout=180,
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "replay: interrupted (SIGINT); no output was written"
+    ]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_path):
+    out = tmp_path / "v.mp4"
+    args = ("render", EXAMPLE, "-o", out, "--end", "4", *SMALL)
+    proc = start(*args)
+    wait_for(lambda: partial(tmp_path), proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.decode().strip().splitlines()[-1] == (
+        "replay: terminated (SIGTERM); no output was written"
+    )
+    assert list(tmp_path.iterdir()) == []
+    proc = start(*args)
+    wait_for(lambda: partial(tmp_path), proc)
+    proc.kill()  # SIGKILL: nothing can clean up
+    proc.communicate(timeout=60)
+    (left,) = partial(tmp_path)
+    again = subprocess.run(
+        [sys.executable, "-m", "replay", *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=180,
+    )
+    assert again.returncode == 0, again.stderr
+    assert f"replay: removed {left.name}, left beside {out} by an interrupted replay run" in (
+        again.stderr
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
+
+
+def test_an_ignored_sigint_stays_ignored(tmp_path):
+    # A background job of a non-interactive shell (`replay render ... &`) starts with
+    # SIGINT ignored, so that the terminal's Ctrl-C reaches the foreground only.
+    def ignore_sigint():
+        default_signals()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    out = tmp_path / "v.mp4"
+    proc = start("render", EXAMPLE, "-o", out, "--end", "2", *SMALL, preexec=ignore_sigint)
+    wait_for(lambda: partial(tmp_path), proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert out.stat().st_size > 0 and partial(tmp_path) == []
+
+
+# --------------------------------------------------------------------- outputs
+def test_two_renders_to_one_new_name_never_both_succeed(tmp_path):
+    out = tmp_path / "f.png"
+    procs = [start("frame", EXAMPLE, "--time", str(t), "-o", out, *SMALL) for t in (2, 9)]
+    results = [(p.wait(timeout=180), p.stderr.read().decode()) for p in procs]
+    codes = sorted(code for code, _ in results)
+    assert codes == [0, 1], results
+    (loser,) = [err for code, err in results if code == 1]
+    assert (
+        "appeared while this output was being written" in loser or "exists; pass --force" in loser
+    )
+    assert complete_png(out) and [p.name for p in tmp_path.iterdir()] == ["f.png"]
+
+
+def test_force_replaces_regular_files_only(tmp_path, capsys):
+    fifo = tmp_path / "pipe.png"
+    os.mkfifo(fifo)
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(fifo), "--force", *SMALL]) == 1
+    assert "pipe.png: is a FIFO; replay only ever replaces regular files" in capsys.readouterr().err
+    assert os.path.exists(fifo) and not os.path.isfile(fifo)
+
+
+def test_one_folder_rule_for_every_command(tmp_path, capsys):
+    missing = tmp_path / "no" / "such"
+    for argv in (
+        ["render", str(EXAMPLE), "-o", str(tmp_path / "noext"), *SMALL],
+        ["render", str(EXAMPLE), "-o", f"{missing}/", *SMALL],
+        ["export", str(EXAMPLE), "--all", "-o", str(missing)],
+        ["snapshot", str(EXAMPLE), "--times", "3", "--golden", str(missing), "--update", *SMALL],
+        ["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"), *SMALL],
+        ["export", str(EXAMPLE), "--agent", "1", "-o", str(missing / "a.bvh")],
+    ):
+        assert main(argv) == 1, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert "does not exist; create it first" in err or "unknown output type (no suffix)" in err
+    assert list(tmp_path.iterdir()) == []
+    # The last folder of a folder output is created, as for render's DIR/.
+    assert main(["export", str(EXAMPLE), "--all", "-o", str(tmp_path / "agents")]) == 0
+    golden = tmp_path / "golden"
+    assert (
+        main(
+            ["snapshot", str(EXAMPLE), "--times", "3", "--golden", str(golden), "--update", *SMALL]
+        )
+        == 0
+    )
+    assert sorted(p.name for p in golden.iterdir()) == ["t0003_000.png"]
+    assert len(list((tmp_path / "agents").glob("agent_*.bvh"))) == 5
+
+
+def test_rates_past_the_limit_on_the_command_line(tmp_path, capsys):
+    assert (
+        main(["frame", str(EXAMPLE), "--time", "3", "--fps", "1e9", "-o", str(tmp_path / "f.png")])
+        == 1
+    )
+    err = capsys.readouterr().err
+    assert "LimitError: --fps: 1,000,000,000 fps; the limit is 10,000 fps" in err
+
+
+# ------------------------------------------------------------------ pipes
+PIPED = textwrap.dedent(
+    """
+    import os, subprocess, sys
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone, as `| head` does after its lines
+    proc = subprocess.run(
+        [sys.executable, "-m", "replay", *sys.argv[1:]], stdout=write, stderr=subprocess.PIPE
+    )
+    print(proc.returncode, repr(proc.stderr.decode()))
+    """
+)
+
+
+def test_output_into_a_closed_pipe_is_no_error():
+    proc = subprocess.run(
+        [sys.executable, "-c", PIPED, "log", "info", str(EXAMPLE), "--json"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=120,
+    )
+    assert proc.stdout.strip() == "0 ''", proc.stdout

@@ -703,3 +703,19 @@ def test_far_ticks_and_times_read_but_are_refused_for_animation(tmp_path):
         strict=True,
     ):
         assert refused(result, pattern), result
+
+
+def test_declared_words_longer_than_the_rows_words(tmp_path):
+    # Found by tests/test_fuzz.py: a node id (or declared action) of 16 characters or
+    # more, in a file whose rows hold only short words, once raised a KeyError.
+    long = "a_rather_long_node_identifier"
+    path = native_log(
+        tmp_path,
+        "long.rlog",
+        f"# space: network\n# tick: 0.5\n# actions: walk {'w' * 40}\n# node: a 0 0\n"
+        f"# node: {long} 1 0\n# edge: a {long}\n",
+        columns="tick,agent,node,to,fraction,action",
+        rows=("0,1,a,,,walk", "1,1,a,,,walk"),
+    )
+    tracks = native.read(path)
+    assert tracks.geometry.network.node_ids == ("a", long) and tracks.vocabulary[0] == "walk"

@@ -95,8 +95,11 @@ class _Words:
     def _lookup(self, words: np.ndarray) -> np.ndarray:
         if not self.raw:
             return np.full(words.shape, -1, dtype=np.int32)
-        keys = np.asarray(sorted(self.raw), dtype=words.dtype)
-        values = np.asarray([self.raw[k] for k in keys.tolist()], dtype=np.int32)
+        # The keys' own width: a declared word may be longer than this chunk's column
+        # (parsed narrow when its words are short), and must not be cut to fit it.
+        spellings = sorted(self.raw)
+        keys = np.asarray(spellings, dtype=str)
+        values = np.asarray([self.raw[k] for k in spellings], dtype=np.int32)
         idx = np.minimum(np.searchsorted(keys, words), len(keys) - 1)
         return np.where(keys[idx] == words, values[idx], -1)
 

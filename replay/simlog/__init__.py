@@ -18,7 +18,7 @@ import importlib
 from pathlib import Path
 from types import ModuleType
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog import options as _options
 from replay.simlog.actions import DERIVED_VOCABULARY, SpeedThresholds, derive_actions
 from replay.simlog.native import write_native
@@ -134,13 +134,13 @@ def read_log(
     _check_file(path)
     if isinstance(max_speed, bool) or not isinstance(max_speed, int | float) or not max_speed > 0:
         raise LogError(
-            f"{place(path)}: max_speed must be a positive number of m/s, got {max_speed!r}"
+            f"{place(path)}: max_speed must be a positive number of m/s, got {echo(max_speed)}"
         )
     if format is None:
         format = detect_format(path)
     elif format not in READERS:
         raise LogError(
-            f"{place(path)}: unknown log format {format!r}; known formats: {', '.join(READERS)}"
+            f"{place(path)}: unknown log format {echo(format)}; known formats: {', '.join(READERS)}"
         )
     reader = _reader(format)
     takes = _options.reader_options(reader)

@@ -14,7 +14,7 @@ import re
 
 import numpy as np
 
-from replay.errors import LogError
+from replay.errors import LogError, echo
 from replay.simlog.options import option_hint
 
 #: Header words for each field, compared in lower case after a unit (``x/cm``, ``x[m]``,
@@ -75,7 +75,7 @@ def find_roles(words, *, where: str, found: str) -> dict[str, int]:
     for key in REQUIRED:
         if key not in out:
             raise LogError(
-                f"{where}: no column {key!r} in the header; expected id, frame, x, y "
+                f"{where}: no column {echo(key)} in the header; expected id, frame, x, y "
                 f"(found {found}); to name the fields in file order, "
                 + option_hint("columns", "id,frame,x,y")
             )
@@ -93,21 +93,21 @@ def parse_columns(value, *, where: str) -> dict[str, int]:
     if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
         raise LogError(
             f"{where}: columns must name the fields in file order, e.g. 'frame,id,x,y'; "
-            f"got {value!r}"
+            f"got {echo(value)}"
         )
     out: dict[str, int] = {}
     for i, name in enumerate(names):
         r, _ = role(name) if name.strip() else (None, None)
         if r in out:
             raise LogError(
-                f"{where}: columns={value!r} names {r} twice (fields {out[r] + 1}, {i + 1})"
+                f"{where}: columns={echo(value)} names {r} twice (fields {out[r] + 1}, {i + 1})"
             )
         if r is not None:
             out[r] = i
     missing = [k for k in REQUIRED if k not in out]
     if missing:
         raise LogError(
-            f"{where}: columns={value!r} names no {', '.join(missing)}; expected one name "
+            f"{where}: columns={echo(value)} names no {', '.join(missing)}; expected one name "
             "per field in file order, with id, frame, x and y among them (e.g. frame,id,x,y)"
         )
     return out

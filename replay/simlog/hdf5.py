@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.options import option_hint
 from replay.simlog.rows import tracks_from_rows
 from replay.simlog.tracks import Geometry, Tracks
@@ -77,7 +77,7 @@ def _number(value, what: str, where: str) -> float:
     except (TypeError, ValueError, IndexError):
         number = float("nan")
     if not np.isfinite(number) or number <= 0:
-        raise LogError(f"{where}: {what} is {_text(value)!r}; expected a positive number")
+        raise LogError(f"{where}: {what} is {echo(_text(value))}; expected a positive number")
     return number
 
 
@@ -100,7 +100,9 @@ def _frame_rate(ds, root, fps, where: str) -> float:
 def _unit(ds, unit, where: str) -> str:
     if unit is not None:
         if unit not in UNITS:
-            raise LogError(f"{where}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
+            raise LogError(
+                f"{where}: unknown unit {echo(unit)}; expected one of {', '.join(UNITS)}"
+            )
         return unit
     texts = []
     if "x" in ds.attrs:
@@ -184,7 +186,7 @@ def _walkable(f, where: str):
         except (shapely.errors.GEOSException, TypeError) as err:
             raise LogError(
                 f"{where}: {what}: expected WKT of the walkable area, got "
-                f"{_text(wkt)[:40]!r} ({err})"
+                f"{echo(_text(wkt))} ({err})"
             ) from None
     return shapely.union_all(shapes) if shapes else None
 

@@ -55,7 +55,7 @@ import numpy as np
 import shapely
 from shapely import affinity
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.columns import check_id_frame, find_roles, parse_columns, role
 from replay.simlog.options import option_hint
 from replay.simlog.rows import require_increasing_ticks, require_unique_rows, tracks_from_rows
@@ -211,7 +211,7 @@ def _parts(path: Path, parts) -> list[Path]:
     if isinstance(parts, str):
         found = sorted(path.parent.glob(parts))
         if not found:
-            raise LogError(f"{place(path)}: no files match parts={parts!r} in {path.parent}")
+            raise LogError(f"{place(path)}: no files match parts={echo(parts)} in {path.parent}")
         return found
     return [path.parent / p for p in parts]
 
@@ -322,7 +322,7 @@ def _find_geometry(path: Path, head: str, geometry) -> Path | None:
         if candidate.is_file():
             return candidate
     warnings.warn(
-        f"{place(path)}: the header names the geometry {named.group(1)!r}, found neither "
+        f"{place(path)}: the header names the geometry {echo(named.group(1))}, found neither "
         f"as given nor in the trajectory's folder {path.parent.resolve()}; drawn without "
         "walls; " + option_hint("geometry", "PATH"),
         LogWarning,
@@ -333,7 +333,7 @@ def _find_geometry(path: Path, head: str, geometry) -> Path | None:
 
 def _warn_glued(path: Path, glued: list[int], head: str) -> None:
     named = _GEOMETRY.search(head)
-    read = f"; read the geometry as {named.group(1)!r}" if named else ""
+    read = f"; read the geometry as {echo(named.group(1))}" if named else ""
     warnings.warn(
         f"{place(path, glued[0])}: two header lines glued into one (no line break before "
         f"the second '#'), read as two{read}"
@@ -383,7 +383,9 @@ def read(
     """
     path = Path(path)
     if unit is not None and unit not in UNITS:
-        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
+        raise LogError(
+            f"{place(path)}: unknown unit {echo(unit)}; expected one of {', '.join(UNITS)}"
+        )
     files = _parts(path, parts)
     read_heads = [_head(f) for f in files]
     heads = [h for h, _ in read_heads]

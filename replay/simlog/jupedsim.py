@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.rows import tracks_from_rows
 from replay.simlog.tracks import Geometry, Tracks
 
@@ -68,7 +68,9 @@ def _metadata(con, name: str) -> tuple[int, float]:
     try:
         version = int(str(meta["version"]).strip())
     except ValueError:
-        raise LogError(f"{name}: metadata version {meta['version']!r} is not an integer") from None
+        raise LogError(
+            f"{name}: metadata version {echo(meta['version'])} is not an integer"
+        ) from None
     if version > KNOWN_VERSIONS[-1]:
         raise LogError(
             f"{name}: schema version {version} is newer than this reader "
@@ -86,7 +88,7 @@ def _metadata(con, name: str) -> tuple[int, float]:
     except (TypeError, ValueError):
         fps = float("nan")
     if not np.isfinite(fps) or fps <= 0:
-        raise LogError(f"{name}: metadata fps is {meta['fps']!r}; expected a positive number")
+        raise LogError(f"{name}: metadata fps is {echo(meta['fps'])}; expected a positive number")
     return version, fps
 
 
@@ -109,7 +111,8 @@ def _bad_value(con, name: str) -> LogError:
         ).fetchone()
         if row is not None:
             return LogError(
-                f"{name}: trajectory_data row {row[0]}: expected a number in {col}, got {row[1]!r}"
+                f"{name}: trajectory_data row {row[0]}: expected a number in {col}, "
+                f"got {echo(row[1])}"
             )
     return LogError(f"{name}: trajectory_data holds values that are not numbers")
 
@@ -136,7 +139,7 @@ def _walkable(con, name: str, tables: set[str]):
         except (shapely.errors.GEOSException, TypeError) as err:
             raise LogError(
                 f"{name}: geometry row {i}: expected WKT of the walkable area, "
-                f"got {str(wkt)[:40]!r} ({err})"
+                f"got {echo(str(wkt))} ({err})"
             ) from None
     return shapely.union_all(shapes) if shapes else None
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.columns import find_roles, parse_columns, role
 from replay.simlog.options import option_hint
 from replay.simlog.rows import tracks_from_rows
@@ -84,7 +84,7 @@ def _frame_rate(head: str, path: Path, fps) -> float:
     except ValueError:
         value = float("nan")
     if not np.isfinite(value) or value <= 0:
-        raise LogError(f"{place(path)}: frame rate {fps!r} is not a positive number")
+        raise LogError(f"{place(path)}: frame rate {echo(fps)} is not a positive number")
     return value
 
 
@@ -127,7 +127,9 @@ def read(path: Path, *, fps: float | None = None, unit: str | None = None, colum
     found_unit = next((u for c in cols[2:] if c < len(fields) and (u := role(fields[c])[1])), None)
     unit = unit or found_unit or "m"
     if unit not in UNITS:
-        raise LogError(f"{place(path)}: unknown unit {unit!r}; expected one of {', '.join(UNITS)}")
+        raise LogError(
+            f"{place(path)}: unknown unit {echo(unit)}; expected one of {', '.join(UNITS)}"
+        )
     values, lines = read_table(
         path,
         usecols=cols,

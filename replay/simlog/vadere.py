@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from replay.errors import LogError, place
+from replay.errors import LogError, echo, place
 from replay.simlog.options import option_hint
 from replay.simlog.rows import tracks_from_rows
 from replay.simlog.table import read_table
@@ -246,7 +246,7 @@ def read(path: Path, *, fps: float | None = None, scenario=None) -> Tracks:
     """
     path = Path(path)
     if fps is not None and not (isinstance(fps, int | float) and np.isfinite(fps) and fps > 0):
-        raise LogError(f"{place(path)}: fps must be a positive number, got {fps!r}")
+        raise LogError(f"{place(path)}: fps must be a positive number, got {echo(fps)}")
     with open(path, encoding="utf-8", errors="replace") as f:
         header = f.readline()
     names, sep = _fields(header)

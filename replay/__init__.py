@@ -8,7 +8,7 @@ tests/test_layers.py checks it):
 * ``animation/``: catalog -> schedule (poses), footlock, metrics, export
 * ``render/``: building, avatar, skinning, camera, glcompat -> renderer, video, snapshot
 * then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
-  per command group); ``errors`` and ``files`` serve every stage.
+  per command group); ``errors``, ``limits`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.
 """

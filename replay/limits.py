@@ -37,7 +37,7 @@ import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, fields, replace
 
-from replay.errors import LimitError
+from replay.errors import LimitError, echo
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ def parse(text: str) -> tuple[str, float]:
     name = name.strip()
     if not eq or name not in NAMES:
         raise LimitError(
-            f"--limit {text!r}: expected NAME=VALUE with NAME one of {', '.join(NAMES)}"
+            f"--limit {echo(text)}: expected NAME=VALUE with NAME one of {', '.join(NAMES)}"
         )
     return name, _checked(name, number.strip(), f"--limit {name}")
 
@@ -98,7 +98,7 @@ def _checked(name: str, raw, where: str) -> float:
     except (TypeError, ValueError):
         number = math.nan
     if isinstance(raw, bool) or not (math.isfinite(number) and number > 0):
-        raise LimitError(f"{where}: expected a positive number, got {raw!r}")
+        raise LimitError(f"{where}: expected a positive number, got {echo(raw)}")
     return int(number) if isinstance(getattr(Limits(), name), int) else number
 
 
@@ -129,7 +129,7 @@ def using(
     where = origin or "limits"
     for name, raw in {**(values or {}), **more}.items():
         if name not in NAMES:
-            raise LimitError(f"{where}: unknown limit {name!r}; known: {', '.join(NAMES)}")
+            raise LimitError(f"{where}: unknown limit {echo(name)}; known: {', '.join(NAMES)}")
         number = _checked(name, raw, f"{where}: {name}")
         if weak and origins.get(name) == _COMMAND_LINE:
             continue

@@ -21,7 +21,7 @@ import signal
 import sys
 
 from replay import __version__, files, limits
-from replay.errors import ReplayError, one_line
+from replay.errors import ReplayError, echo, one_line
 
 # Command groups, in the order --help lists them.
 GROUPS = ("bvh", "log", "animation", "render")
@@ -68,7 +68,7 @@ def finite(text: str) -> float:
     except ValueError:
         number = math.nan
     if not math.isfinite(number):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {echo(text)}")
     return number
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from replay.cli import prepare_output
-from replay.errors import MotionError, ReplayError, place
+from replay.errors import MotionError, ReplayError, echo, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
 from replay.motion.clips import resample
@@ -141,9 +141,9 @@ def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {echo(text)}") from None
     if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {echo(text)}")
     return value
 
 
@@ -151,9 +151,9 @@ def _seconds(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {echo(text)}") from None
     if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {echo(text)}")
     return value
 
 
@@ -164,7 +164,7 @@ def _weights(text: str) -> list[float]:
         weights = [np.nan]
     if not np.isfinite(weights).all():
         raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers such as 0.5,0.5, got {text!r}"
+            f"expected comma-separated numbers such as 0.5,0.5, got {echo(text)}"
         )
     return weights
 

@@ -15,16 +15,9 @@ from replay import files, limits
 from replay.cli import finite, prepare_output
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
 from replay.cli.reading import add_reader_options
-from replay.errors import RenderError, SceneError, place
+from replay.errors import RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
-from replay.render.snapshot import (
-    PIXEL_THRESHOLD,
-    TOLERANCE,
-    check,
-    diff_name,
-    golden_name,
-    write_png,
-)
+from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
 from replay.scene import COLORS, scene_limits
 
 
@@ -206,7 +199,9 @@ def _snapshot(args) -> int:
     try:
         times = [float(t) for t in args.times.split(",") if t.strip()]
     except ValueError as err:
-        raise SceneError(f"--times: expected comma-separated seconds, got {args.times!r}") from err
+        raise SceneError(
+            f"--times: expected comma-separated seconds, got {echo(args.times)}"
+        ) from err
     if not times:
         raise SceneError("--times: expected at least one time")
     if not 0 <= args.tolerance <= 1:
@@ -227,8 +222,8 @@ def _snapshot(args) -> int:
     failed = 0
     for t, image in zip(times, images, strict=True):
         golden = args.golden / golden_name(t)
-        prepare_output(golden, force=True)
-        prepare_output(diff_name(golden), force=True)
+        if args.update:  # a compare writes only diffs: a read-only folder still compares
+            prepare_output(golden, force=True)
         verdict = check(
             image,
             golden,

@@ -33,7 +33,7 @@ import trimesh
 from shapely.geometry.base import BaseGeometry
 
 from replay import limits
-from replay.errors import SceneError, place
+from replay.errors import SceneError, echo, place
 from replay.simlog.tracks import Geometry, Grid, Network
 
 MESH_FORMATS = ("obj", "gltf", "glb", "stl", "ply")
@@ -70,7 +70,7 @@ def load_building(path, *, units: float = 1.0, up: str = "y") -> trimesh.Trimesh
     """
     path = Path(path)
     if up not in _UP_AXES:
-        raise SceneError(f"{place(path)}: up axis must be 'y' or 'z', got {up!r}")
+        raise SceneError(f"{place(path)}: up axis must be 'y' or 'z', got {echo(up)}")
     if not (np.isfinite(units) and units > 0):
         raise SceneError(f"{place(path)}: units must be a positive number of metres, got {units!r}")
     kind = path.suffix.lower().lstrip(".")
@@ -322,7 +322,7 @@ def _polygons(geom) -> list:
 def _solid(geom, thickness: float, what: str):
     """Obstacle footprint: polygons as they are, lines (thin walls) given thickness."""
     if not isinstance(geom, BaseGeometry) or geom.is_empty:
-        raise SceneError(f"{what}: expected a shapely geometry, got {geom!r}")
+        raise SceneError(f"{what}: expected a shapely geometry, got {echo(geom)}")
     if geom.geom_type in ("LineString", "LinearRing", "MultiLineString"):
         return geom.buffer(0.5 * thickness, cap_style="flat", join_style="mitre")
     return _polygonal(geom, what)

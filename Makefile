@@ -14,7 +14,7 @@ TOOLS  := .venv-tools
 # Real CMU motion capture, read in place (never copied into the repository).
 export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
 
-.PHONY: demo motion-demo test lint bench sysdeps venv lock test-latest test-with clean
+.PHONY: demo motion-demo test lint bench fuzz sysdeps venv lock test-latest test-with clean
 
 # Renders the default scene (scenes/demo.toml) to renders/demo.mp4.
 demo: sysdeps venv
@@ -28,8 +28,18 @@ motion-demo: venv
 test: sysdeps lint
 	$(BIN)/python -m pytest
 
+# The fuzz tests (tests/test_fuzz.py) for longer than `make test` runs them, under a
+# 4 GiB address-space cap so a runaway allocation fails at once; the counts of what
+# happened go to renders/fuzz-report.json (docs/reliability.md records the last run).
+FUZZ_EXAMPLES ?= 2000
+fuzz: venv
+	ulimit -v 4194304 && REPLAY_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) \
+		REPLAY_FUZZ_REPORT=$(abspath renders/fuzz-report.json) \
+		$(BIN)/python -X faulthandler -m pytest tests/test_fuzz.py -p no:cacheprovider -q
+	@cat renders/fuzz-report.json
+
 # Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
-BENCHES := bench_quat bench_bvh bench_fk bench_logs bench_animate bench_skinning \
+BENCHES := bench_quat bench_bvh bench_bvh_depth bench_fk bench_logs bench_animate bench_skinning bench_building_size \
 	bench_render bench_end_to_end
 bench: sysdeps venv
 	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done

@@ -381,3 +381,19 @@ def test_frames_past_the_limit_are_refused_before_allocating(last):
 def test_option_numbers_past_the_limits(options, message):
     with pytest.raises((LimitError, SceneError), match=message):
         AnimationOptions(**options)
+
+
+def test_a_log_of_one_tick_animates():
+    # Found by tests/test_fuzz.py: with one tick there is no row step, the presence gap
+    # was infinite, and the window margin raised OverflowError.
+    tracks = Tracks.from_dense(
+        np.array([1]),
+        np.array([4.0]),
+        np.zeros((1, 1, 2)),
+        np.ones((1, 1), bool),
+        np.ones((1, 1), np.int16),
+        ("idle", "walk"),
+        source="one.rlog",
+    )
+    anim = animate(tracks, load_catalog(CATALOGS["default"]))
+    assert anim.n_frames == 1 and anim.poses([0]).valid.all()

@@ -194,8 +194,9 @@ class Animation:
             agent_phases=_agent_uniform(options.seed, ids, 0),
         )
         # A row step of up to gap_s spans that many frames: the phase of a frame looks at
-        # the step's ends.
-        self._margin = _margin_frames(options) + int(np.ceil(self.timeline.gap_s * self.fps)) + 1
+        # the step's ends. No step is longer than the log (a one-tick log's gap_s is inf).
+        step_s = min(self.timeline.gap_s, self.end_s - self.start_s)
+        self._margin = _margin_frames(options) + int(np.ceil(step_s * self.fps)) + 1
         self._blocks: OrderedDict = OrderedDict()
 
     # ------------------------------------------------------------------ frames

@@ -29,7 +29,7 @@ from replay import limits
 from replay.animation.catalog import load_catalog
 from replay.animation.schedule import animate
 from replay.errors import ReplayError
-from replay.motion import kinematics
+from replay.motion import clips, kinematics
 from replay.motion.bvh import parse_bvh
 from replay.scene import load_scene
 from replay.simlog import read_log
@@ -174,7 +174,7 @@ Frame Time: 0.0333333
 def test_fuzz_bvh(text):
     def run():
         clip = parse_bvh(text.encode("utf-8", "surrogatepass"), source="fuzz.bvh")
-        kinematics.resample(clip, 30.0, source="fuzz.bvh")
+        clips.resample(clip, 30.0, source="fuzz.bvh")
         kinematics.rest_height(clip.skeleton)
 
     outcome("bvh", "fuzz.bvh", run)

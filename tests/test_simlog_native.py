@@ -641,7 +641,7 @@ def test_a_large_network_is_read_with_memory_for_its_edges(tmp_path):
     (info,) = run_capped(["log", "info", path, "--json"])
     assert info["code"] == 0, info
     tracks = native.read(path)
-    np.testing.assert_allclose(tracks.positions[:, 0], [[0.25, 0], [0.5, 0], [3.875, 0]])
+    np.testing.assert_allclose(tracks.dense().positions[:, 0], [[0.25, 0], [0.5, 0], [3.875, 0]])
     bad = native_log(
         tmp_path,
         "bad.rlog",

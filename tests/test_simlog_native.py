@@ -719,3 +719,20 @@ def test_declared_words_longer_than_the_rows_words(tmp_path):
     )
     tracks = native.read(path)
     assert tracks.geometry.network.node_ids == ("a", long) and tracks.vocabulary[0] == "walk"
+
+
+def test_characters_that_crash_numpys_integer_parser_are_refused_first(tmp_path):
+    # Found by tests/test_fuzz.py: numpy 2.4.6's loadtxt dies with SIGSEGV on some
+    # characters above U+CFFFF in an integer field. Run in a child: a regression must
+    # fail this test, not kill the test run.
+    path = native_log(
+        tmp_path,
+        "odd.rlog",
+        "# space: continuous\n# tick: 0.1\n",
+        "tick,agent,x,y,action",
+        ("0,1,0,0,walk", "\U000daed1,2,0,0,walk", "1,1,1,0,\U000daed1"),
+    )
+    (result,) = run_capped(["log", "info", path])
+    assert refused(
+        result, r"LogError: odd\.rlog:6: column 'tick': expected an integer, got '\\U000daed1'"
+    )

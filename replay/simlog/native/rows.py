@@ -143,6 +143,27 @@ def _loadtxt(lines, dtype):
     return np.loadtxt(lines, delimiter=",", dtype=dtype, ndmin=1, comments=None)
 
 
+def _refuse_non_ascii_numbers(block, first, columns, name) -> None:
+    """A ``LogError`` for the first number field holding a non-ASCII character.
+
+    Numbers are ASCII; and numpy's loadtxt (2.4.6) crashes the interpreter (SIGSEGV) on
+    some characters above U+CFFFF in an integer field (found by tests/test_fuzz.py), so
+    such a field must never reach it. Only the lines that are not ASCII are split here.
+    """
+    numeric = [k for k, c in enumerate(columns) if COLUMN_TYPES[c] in (_INT, _FLOAT)]
+    for i, line in enumerate(block):
+        if line.isascii() or not line.strip() or line.lstrip().startswith("#"):
+            continue
+        fields = line.rstrip("\r\n").split(",")
+        for k in numeric:
+            if k < len(fields) and not fields[k].isascii():
+                what = "an integer" if COLUMN_TYPES[columns[k]] == _INT else "a number"
+                raise LogError(
+                    f"{place(name, first + i)}: column {columns[k]!r}: expected {what}, "
+                    f"got {echo(fields[k].strip())}"
+                )
+
+
 def _parse_block(block, first, columns, dtype, name, is_last):
     """Rows of one block and their line numbers.
 
@@ -150,6 +171,8 @@ def _parse_block(block, first, columns, dtype, name, is_last):
     comment lines, or a bad line) is filtered line by line and, if still refused,
     diagnosed; a cut-off final line of the file is dropped with a warning.
     """
+    if not "".join(block).isascii():  # one C-speed pass; data rows are ASCII but words
+        _refuse_non_ascii_numbers(block, first, columns, name)
     try:
         data = _loadtxt(block, dtype)
         if data.shape[0] == len(block):

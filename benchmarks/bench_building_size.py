@@ -1,6 +1,6 @@
 """Building a mesh from log geometry: time and memory against the input's vertex count.
 
-The ``vertices`` limit (default 200,000; docs/reliability.md) bounds the geometry
+The ``vertices`` limit (default 100,000; docs/reliability.md) bounds the geometry
 ``building_from_geometry`` is asked to build: a walkable polygon of 10^6 vertices took
 over 100 s and more than 3 GiB before it was refused. Each size runs in its own child
 process, so its peak resident memory (``ru_maxrss``) is its own: a ring-shaped room

@@ -18,7 +18,7 @@ frames     1,000,000         frames of a clip, an animation or a render (duratio
 fps        10,000            any frame rate: BVH Frame Time, scene, catalog, ``--fps``
 joints     1,000             joints of a skeleton (so also its depth)
 cells      4,000,000         cells of a grid log (columns x rows)
-vertices   200,000           vertices of the building made from a log's geometry
+vertices   100,000           vertices of the building made from a log's geometry
 pixels     150,000,000       pixels rendered per frame (width x height x antialias^2)
 extent     10,000,000        metres: the largest coordinate of a log, mesh or building
 ========== ================= ==========================================================
@@ -48,7 +48,7 @@ class Limits:
     fps: float = 10_000.0
     joints: int = 1_000
     cells: int = 4_000_000
-    vertices: int = 200_000
+    vertices: int = 100_000
     pixels: int = 150_000_000
     extent: float = 1e7
 

@@ -137,7 +137,7 @@ def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_pa
     proc.communicate(timeout=60)
     (left,) = partial(tmp_path)
     again = subprocess.run(
-        [sys.executable, "-m", "replay", *map(str, args)],
+        [sys.executable, "-m", "replay", *map(str, args), "--end", "1"],  # the last --end wins
         capture_output=True,
         text=True,
         env=ENV,

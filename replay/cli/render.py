@@ -212,8 +212,6 @@ def _snapshot(args) -> int:
         raise SceneError(f"--golden {place(args.golden)}: is a file; expected a folder")
     if args.update:
         prepare_output(args.golden, force=True, folder=True)
-    elif not args.golden.is_dir():
-        raise SceneError(f"--golden {place(args.golden)}: no such folder (--update creates it)")
     with _renderer(args) as r:
         # Every frame first, then the files: an interrupt while rendering writes none.
         images = [r.frame(r.frame_index(t)) for t in times]

@@ -1,5 +1,7 @@
 """``replay render``, ``frame``, ``snapshot`` and ``export`` as a user runs them: outputs
-that are complete or absent, never clobbered, whatever signal arrives when."""
+that are complete or absent, never clobbered, whatever signal arrives when; ``frame`` and
+``snapshot`` time specs (series in one process, times checked against the log before the
+catalog, the animation or GL are touched)."""
 
 import os
 import signal
@@ -10,12 +12,18 @@ import time
 from pathlib import Path
 
 import imageio.v3 as iio
+import numpy as np
+import pytest
 from conftest import ROOT
 
 from replay.cli import main
+from replay.cli.render import parse_times
+from replay.errors import SceneError
+from replay.render.snapshot import read_png
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
 SMALL = ["--width", "64", "--height", "64", "--antialias", "1"]
+VIEW = ["--width", "160", "--height", "90", "--antialias", "1"]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
 
 
@@ -248,3 +256,79 @@ def test_output_into_a_closed_pipe_is_no_error():
         timeout=120,
     )
     assert proc.stdout.strip() == "0 ''", proc.stdout
+
+
+# ------------------------------------------------------------------ time specs
+def test_parse_times_single_list_and_ranges():
+    assert parse_times("3") == [3.0]
+    assert parse_times("5,10, 20") == [5.0, 10.0, 20.0]
+    assert parse_times("10:11:0.5") == [10.0, 10.5, 11.0]  # END included
+    assert parse_times("0:0.3:0.1") == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert parse_times("1,4:5:1") == [1.0, 4.0, 5.0]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("abc", "--time: expected seconds, T1,T2,... or START:END:STEP, got 'abc'"),
+        ("1:2", "expected START:END:STEP, got '1:2'"),
+        ("2:1:0.5", r"expected START <= END and STEP > 0"),
+        ("1:2:0", r"expected START <= END and STEP > 0"),
+        ("nan", "expected finite seconds"),
+        (",", "expected at least one time"),
+        ("0:1e9:0.001", "more than 100,000 frames"),
+    ],
+)
+def test_parse_times_errors(text, message):
+    with pytest.raises(SceneError, match=message):
+        parse_times(text)
+
+
+def test_series_writes_numbered_frames_in_one_process(tmp_path, capsys):
+    out = tmp_path / "series"
+    assert main(["frame", str(EXAMPLE), "--time", "2:3:0.5,7", "-o", f"{out}/", *VIEW]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [f"frame_{k:05d}.png" for k in range(4)]
+    assert "4 frames" in capsys.readouterr().out
+    # Each frame of the series is the frame a single `replay frame` renders at its time.
+    single = tmp_path / "single.png"
+    assert main(["frame", str(EXAMPLE), "--time", "7", "-o", str(single), *VIEW]) == 0
+    assert np.array_equal(read_png(single), read_png(out / "frame_00003.png"))
+    assert not np.array_equal(read_png(out / "frame_00000.png"), read_png(single))
+
+
+def test_series_needs_a_folder(tmp_path, capsys):
+    assert main(["frame", str(EXAMPLE), "--time", "2,3", "-o", str(tmp_path / "a.png")]) == 1
+    assert "make a numbered series; expected a folder" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_time_outside_the_log_is_refused_before_any_animation(tmp_path, capsys, monkeypatch):
+    import replay.pipeline
+    import replay.scene
+
+    def fail(*args, **kwargs):
+        raise AssertionError("touched after a bad --time")
+
+    # Reading the log is all a wrong time may cost: no catalog, animation or renderer.
+    monkeypatch.setattr(replay.scene, "load_scene_catalog", fail)
+    monkeypatch.setattr(replay.pipeline, "SceneRenderer", fail)
+    for spec, out in (("999", "f.png"), ("1,999", "series/")):
+        assert main(["frame", str(EXAMPLE), "--time", spec, "-o", f"{tmp_path}/{out}"]) == 1
+        err = capsys.readouterr().err
+        assert "time 999 s is outside the log, which runs from 0 to 60 s" in err
+        assert list(tmp_path.iterdir()) == []
+
+
+def test_start_up_imports_no_scipy_or_gl():
+    """`replay --help` builds every parser without the heavy stages (start-up time:
+    benchmarks/bench_startup.py)."""
+    import subprocess
+
+    code = (
+        "import sys, replay.cli as c; c.build_parser(); "
+        "print(sorted(m for m in ('scipy', 'pyrender', 'OpenGL', 'trimesh', 'shapely', "
+        "'PIL', 'imageio', 'matplotlib', 'pandas') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

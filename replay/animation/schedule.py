@@ -30,7 +30,6 @@ from collections import OrderedDict
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from replay import limits
 from replay.animation import footlock
@@ -211,12 +210,7 @@ class Animation:
     def frame_index(self, time: float) -> int:
         """The frame nearest ``time`` (seconds on the log's clock); every time from the
         first to the last tick has one."""
-        slack = 0.5 / self.fps
-        if not (np.isfinite(time) and self.start_s - slack <= time <= self.end_s + slack):
-            raise SceneError(
-                f"time {time:g} s is outside the log, which runs from "
-                f"{self.start_s:g} to {self.end_s:g} s"
-            )
+        check_time(time, start_s=self.start_s, end_s=self.end_s, fps=self.fps)
         return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
 
     def agent_index(self, agent_id) -> int:
@@ -412,6 +406,18 @@ def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None =
 
 
 # ------------------------------------------------------------------ the frame grid
+def check_time(time: float, /, *, start_s: float, end_s: float, fps: float) -> None:
+    """Raise a SceneError unless ``time`` (s) has a frame: it lies from the log's first
+    tick ``start_s`` to its last ``end_s``, with half a frame of slack at ``fps``.
+
+    Needs only the log's times, so a command can check before it animates anything."""
+    slack = 0.5 / fps
+    if not (np.isfinite(time) and start_s - slack <= time <= end_s + slack):
+        raise SceneError(
+            f"time {time:g} s is outside the log, which runs from {start_s:g} to {end_s:g} s"
+        )
+
+
 def _frame_count(duration: float, fps: float, source: str = "") -> int:
     """Frames from the first tick until one at or just after the last tick, checked
     against the ``frames`` limit before any array of that many frames exists."""
@@ -566,6 +572,8 @@ def _smooth(path, valid, sigma_frames: float, *, taper: bool = True) -> np.ndarr
     """
     if sigma_frames <= 0:
         return path.copy()
+    from scipy.ndimage import gaussian_filter1d  # here: scipy costs the CLI's start-up
+
     v = valid.astype(np.float64)
     num = gaussian_filter1d(path * v[..., None], sigma_frames, axis=0, mode="constant")
     den = gaussian_filter1d(v, sigma_frames, axis=0, mode="constant")[..., None]

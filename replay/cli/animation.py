@@ -15,8 +15,6 @@ import warnings
 from pathlib import Path
 
 from replay.animation.catalog import CatalogWarning
-from replay.animation.export import export_agent, export_all, presence
-from replay.animation.metrics import measure_motion
 from replay.cli import prepare_output
 from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import SceneError, place
@@ -108,6 +106,8 @@ def _export(args) -> int:
         prepare_output(out, force=True, folder=True)  # other files in it are left alone
     else:
         prepare_output(out, force=args.force, inputs=[args.scene])
+    from replay.animation.export import export_agent, export_all, presence
+
     _, _, anim = _animation(args)
     if args.all:
         paths = export_all(anim, args.output, overwrite=args.force)
@@ -123,6 +123,8 @@ def _export(args) -> int:
 
 
 def _metrics(args) -> int:
+    from replay.animation.metrics import measure_motion  # scipy: only when measuring
+
     _, _, anim = _animation(args)
     report = measure_motion(anim).as_dict()
     if args.json:

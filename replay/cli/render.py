@@ -2,11 +2,13 @@
 
 replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
 replay frame SCENE --time T -o frame.png [options]
+replay frame SCENE --time 10:20:0.5 -o DIR/ [options]   (or --time 5,10,20: a series)
 replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time as clock
 from pathlib import Path
@@ -49,13 +51,21 @@ def register(subparsers) -> None:
 
     frame = subparsers.add_parser(
         "frame",
-        help="render the single frame at a time to PNG",
-        description="Render only the frame nearest --time (seconds on the log's clock).",
+        help="render the frame at a time (or a series of times) to PNG",
+        description="Render only the frame nearest --time (seconds on the log's clock), "
+        "animating only the agents present then. Several times (T1,T2,... or "
+        "START:END:STEP, END included) write a numbered series into the folder -o DIR/ "
+        "(frame_00000.png, ... in the order given) in one process. Every time is checked "
+        "against the log's time range before anything is animated or drawn.",
     )
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    frame.add_argument("--time", type=finite, required=True, metavar="T")
-    frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
-    frame.add_argument("--force", action="store_true", help="replace an existing PNG")
+    frame.add_argument(
+        "--time", required=True, metavar="T", help="T, T1,T2,..., or START:END:STEP (seconds)"
+    )
+    frame.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT", help="PNG file, or DIR/"
+    )
+    frame.add_argument("--force", action="store_true", help="replace existing PNGs")
     _view_options(frame)
     frame.set_defaults(func=_frame)
 
@@ -67,7 +77,12 @@ def register(subparsers) -> None:
         "mismatch). --update (re)writes the golden images.",
     )
     snap.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    snap.add_argument("--times", required=True, metavar="T1,T2,...", help="comma-separated seconds")
+    snap.add_argument(
+        "--times",
+        required=True,
+        metavar="T1,T2,...",
+        help="comma-separated seconds, or START:END:STEP",
+    )
     snap.add_argument("--golden", type=Path, required=True, metavar="DIR")
     snap.add_argument("--update", action="store_true", help="write the golden images")
     snap.add_argument(
@@ -183,27 +198,87 @@ def _render(args) -> int:
     return 0
 
 
+#: The most frames one --time series may ask for.
+MAX_SERIES = 100_000
+
+
+def parse_times(text: str, *, option: str = "--time") -> list[float]:
+    """Seconds from ``T``, ``T1,T2,...`` or ``START:END:STEP`` (END included), or a
+    comma-separated mix; a SceneError names the option and the part that is wrong."""
+    times: list[float] = []
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        fields = part.split(":")
+        try:
+            values = [float(v) for v in fields]
+        except ValueError as err:
+            raise SceneError(
+                f"{option}: expected seconds, T1,T2,... or START:END:STEP, got {echo(part)}"
+            ) from err
+        if not all(math.isfinite(v) for v in values):
+            raise SceneError(f"{option}: expected finite seconds, got {echo(part)}")
+        if len(values) == 1:
+            times.append(values[0])
+            continue
+        if len(values) != 3:
+            raise SceneError(f"{option}: expected START:END:STEP, got {echo(part)}")
+        start, end, step = values
+        if not step > 0 or end < start:
+            raise SceneError(
+                f"{option}: expected START <= END and STEP > 0 in START:END:STEP, got {echo(part)}"
+            )
+        count = math.floor((end - start) / step + 1e-9) + 1
+        if len(times) + count > MAX_SERIES:
+            raise SceneError(f"{option}: {echo(part)} asks for more than {MAX_SERIES:,} frames")
+        times.extend(start + k * step for k in range(count))
+    if not times:
+        raise SceneError(f"{option}: expected at least one time, got {echo(text)}")
+    return times
+
+
 def _frame(args) -> int:
-    if args.output.suffix.lower() != ".png":
+    from replay.animation.schedule import check_time
+    from replay.pipeline import SceneRenderer
+    from replay.render.video import PNGWriter, is_folder_output
+    from replay.scene import load_tracks
+
+    times = parse_times(args.time)
+    folder = len(times) > 1 or is_folder_output(args.output)
+    if folder and args.output.suffix.lower() == ".png":
+        raise RenderError(
+            f"{place(args.output)}: {len(times)} times make a numbered series; expected a "
+            "folder (end the name with /) for the PNG frames"
+        )
+    if not folder and args.output.suffix.lower() != ".png":
         raise RenderError(f"{place(args.output)}: expected a .png file name")
-    prepare_output(args.output, force=args.force)
-    with _renderer(args) as r:
-        index = r.frame_index(args.time)
-        write_png(args.output, r.frame(index), overwrite=args.force)
-        t = r.animation.times[index]
-    print(f"wrote {args.output}: frame {index} (t = {t:.3f} s)")
+    prepare_output(args.output, force=args.force, folder=folder)
+    scene = _scene(args)
+    with one_line_warnings():
+        tracks = load_tracks(scene)
+    # Before the catalog, the animation and the GL context: a wrong time costs a read.
+    for t in times:
+        check_time(t, start_s=tracks.times[0], end_s=tracks.times[-1], fps=scene.animation.fps)
+    with one_line_warnings(), SceneRenderer(scene, tracks=tracks) as r:
+        indices = [r.frame_index(t) for t in times]
+        if not folder:
+            write_png(args.output, r.frame(indices[0]), overwrite=args.force)
+            t = r.animation.frame_time(indices[0])
+            print(f"wrote {args.output}: frame {indices[0]} (t = {t:.3f} s)")
+            return 0
+        with PNGWriter(args.output, overwrite=args.force) as writer:
+            for index in indices:
+                writer.write(r.frame(index))
+    first, last = (r.animation.frame_time(i) for i in (indices[0], indices[-1]))
+    print(
+        f"wrote {args.output}: {len(indices)} frames, frame_00000.png (t = {first:.3f} s) "
+        f"to frame_{len(indices) - 1:05d}.png (t = {last:.3f} s)"
+    )
     return 0
 
 
 def _snapshot(args) -> int:
-    try:
-        times = [float(t) for t in args.times.split(",") if t.strip()]
-    except ValueError as err:
-        raise SceneError(
-            f"--times: expected comma-separated seconds, got {echo(args.times)}"
-        ) from err
-    if not times:
-        raise SceneError("--times: expected at least one time")
+    times = parse_times(args.times, option="--times")
     if not 0 <= args.tolerance <= 1:
         raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got {args.tolerance}")
     if not 0 <= args.pixel_threshold <= 255:

@@ -316,7 +316,7 @@ def test_time_outside_the_log_is_refused_before_any_animation(tmp_path, capsys, 
     for spec, out in (("999", "f.png"), ("1,999", "series/")):
         assert main(["frame", str(EXAMPLE), "--time", spec, "-o", f"{tmp_path}/{out}"]) == 1
         err = capsys.readouterr().err
-        assert "time 999 s is outside the log, which runs from 0 to 60 s" in err
+        assert "time 999 s is outside the log, which runs from 0 to 11.9 s" in err
         assert list(tmp_path.iterdir()) == []
 
 

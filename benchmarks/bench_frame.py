@@ -106,14 +106,8 @@ def time_stages(path: Path, at: float, out: Path) -> dict[str, float]:
     animate(tracks, catalog, scene.animation)
     t = lap("animation timeline (per log)", t)
     with SceneRenderer(scene, tracks=tracks) as r:
-        # The renderer loads the catalog and builds the timeline again: take them off.
-        stages["building, avatar, GL set-up"] = (
-            time.perf_counter()
-            - t
-            - stages["motion catalog"]
-            - stages["animation timeline (per log)"]
-        )
-        t = time.perf_counter()
+        # It loads the catalog and builds the timeline again (timed alone above).
+        t = lap("SceneRenderer set-up: the two above + building, avatar, GL", t)
         image = r.frame(r.frame_index(at))
         t = lap("the frame (window, poses, skinning, draw)", t)
         write_png(out, image)
@@ -152,10 +146,9 @@ def main() -> None:
             print(f"{names[0]} / {names[-1]}, beyond start-up: {ratio:.2f}x (target <= 1.20)")
         print(f"\nstages of one cold frame at t = {args.time:g} s, in one process")
         stages = {name: time_stages(path, args.time, out) for name, path in logs.items()}
-        print(f"{'stage':<44}" + "".join(f"{name:>10}" for name in stages))
+        print(f"{'stage':<58}" + "".join(f"{name:>10}" for name in stages))
         for stage in next(iter(stages.values())):
-            print(f"{stage:<44}" + "".join(f"{s[stage]:10.2f}" for s in stages.values()))
-        print(f"{'total':<44}" + "".join(f"{sum(s.values()):10.2f}" for s in stages.values()))
+            print(f"{stage:<58}" + "".join(f"{s[stage]:10.2f}" for s in stages.values()))
 
 
 if __name__ == "__main__":

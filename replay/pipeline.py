@@ -33,13 +33,16 @@ from replay.render.camera import (
     Camera,
     Subject,
     head_joint,
+    project,
     scene_bounds,
     view,
 )
+from replay.render.overlay import FrameMarks, Legend, compose
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
 from replay.simlog import Tracks
+from replay.simlog.places import exit_polygons, walkable_polygon
 
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
@@ -71,6 +74,7 @@ class SceneRenderer:
         self.scene = scene
         self.options = scene.render
         self.camera_options = scene.camera
+        self.overlay = scene.overlay
         self.tracks = load_tracks(scene) if tracks is None else tracks
         self.catalog = load_scene_catalog(scene)
         self.animation = anim = animate(self.tracks, self.catalog, scene.animation)
@@ -103,6 +107,7 @@ class SceneRenderer:
         self._chunk = None  # (first frame, window, world rotations, world positions)
         self._slots = None  # agents in the mesh slots the colours were last set for
         self._static_camera = None
+        self._places = None  # (exit polygons, walkable polygon) for overlays
         o = self.options
         self.renderer = Renderer(
             self.building,
@@ -151,8 +156,61 @@ class SceneRenderer:
             self._slots = win
         self.renderer.camera = self._camera(index)
         # (capacity, V, 3) views of the vertex-major buffer the merged mesh draws.
-        return self.renderer.render(
+        image = self.renderer.render(
             vertices.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3)
+        )
+        if not self.overlay.show:
+            return image
+        marks = self.marks(index, vertices)
+        return compose(image, self.renderer.depth(), self.renderer.camera, marks, self.overlay)
+
+    def marks(self, index: int, vertices: np.ndarray | None = None) -> FrameMarks:
+        """What the overlays show at frame ``index``: the agents present, where the log
+        and the avatar put them, their trails, the body boxes on screen (from the
+        skinned ``vertices`` (capacity, V, 3), if given, else from the root)."""
+        anim, tl = self.animation, self.animation.timeline
+        win, _, gpos, k = self._pose(index)
+        cols = np.flatnonzero(win.valid[k])
+        agents = win.agents[cols]
+        camera, o = self._camera(index), self.options
+        if vertices is not None:  # every 8th vertex of each body bounds it on screen
+            px, depth = project(camera, vertices[cols, ::8], width=o.width, height=o.height)
+        else:
+            px, depth = project(camera, gpos[k, cols], width=o.width, height=o.height)
+        front = depth > camera.znear
+        lo = np.where(front[..., None], px, np.inf).min(axis=1)
+        hi = np.where(front[..., None], px, -np.inf).max(axis=1)
+        boxes = np.concatenate([lo, hi], axis=-1)
+        boxes[~np.isfinite(boxes).all(axis=1)] = np.nan
+        t = float(anim.frame_time(index))
+        trail_xy, trail_floor, trail_start = _trails(
+            self.tracks, tl, agents, t, self.overlay.trail_seconds, win.sim_plane[k, cols]
+        )
+        colors = _agent_colors(anim, self.options.color, win.agents, win, k)[cols]
+        if self._places is None:
+            self._places = (
+                tuple(np.asarray(e, float) for e in self.overlay.exits)
+                + tuple(exit_polygons(self.tracks.geometry)),
+                walkable_polygon(self.tracks.geometry, tl.xy),
+            )
+        b = self.bounds
+        return FrameMarks(
+            time_s=t,
+            frame=index,
+            ids=anim.agent_ids[agents],
+            plane=win.plane[k, cols],
+            sim=win.sim_plane[k, cols],
+            floor=win.height[k, cols],
+            heading=win.heading[k, cols],
+            colors=colors,
+            boxes=boxes,
+            trail_xy=trail_xy,
+            trail_floor=trail_floor,
+            trail_start=trail_start,
+            legend=_legend(anim, self.options.color),
+            walkable=self._places[1],
+            exits=self._places[0],
+            extent=np.array([b[0, 0], -b[1, 2], b[1, 0], -b[0, 2]]),
         )
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
@@ -319,6 +377,40 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
         return (1 - s) * np.array([0.2, 0.4, 0.85]) + s * np.array([0.9, 0.2, 0.1])
     palette = action_palette(anim.tracks.vocabulary, anim.catalog)
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
+
+
+def _trails(tracks, tl, agents, time_s: float, seconds: float, now):
+    """Logged points of ``agents`` from ``seconds`` before ``time_s`` to it, each
+    agent's ending at its position ``now`` (a, 2): (K, 2) points, (K,) floors and the
+    (a + 1,) offsets of each agent's run (the timeline's rows are by agent, in time)."""
+    t0 = float(tl.time.min()) if tl.time.size else 0.0
+    width = float(np.ptp(tl.time)) + 1.0 if tl.time.size else 1.0
+    key = tl.agent * width + (tl.time - t0)
+    base = agents.astype(np.float64) * width - t0
+    lo = np.searchsorted(key, base + time_s - seconds, side="left")
+    hi = np.searchsorted(key, base + time_s, side="right")
+    count = hi - lo + 1  # the logged rows, then the position now
+    start = np.r_[0, np.cumsum(count)]
+    rows = np.repeat(lo - start[:-1], count) + np.arange(start[-1])
+    last = start[1:] - 1
+    rows[last] = 0
+    xy = tl.xy[rows].copy()
+    xy[last] = now
+    floor = tl.floor[rows].copy()
+    floor[last] = tl.floor[np.maximum(hi - 1, 0)] if tl.time.size else 0.0
+    return xy, floor, start
+
+
+def _legend(anim: Animation, mode: str) -> Legend:
+    if mode == "speed":
+        colors = np.array([[0.2, 0.4, 0.85], [0.9, 0.2, 0.1]])
+        return Legend("shirt: speed", bar=(0.0, 3.0, "m/s", colors))
+    if mode == "action":
+        vocab = anim.tracks.vocabulary
+        palette = action_palette(vocab, anim.catalog)
+        title = "shirt: action" + (" (derived)" if anim.tracks.actions_derived else "")
+        return Legend(title, entries=tuple(zip(vocab, palette[: len(vocab)].tolist(), strict=True)))
+    return Legend("shirt: a hue per agent id")
 
 
 def action_palette(vocabulary, catalog) -> np.ndarray:

@@ -20,6 +20,7 @@ from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import LimitError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
+from replay.render.overlay import OverlayOptions
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
 from replay.simlog.options import resolve_paths
 
@@ -40,6 +41,7 @@ _KEYS = {
     "render",
     "camera",
     "limits",
+    "overlay",
 }
 MIN_HEIGHT = 0.001  # metres: thinner walls and obstacles cannot be built
 COLORS = ("id", "action", "speed")
@@ -184,6 +186,7 @@ class Scene:
     render: RenderOptions = RenderOptions()
     camera: CameraOptions = CameraOptions()
     limits: dict = field(default_factory=dict)  # [limits]: name -> value (replay.limits)
+    overlay: OverlayOptions = field(default_factory=OverlayOptions)
 
 
 def scene_limits(scene: Scene):
@@ -271,7 +274,52 @@ def _parse_tables(path: Path, spec: dict, scene_limits_: dict) -> Scene:
         render=_options(RenderOptions, _table(spec, "render", name), name, "render"),
         camera=_options(CameraOptions, _table(spec, "camera", name), name, "camera"),
         limits=dict(scene_limits_),
+        overlay=_overlay(_table(spec, "overlay", name), name),
     )
+
+
+def _overlay(values: dict, name: str) -> OverlayOptions:
+    """[overlay]: lists of names and ids, polygons and a table of named areas, checked
+    here (the generic checks know numbers and strings only)."""
+    values = dict(values)
+    lists = {"show": str, "agents": int}
+    for key, kind in lists.items():
+        value = values.get(key, [])
+        if not isinstance(value, list) or not all(
+            isinstance(v, kind) and not isinstance(v, bool) for v in value
+        ):
+            what = "names" if kind is str else "agent ids"
+            raise SceneError(f"{name}: [overlay] {key} must be a list of {what}, got {value!r}")
+        values[key] = tuple(value)
+    exits = values.get("exits", [])
+    if not isinstance(exits, list):
+        raise SceneError(f"{name}: [overlay] exits must be a list of polygons, got {exits!r}")
+    values["exits"] = tuple(_points(e) for e in exits)
+    areas = values.get("areas", {})
+    if not isinstance(areas, dict):
+        raise SceneError(
+            f"{name}: [overlay] areas must be a table of name = [[x, y], ...], got {areas!r}"
+        )
+    values["areas"] = tuple((k, _points(v)) for k, v in areas.items())
+    known = {f.name for f in fields(OverlayOptions)}
+    for key, value in values.items():
+        if key not in known:
+            raise SceneError(f"{name}: [overlay] unknown key {key!r}; known: {', '.join(known)}")
+        default = getattr(OverlayOptions, key, None)
+        if key not in ("show", "agents", "exits", "areas") and not _fits(value, default):
+            raise SceneError(f"{name}: [overlay] {key} must be {_kind(default)}, got {value!r}")
+    try:
+        return OverlayOptions(**values)
+    except (ValueError, TypeError) as err:
+        raise SceneError(f"{name}: [overlay] {err}") from err
+
+
+def _points(value):
+    """A TOML list of [x, y] lists as a tuple of tuples (anything else as it is, for
+    OverlayOptions to refuse with its message)."""
+    if isinstance(value, list) and all(isinstance(p, list) for p in value):
+        return tuple(tuple(p) for p in value)
+    return value
 
 
 def _building(values: dict, base: Path, name: str) -> BuildingOptions:

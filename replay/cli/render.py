@@ -8,6 +8,7 @@ replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time as clock
@@ -19,6 +20,7 @@ from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_
 from replay.cli.reading import add_reader_options
 from replay.errors import RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
+from replay.render.overlay import OVERLAYS
 from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
 from replay.scene import COLORS, scene_limits
 
@@ -108,12 +110,51 @@ def _view_options(p) -> None:
     p.add_argument("--height", type=int, help="image height in pixels (even)")
     p.add_argument("--fps", type=finite, help="output frame rate (the animation's)")
     p.add_argument("--camera", choices=CAMERA_KINDS, help="camera kind")
-    p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
+    p.add_argument(
+        "--agent",
+        type=_ids,
+        metavar="ID[,ID...]",
+        help="agent for follow/first_person (the first); with --overlay ids, agents to highlight",
+    )
+    p.add_argument(
+        "--overlay",
+        type=_names,
+        metavar="NAMES",
+        help=f"comma-separated overlays to draw, replacing the scene's [overlay] show: "
+        f"{', '.join(OVERLAYS)}, or none",
+    )
+    p.add_argument(
+        "--trail", type=float, metavar="S", help="trails show the last S seconds (default 5)"
+    )
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
     p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     add_reader_options(p)
+
+
+def _ids(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected agent ids like 12 or 3,17, got {text!r}"
+        ) from err
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one agent id")
+    return ids
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    if names == ("none",):
+        return ()
+    unknown = [n for n in names if n not in OVERLAYS]
+    if unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown overlay {', '.join(map(repr, unknown))}; known: {', '.join(OVERLAYS)}"
+        )
+    return names
 
 
 def _scene(args):
@@ -131,6 +172,14 @@ def _overridden(scene, args):
         if args.fps is not None:
             limits.check("fps", args.fps, where="--fps")
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
+        overlay = scene.overlay
+        if args.overlay is not None:
+            overlay = replace(overlay, show=args.overlay)
+        if args.agent is not None:
+            overlay = replace(overlay, agents=args.agent)
+        if args.trail is not None:
+            overlay = replace(overlay, trail_seconds=args.trail)
+        scene = replace(scene, overlay=overlay)
         return with_overrides(
             scene,
             width=args.width,
@@ -139,7 +188,7 @@ def _overridden(scene, args):
             backend=args.backend,
             color=args.color,
             kind=args.camera,
-            agent=args.agent,
+            agent=None if args.agent is None else args.agent[0],
             start=getattr(args, "start", None),
             end=getattr(args, "end", None),
         )

@@ -101,6 +101,73 @@ def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     return pose
 
 
+def project(camera: Camera, points, /, *, width: int, height: int):
+    """Pixel coordinates and view depth of world points, as the renderer draws them.
+
+    Parameters
+    ----------
+    camera : Camera
+    points : array_like, shape (..., 3)
+        World points, metres.
+    width, height : int
+        Image size in pixels.
+
+    Returns
+    -------
+    pixels : ndarray, shape (..., 2)
+        x to the right and y down from the image's top-left corner, in pixels (the centre
+        of pixel (i, j) is at (j + 0.5, i + 0.5)); not finite for a point in the camera's
+        plane.
+    depth : ndarray, shape (...,)
+        Metres along the view axis; <= 0 behind the camera.
+
+    >>> cam = Camera.looking_at((0, 0, 5), (0, 0, 0), yfov=np.pi / 2)
+    >>> project(cam, [0.0, 0.0, 0.0], width=100, height=50)[0].tolist()
+    [50.0, 25.0]
+    """
+    p = np.asarray(points, dtype=np.float64)
+    local = (p - camera.pose[:3, 3]) @ camera.pose[:3, :3]  # the camera's frame
+    depth = -local[..., 2]
+    if camera.orthographic:
+        nx, ny = local[..., 0] / camera.xmag, local[..., 1] / camera.ymag
+    else:
+        t = np.tan(camera.yfov / 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nx = local[..., 0] / (depth * t * (width / height))
+            ny = local[..., 1] / (depth * t)
+    pixels = np.stack([(nx + 1.0) * 0.5 * width, (1.0 - ny) * 0.5 * height], axis=-1)
+    return pixels, depth
+
+
+def floor_under_pixels(camera: Camera, floor_height: float, /, *, width: int, height: int):
+    """Where each pixel's view ray meets the horizontal plane ``y = floor_height``.
+
+    Returns
+    -------
+    plane : ndarray, shape (height, width, 2)
+        Simulation-plane (x, y) metres of the point seen (world (x, h, -y)).
+    depth : ndarray, shape (height, width)
+        Its distance along the view axis, metres; ``inf`` where the ray misses the plane
+        (parallel to it, or the plane lies behind the camera).
+    """
+    jj, ii = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    nx, ny = 2.0 * jj / width - 1.0, 1.0 - 2.0 * ii / height
+    rot, eye = camera.pose[:3, :3], camera.pose[:3, 3]
+    if camera.orthographic:
+        origin = eye + np.stack([nx * camera.xmag, ny * camera.ymag, 0 * nx], axis=-1) @ rot.T
+        direction = np.broadcast_to(-rot[:, 2], origin.shape)
+    else:
+        t = np.tan(camera.yfov / 2)
+        local = np.stack([nx * t * (width / height), ny * t, -np.ones_like(nx)], axis=-1)
+        origin, direction = np.broadcast_to(eye, local.shape), local @ rot.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (floor_height - origin[..., 1]) / direction[..., 1]
+    hit = np.isfinite(s) & (s > 0)
+    s = np.where(hit, s, np.inf)
+    point = origin + np.where(hit, s, 0.0)[..., None] * direction
+    return np.stack([point[..., 0], -point[..., 2]], axis=-1), s  # direction: unit depth
+
+
 def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 10.0) -> Camera:
     """Orthographic camera looking straight down, framing `bounds`.
 

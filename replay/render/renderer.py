@@ -165,6 +165,7 @@ class Renderer:
         )
         background = _rgba(background, 1, "background")[0, :3]
         self._offscreen = None
+        self._depth = None  # pyrender's depth image of the last frame (supersampled)
         self._avatar = self._avatar_node = None
         self._colors = np.zeros((0, 4), dtype=np.float32)
         self._streams = None  # GL buffer names: positions, normals, colours
@@ -315,7 +316,7 @@ class Renderer:
             self.camera = camera
         self._update_avatars(vertices, normals)
         try:
-            color, _ = self._offscreen.render(self._scene, flags=self._flags)
+            color, self._depth = self._offscreen.render(self._scene, flags=self._flags)
         except Exception as err:  # PyOpenGL raises GLError, EGLError, ctypes errors ...
             raise RenderError(
                 f"{self.backend} backend: drawing failed ({type(err).__name__}: {err})"
@@ -323,6 +324,29 @@ class Renderer:
         if self._streams is None and self._avatar is not None:
             self._adopt_buffers()
         return self._downsample(color)
+
+    def depth(self) -> np.ndarray:
+        """Distance (H, W) float32 in metres along the view axis of the nearest surface
+        the last :meth:`render` drew, at output size (the nearest of each supersampled
+        block); 0 where nothing was drawn. Overlays test against it to stay behind what
+        stands in front of the floor."""
+        if self._depth is None:
+            raise RenderError("renderer: depth() before the first render()")
+        depth = np.asarray(self._depth, dtype=np.float32)
+        camera = self._camera
+        if camera.orthographic:
+            # pyrender linearises every depth image as a perspective one; undo that and
+            # map the normalised depth linearly, as an orthographic projection has it.
+            n, f = camera.znear, camera.zfar
+            drawn = depth > 0
+            ndc = (f + n - 2.0 * n * f / np.where(drawn, depth, 1.0)) / (f - n)
+            depth = np.where(drawn, n + (ndc + 1.0) * 0.5 * (f - n), 0.0).astype(np.float32)
+        k = self.antialias
+        if k > 1:
+            blocks = np.where(depth > 0, depth, np.inf).reshape(self.height, k, self.width, k)
+            nearest = blocks.min(axis=(1, 3))
+            depth = np.where(np.isfinite(nearest), nearest, 0.0).astype(np.float32)
+        return depth
 
     def _update_avatars(self, vertices, normals) -> None:
         n = self.n_vertices

@@ -187,10 +187,9 @@ class SceneRenderer:
             self.tracks, tl, agents, t, self.overlay.trail_seconds, win.sim_plane[k, cols]
         )
         colors = _agent_colors(anim, self.options.color, win.agents, win, k)[cols]
-        if self._places is None:
+        if self._places is None:  # the log's own: once
             self._places = (
-                tuple(np.asarray(e, float) for e in self.overlay.exits)
-                + tuple(exit_polygons(self.tracks.geometry)),
+                tuple(exit_polygons(self.tracks.geometry)),
                 walkable_polygon(self.tracks.geometry, tl.xy),
             )
         b = self.bounds
@@ -209,7 +208,7 @@ class SceneRenderer:
             trail_start=trail_start,
             legend=_legend(anim, self.options.color),
             walkable=self._places[1],
-            exits=self._places[0],
+            exits=tuple(np.asarray(e, float) for e in self.overlay.exits) + self._places[0],
             extent=np.array([b[0, 0], -b[1, 2], b[1, 0], -b[0, 2]]),
         )
 

@@ -1,0 +1,219 @@
+"""replay.render.overlay: each overlay on real frames (golden images, OSMesa), labels
+that never cover their agent, floor marks hidden by what stands in front, options."""
+
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_renderer import need_gl
+
+from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
+from replay.render.overlay import OVERLAYS, OverlayOptions, compose, label_boxes
+from replay.render.snapshot import check
+from replay.scene import load_scene
+
+EXAMPLES = ROOT / "scenes" / "examples"
+GOLDEN = ROOT / "tests" / "golden"
+W, H = 640, 360
+# The grid example's exit cells are in the log; an area and one more exit by hand.
+EXTRA = {
+    "exits": (((0.4, 0.4), (1.2, 0.4), (1.2, 1.2), (0.4, 1.2)),),
+    "areas": (("queue", ((3.0, 1.0), (5.0, 1.0), (5.0, 3.0), (3.0, 3.0))),),
+}
+
+
+def scene_for(log: str, **camera):
+    scene = load_scene(EXAMPLES / log)
+    return with_overrides(scene, width=W, height=H, antialias=1, backend="osmesa", **camera)
+
+
+@pytest.fixture(scope="module")
+def overview():
+    need_gl()
+    with SceneRenderer(scene_for("continuous.rlog", color="action")) as r:
+        yield r
+
+
+@pytest.fixture(scope="module")
+def plan():
+    need_gl()
+    with SceneRenderer(scene_for("grid.rlog", kind="top_down")) as r:
+        yield r
+
+
+def overlaid(r: SceneRenderer, time: float, **options) -> tuple[np.ndarray, np.ndarray]:
+    """The plain frame at ``time`` and the same frame with ``options``' overlays."""
+    index = r.frame_index(time)
+    r.overlay = OverlayOptions()
+    plain = r.frame(index)
+    r.overlay = OverlayOptions(**options)
+    try:
+        return plain, r.frame(index)
+    finally:
+        r.overlay = OverlayOptions()
+
+
+CASES = {  # overlay -> (renderer fixture, time, extra options)
+    "time": ("overview", 6.0, {}),
+    "ids": ("overview", 6.0, {"agents": (3,)}),
+    "trails": ("overview", 6.0, {}),
+    "positions": ("overview", 6.0, {}),
+    "heading": ("overview", 6.0, {}),
+    "legend": ("overview", 6.0, {}),
+    "density": ("plan", 6.0, {}),
+    "exits": ("plan", 6.0, EXTRA),
+    "grid": ("plan", 6.0, {}),
+}
+
+
+@pytest.mark.parametrize("name", OVERLAYS)
+def test_each_overlay_matches_its_golden_image(name, request):
+    """One golden image per overlay (OSMesa, 640x360); REPLAY_UPDATE_GOLDEN=1 rewrites
+    them, a mismatch leaves a .diff.png beside the golden file."""
+    fixture, time, extra = CASES[name]
+    plain, image = overlaid(request.getfixturevalue(fixture), time, show=(name,), **extra)
+    changed = np.abs(image.astype(int) - plain.astype(int)).max(axis=-1) > 30
+    assert changed.mean() > 0.0005, f"{name} drew nothing"
+    verdict = check(
+        image,
+        GOLDEN / f"overlay_{name}.png",
+        update=bool(os.environ.get("REPLAY_UPDATE_GOLDEN")),
+        tolerance=0.003,  # text is anti-aliased by FreeType: a little more slack
+    )
+    assert verdict.ok, verdict.message
+
+
+def test_labels_never_cover_the_agent_they_name(overview):
+    index = overview.frame_index(6.0)
+    vertices, normals, _ = overview.skinned(index)
+    marks = overview.marks(index, vertices)
+    assert marks.ids.size >= 3 and np.isfinite(marks.boxes).all()
+    # The boxes hold the bodies: every pixel the avatars change lies in some box.
+    with_people = overview.frame(index)
+    empty = np.broadcast_to(HIDDEN, vertices.shape)
+    r = overview.renderer
+    nobody = r.render(empty.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3))
+    ys, xs = np.nonzero(np.abs(with_people.astype(int) - nobody.astype(int)).max(axis=-1) > 10)
+    b = marks.boxes
+    inside = (
+        (xs[:, None] >= b[:, 0] - 1)
+        & (xs[:, None] <= b[:, 2] + 1)
+        & (ys[:, None] >= b[:, 1] - 1)
+        & (ys[:, None] <= b[:, 3] + 1)
+    )
+    assert xs.size > 100 and inside.any(axis=1).mean() > 0.995
+    # And the labels, as drawn, lie outside their agent's box.
+    sizes = np.full((marks.ids.size, 2), (24.0, 18.0))
+    where = label_boxes(marks.boxes, sizes, W, H)
+    assert np.isfinite(where).all()
+    assert not _overlap(where, marks.boxes).any()
+
+
+def _overlap(a, b) -> np.ndarray:
+    return (a[:, 0] < b[:, 2]) & (b[:, 0] < a[:, 2]) & (a[:, 1] < b[:, 3]) & (b[:, 1] < a[:, 3])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-50, W + 50), st.floats(-50, H + 50), st.floats(1, 300), st.floats(1, 300)
+        ),
+        min_size=1,
+        max_size=20,
+    ),
+    st.floats(5, 80),
+    st.floats(5, 40),
+)
+def test_label_boxes_stay_in_the_image_and_off_their_agent(boxes, w, h):
+    boxes = np.array([(x, y, x + bw, y + bh) for x, y, bw, bh in boxes])
+    where = label_boxes(boxes, np.tile([w, h], (len(boxes), 1)), W, H)
+    placed = np.isfinite(where).all(axis=1)
+    assert not _overlap(where[placed], boxes[placed]).any()
+    assert (where[placed, :2] >= 0).all() and (where[placed, 2] <= W).all()
+    assert (where[placed, 3] <= H).all()
+    # Where there is room above a box (inside the image), the label goes there.
+    room = (boxes[:, 1] - 2 - h >= 0) & ((boxes[:, 0] + boxes[:, 2]) / 2 >= 0)
+    room &= (boxes[:, 0] + boxes[:, 2]) / 2 <= W
+    if w <= W:
+        assert placed[room].all()
+
+
+def test_floor_marks_are_hidden_behind_what_stands_in_front(overview):
+    """The grid lies on the floor: where an agent or a wall is nearer than the floor,
+    the grid's pixels are not drawn (the depth test), and elsewhere they are."""
+    index = overview.frame_index(6.0)
+    plain, grid = overlaid(overview, 6.0, show=("grid",))
+    depth = overview.renderer.depth()
+    from replay.render.camera import floor_under_pixels
+
+    _, floor_depth = floor_under_pixels(overview.renderer.camera, 0.0, width=W, height=H)
+    changed = np.abs(grid.astype(int) - plain.astype(int)).max(axis=-1) > 0
+    in_front = (depth > 0) & (depth < floor_depth - 0.3)  # walls, avatars, the pillar
+    assert in_front.sum() > 1000
+    assert not changed[in_front].any()
+    assert changed[~in_front].mean() > 0.01
+    assert index >= 0
+
+
+def test_depth_is_the_distance_along_the_view_axis(overview, plan):
+    """Renderer.depth() equals the analytic floor depth where the floor is seen, for a
+    perspective and an orthographic camera."""
+    from replay.render.camera import floor_under_pixels
+
+    for r in (overview, plan):
+        r.frame(r.frame_index(6.0))
+        depth = r.renderer.depth()
+        _, floor_depth = floor_under_pixels(r.renderer.camera, 0.0, width=W, height=H)
+        error = np.abs(depth - floor_depth)
+        floor = error < 0.3  # the floor, not what stands on it
+        assert floor.mean() > 0.1, "the floor should fill a good part of the view"
+        assert np.median(error[floor]) < 1e-3 and (error[floor] < 0.02).mean() > 0.9
+
+
+def test_compose_draws_nothing_without_overlays(overview):
+    index = overview.frame_index(6.0)
+    image = overview.frame(index)
+    marks = overview.marks(index)
+    r = overview.renderer
+    same = compose(image, r.depth(), r.camera, marks, OverlayOptions())
+    assert np.array_equal(same, image)
+
+
+def test_trails_are_the_logged_points_of_the_last_seconds(overview):
+    index = overview.frame_index(6.0)
+    marks = overview.marks(index)
+    tracks = overview.tracks
+    for i, agent_id in enumerate(marks.ids):
+        run = marks.trail_xy[marks.trail_start[i] : marks.trail_start[i + 1]]
+        a = int(np.flatnonzero(tracks.agent_ids == agent_id)[0])
+        mine = tracks.rows.agent == a
+        t = tracks.times[tracks.rows.tick[mine]]
+        keep = (t >= 6.0 - 5.0) & (t <= 6.0)
+        assert np.allclose(run[:-1], tracks.rows.xy[mine][keep])
+        assert np.allclose(run[-1], marks.sim[i])  # and the position now
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"show": ("idz",)}, "overlay 'idz' unknown; known: time, ids"),
+        ({"trail_seconds": 0}, "trail_seconds must be > 0"),
+        ({"density": "gauss"}, "density must be one of classic, voronoi"),
+        ({"exits": (((0, 0), (1, 0)),)}, "exit must be a polygon of at least 3"),
+        ({"areas": (("a", "nope"),)}, "area 'a' must be a polygon"),
+        ({"font_px": 1.5}, "font_px must be a whole number"),
+    ],
+)
+def test_options_are_checked(values, message):
+    with pytest.raises(ValueError, match=message):
+        OverlayOptions(**values)
+
+
+def test_overlay_options_change_only_the_overlay(overview):
+    base = replace(OverlayOptions(), show=("time",))
+    assert base.trail_seconds == 5.0 and base.density == "classic"

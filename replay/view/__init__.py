@@ -1,0 +1,1 @@
+"""``replay view``: a local web page for stepping through a run (:mod:`.server`)."""

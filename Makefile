@@ -40,7 +40,7 @@ fuzz: venv
 
 # Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
 BENCHES := bench_quat bench_bvh bench_bvh_depth bench_fk bench_logs bench_animate bench_skinning bench_building_size \
-	bench_render bench_end_to_end
+	bench_render bench_end_to_end bench_startup bench_frame
 bench: sysdeps venv
 	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 
@@ -93,8 +93,8 @@ _suite-in:
 	$(ENV)/bin/ruff check $(SOURCES)
 	$(ENV)/bin/python -m pytest
 
-# Headless GL for pyrender: OSMesa (the default backend) and Mesa EGL (the option).
-# apt-get runs only when a library is missing.
+# Headless GL for pyrender: OSMesa (the default backend) and Mesa EGL (the option), and
+# Debian's chromium for the viewer's browser tests. apt-get runs only when one is missing.
 GL_LIBS := libOSMesa.so:libosmesa6 libEGL.so.1:libegl1 libEGL_mesa.so.0:libegl-mesa0
 sysdeps:
 	@missing=""; for pair in $(GL_LIBS); do lib=$${pair%%:*}; pkg=$${pair##*:}; \
@@ -102,6 +102,10 @@ sysdeps:
 	if [ -n "$$missing" ]; then echo "installing$$missing (headless OpenGL)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
 		apt-get install -y -qq --no-install-recommends $$missing; fi
+	@# Headless Chromium for the viewer's browser tests (Playwright drives Debian's build).
+	@test -x /usr/bin/chromium || { echo "installing chromium (browser tests)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends chromium; }
 
 clean:
 	rm -rf $(VENV) .venv-latest .venv-with $(TOOLS) .pytest_cache .hypothesis .ruff_cache

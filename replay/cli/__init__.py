@@ -24,7 +24,7 @@ from replay import __version__, files, limits
 from replay.errors import ReplayError, echo, one_line
 
 # Command groups, in the order --help lists them.
-GROUPS = ("bvh", "log", "animation", "render", "explain")
+GROUPS = ("bvh", "log", "animation", "render", "explain", "view")
 LIMIT_HELP = (
     f"raise (or lower) a limit on what input may ask for; NAME: {', '.join(limits.NAMES)} "
     "(repeatable; docs/reliability.md)"

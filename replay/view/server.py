@@ -110,11 +110,12 @@ class Session:
         }
 
     def explain(self, agent, t: float) -> dict:
-        from replay.explain import explain
+        from replay.explain import as_text, explain
         from replay.simlog.places import exit_polygons
 
         exits = [*self.scene.overlay.exits, *exit_polygons(self.tracks.geometry)]
-        return explain(self.animation, agent, t, exits=exits, thresholds=self.scene.thresholds)
+        report = explain(self.animation, agent, t, exits=exits, thresholds=self.scene.thresholds)
+        return {**report, "text": as_text(report)}
 
     def timeline_png(self, agent, t: float) -> bytes:
         import tempfile

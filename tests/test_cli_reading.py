@@ -23,6 +23,8 @@ COMMANDS = {
     "render": (["render"], ["-o", "{out}.mp4", "--width", "64", "--height", "36"]),
     "frame": (["frame"], ["--time", "0.5", "-o", "{out}.png", "--width", "64", "--height", "36"]),
     "snapshot": (["snapshot"], ["--times", "0.5", "--golden", "{out}", "--width", "64"]),
+    "explain": (["explain"], ["--agent", "1", "--time", "0.5"]),
+    "view": (["view"], ["--no-browser"]),  # every run here fails reading: nothing served
 }
 # A flag in a message: '-O' or '--format', not the '-of' inside 'pytest-of-root'.
 _FLAG = re.compile(r"(?<![\w/.-])(--?[A-Za-z][\w-]*)")

@@ -9,7 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from replay.cli.animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
+from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
+from replay.cli.reading import add_reader_options
 from replay.errors import RenderError
 
 
@@ -31,12 +32,13 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", type=Path, metavar="PNG", help="write the timeline plot")
     p.add_argument("--force", action="store_true", help="replace an existing PNG")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
+    add_reader_options(p)
     p.set_defaults(func=_explain)
 
 
 def _explain(args) -> int:
     from replay.explain import agent_timeline, as_text, explain, plot_timeline
-    from replay.scene import load_scene, scene_animation
+    from replay.scene import scene_animation
     from replay.simlog.places import exit_polygons
 
     if args.output is not None:
@@ -46,7 +48,7 @@ def _explain(args) -> int:
             raise RenderError(f"{args.output}: exists; pass --force to replace it")
         if not args.output.parent.is_dir():
             raise RenderError(f"{args.output}: output folder {args.output.parent} does not exist")
-    scene = load_scene(args.scene, catalog=args.catalog)
+    scene = load_scene_args(args)
     with one_line_warnings():
         tracks, _, anim = scene_animation(scene)
     anim.frame_index(args.time)  # the time and the agent first: one-line errors

@@ -8,7 +8,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from replay.cli.animation import CATALOG_HELP, SCENE_HELP, one_line_warnings
+from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
+from replay.cli.reading import add_reader_options
 
 
 def register(subparsers) -> None:
@@ -27,6 +28,7 @@ def register(subparsers) -> None:
     p.add_argument("--port", type=int, default=0, help="port (default 0: a free one)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
+    add_reader_options(p)
     p.set_defaults(func=_view)
 
 
@@ -34,12 +36,11 @@ def _view(args) -> int:
     import webbrowser
 
     from replay.errors import SceneError
-    from replay.scene import load_scene
     from replay.view.server import Session, make_server
 
     if not 0 <= args.port <= 65535:
         raise SceneError(f"--port: expected 0..65535, got {args.port}")
-    scene = load_scene(args.scene, catalog=args.catalog)
+    scene = load_scene_args(args)
     with one_line_warnings():
         session = Session(scene)
     try:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import shapely
 
 from replay.errors import place
 from replay.simlog.options import option_hint
@@ -116,6 +115,8 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
     geo = tracks.geometry
     if geo is None or geo.walkable is None or tracks.n_rows == 0:
         return np.zeros(0, dtype=np.int64)
+    import shapely  # here: only logs with a walkable area need it, not the CLI's start-up
+
     area = geo.walkable
     if geo.obstacles:
         area = area.difference(shapely.union_all(list(geo.obstacles)))

@@ -7,18 +7,18 @@ network`` rows a ``node`` (optionally ``to`` another node at ``fraction`` of the
 ``space: continuous`` rows ``x``, ``y`` in metres. ``action`` (a free word) and
 ``level`` columns are optional.
 
-Rows are parsed in chunks with ``numpy.loadtxt`` into compact arrays (codes for words),
-so memory grows with the arrays, not with Python objects per line. Positions are in
-metres; grid agents stand at the centre of their cell.
+Rows are parsed in one pass, a block of text at a time, with ``numpy.loadtxt`` into
+compact arrays (codes for words), so memory grows with the arrays, not with Python
+objects per line; agent ids and ticks become indices once every block is in. Positions
+are in metres; grid agents stand at the centre of their cell.
 
 This module is the public face (``sniff``, ``read``, ``write_native``) and the reader's
-two passes over the file; the header is parsed in :mod:`.header`, the data rows in
+pass over the file; the header is parsed in :mod:`.header`, the data rows in
 :mod:`.rows`; :mod:`.writer` writes the format.
 """
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +29,6 @@ from replay.simlog.native.header import CHUNK_LINES, MAGIC, _Header, _parse_head
 from replay.simlog.native.rows import _check_columns, _data_chunks, _locate, _Words
 from replay.simlog.rows import require_increasing_ticks
 from replay.simlog.tracks import Rows, Tracks
-from replay.simlog.validate import LogWarning
 
 NAME = "native"
 
@@ -59,7 +58,7 @@ def read(path: Path, *, chunk_lines: int = CHUNK_LINES) -> Tracks:
     if not isinstance(chunk_lines, int) or chunk_lines < 1:
         raise LogError(f"{path.name}: chunk_lines must be a whole number >= 1, got {chunk_lines!r}")
     try:
-        return _fill(path, _scan(path, chunk=chunk_lines), chunk=chunk_lines)
+        return _read(path, chunk=chunk_lines)
     except UnicodeDecodeError as err:
         raise LogError(
             f"{place(path.name, _first_bad_line(path))}: expected UTF-8 text, got "
@@ -76,25 +75,6 @@ def _first_bad_line(path: Path) -> int | None:
             except UnicodeDecodeError:
                 return number
     return None
-
-
-class _Ids:
-    """Agent id -> index into the sorted ids of the first pass (``searchsorted``)."""
-
-    def __init__(self, ids: np.ndarray, name: str):
-        self.ids, self.name = ids, name
-
-    def encode(self, ids: np.ndarray, numbers: np.ndarray) -> np.ndarray:
-        idx = np.minimum(np.searchsorted(self.ids, ids), self.ids.size - 1)
-        new = self.ids[idx] != ids
-        if new.any():
-            i = int(np.argmax(new))
-            raise LogError(
-                f"{place(self.name, int(numbers[i]))}: agent {ids[i]} was not in the "
-                "file a moment ago; it changed while being read (read it again "
-                "once the simulation has finished)"
-            )
-        return idx
 
 
 class _Ticks:
@@ -121,60 +101,97 @@ class _Ticks:
 
 @dataclass
 class _Scan:
-    """What the first pass learns: the (T, A) frame of the arrays and where rows end."""
+    """What the pass learns besides the rows: the (T, A) frame of the arrays."""
 
     header: _Header
     columns: list[str]
-    column_line: int
     tick_values: np.ndarray  # (T,) sorted
     times: np.ndarray  # (T,) seconds
     agent_ids: np.ndarray  # (A,) sorted
-    last_line: int  # number of the last row read (a later, growing file is not read)
 
 
-def _scan(path: Path, *, chunk: int) -> _Scan:
-    """First pass: check the header and every row's shape; collect ticks, times, agents.
+def _read(path: Path, *, chunk: int) -> Tracks:
+    """The one pass: check the header and every row, gather the columns block by block,
+    then turn tick numbers and agent ids into indices.
 
-    Keeps nothing per row, so the second pass can write straight into arrays of the
-    final size: the reader never holds more than those arrays and one chunk.
+    Per row only what the Tracks keep is gathered (the agent's id, position, action,
+    level); ticks are kept as runs of equal ticks and line numbers as blocks of
+    consecutive lines, for the messages that name a line.
     """
     name = path.name
     with open(path, encoding="utf-8-sig", newline="") as fh:
         header, columns, column_line = _parse_header(fh, name)
         _check_columns(columns, header.space, name, column_line)
-        ticks, tick_runs, time_runs, agents = _Ticks(name), [], [], []
-        last_line = column_line
+        vocab = _Words(header.actions)
+        nodes = _Words(header.network.node_ids if header.network is not None else ())
+        ticks, tick_runs, time_runs = _Ticks(name), [], []
+        gathered, lines = _Columns(columns, header.space), _Lines()
         for data, numbers in _data_chunks(
-            fh, header, columns, column_line + 1, chunk=chunk, name=name, words=False
+            fh, header, columns, column_line + 1, chunk=chunk, name=name
         ):
             tick = np.asarray(data["tick"])
             starts, counts = ticks.runs(tick, numbers)
-            tick_runs.append((tick[starts], numbers[starts]))
+            tick_runs.append((tick[starts], numbers[starts], counts))
             if "time" in columns:
                 time_runs.append(
                     _run_times(np.asarray(data["time"]), starts, counts, tick, numbers, name)
                 )
-            agents.append(np.unique(data["agent"]))
-            last_line = int(numbers[-1])
-    if not agents:
+            located = _locate(data, numbers, header, nodes, name)
+            if "level" in columns:
+                located["level"] = data["level"]
+            actions = (
+                vocab.encode(data["action"], numbers, name, "action").astype(np.int16)
+                if "action" in columns
+                else None
+            )
+            gathered.add(np.asarray(data["agent"]), located, actions)
+            lines.add(numbers)
+    if not tick_runs:
         raise LogError(
             f"{name}: no rows after the column line; expected at least one "
             f"row ({','.join(columns)})"
         )
-    tv = np.concatenate([t for t, _ in tick_runs])
-    lines = np.concatenate([n for _, n in tick_runs])
-    first = np.flatnonzero(np.diff(tv, prepend=tv[0] - 1))  # a tick may span chunks
+    tv = np.concatenate([t for t, _, _ in tick_runs])
+    run_lines = np.concatenate([n for _, n, _ in tick_runs])
+    first = np.flatnonzero(np.diff(tv, prepend=tv[0] - 1))  # a tick may span blocks
     if "time" in columns:
-        times = _tick_times(tv, np.concatenate(time_runs), lines, first, name)
+        times = _tick_times(tv, np.concatenate(time_runs), run_lines, first, name)
     elif header.tick is None:
         raise LogError(
             f"{name}: no time step; expected a '# tick: SECONDS' header line or a 'time' column"
         )
     else:
         times = tv[first].astype(np.float64) * header.tick
-    return _Scan(
-        header, columns, column_line, tv[first], times, np.unique(np.concatenate(agents)), last_line
-    )
+    cols = gathered.columns()
+    agent_ids = np.unique(cols["agent"])
+    scan = _Scan(header, columns, tv[first], times, agent_ids)
+    cols["agent"] = np.searchsorted(agent_ids, cols["agent"]).astype(np.int32)
+    # Ticks never decrease (checked block by block): each run's index, repeated.
+    run_tick = (np.cumsum(np.diff(tv, prepend=tv[0] - 1) != 0) - 1).astype(np.int32)
+    cols["tick"] = np.repeat(run_tick, np.concatenate([c for _, _, c in tick_runs]))
+    return _tracks(scan, _sorted_rows(cols, scan, name, lines), vocab, source=str(path))
+
+
+class _Lines:
+    """Line numbers of the gathered rows, kept as blocks of consecutive lines (a few
+    bytes a block, not 8 a row), looked up only for a message."""
+
+    def __init__(self):
+        self.offsets, self.firsts, self.exceptions = [0], [], {}
+
+    def add(self, numbers: np.ndarray) -> None:
+        block = len(self.firsts)
+        if numbers.size and numbers[-1] - numbers[0] != numbers.size - 1:
+            self.exceptions[block] = numbers  # a block with blank or comment lines
+        self.firsts.append(int(numbers[0]) if numbers.size else 0)
+        self.offsets.append(self.offsets[-1] + numbers.size)
+
+    def of(self, row: int) -> int:
+        block = int(np.searchsorted(self.offsets, row, side="right")) - 1
+        k = row - self.offsets[block]
+        if block in self.exceptions:
+            return int(self.exceptions[block][k])
+        return self.firsts[block] + k
 
 
 def _run_times(times, starts, counts, ticks, numbers, name) -> np.ndarray:
@@ -211,82 +228,56 @@ def _tick_times(tv, tt, lines, first, name) -> np.ndarray:
 
 
 class _Columns:
-    """Row values gathered chunk by chunk by the second pass (memory: the rows)."""
+    """Row values gathered block by block (memory: the rows)."""
 
-    def __init__(self, scan: _Scan):
-        self.keys = ["tick", "agent", "xy", "line"]
-        if "action" in scan.columns:
+    def __init__(self, columns: list[str], space: str):
+        self.keys = ["agent", "xy"]
+        if "action" in columns:
             self.keys.append("action")
-        if "level" in scan.columns or scan.header.space == "network":
+        if "level" in columns or space == "network":
             self.keys.append("level")
-        if scan.header.space == "network":
+        if space == "network":
             self.keys += ["node", "to", "fraction"]
         self.parts: dict[str, list] = {key: [] for key in self.keys}
 
-    def add(self, ti, ai, numbers, located: dict, actions) -> None:
-        values = {"tick": ti, "agent": ai, "xy": located["xy"], "line": numbers, "action": actions}
+    def add(self, agents, located: dict, actions) -> None:
+        if agents.size and -(2**31) <= agents.min() and agents.max() < 2**31:
+            agents = agents.astype(np.int32)  # ids are small: half the memory until encoded
+        values = {"agent": agents, "xy": located["xy"], "action": actions}
         for key in self.keys:
             self.parts[key].append(np.asarray(values[key] if key in values else located[key]))
 
-    def rows(self, scan: _Scan, name: str) -> dict:
-        """Every column concatenated in (tick, agent) order, after checking no pair repeats.
+    def columns(self) -> dict:
+        """Every column concatenated, each column's blocks freed as it is joined."""
+        # int32 and int64 agent blocks concatenate to int64.
+        return {key: np.concatenate(self.parts.pop(key)) for key in list(self.parts)}
 
-        Each column's chunks are freed as it is joined, and rows already in order (the
-        usual case: one tick after the other, agents sorted) are not copied again.
-        """
-        cols = {key: np.concatenate(self.parts.pop(key)) for key in list(self.parts)}
-        key = cols["tick"].astype(np.int64) * scan.agent_ids.size + cols["agent"]
-        if key.size < 2 or np.all(key[1:] > key[:-1]):
-            del cols["line"]
-            return cols
-        order = np.argsort(key, kind="stable")  # rows of a tick may come in any agent order
-        same = np.flatnonzero(key[order][1:] == key[order][:-1])
-        if same.size:
-            lines = cols["line"]
-            pairs = np.stack([order[same], order[same + 1]], axis=-1)
-            first, second = np.sort(pairs[np.argmin(lines[pairs].max(axis=1))])
-            raise LogError(
-                f"{place(name, int(lines[second]))}: agent {scan.agent_ids[cols['agent'][second]]}"
-                f" appears twice at tick {scan.tick_values[cols['tick'][second]]} (also at line "
-                f"{int(lines[first])}); expected one row per tick and agent"
-            )
-        del cols["line"], key
-        for name_ in list(cols):
-            cols[name_] = cols[name_][order]
+
+def _sorted_rows(cols: dict, scan: _Scan, name: str, lines: _Lines) -> dict:
+    """The columns in (tick, agent) order, after checking that no pair repeats.
+
+    Rows already in order (the usual case: one tick after the other, agents sorted) are
+    not copied again.
+    """
+    key = cols["tick"].astype(np.int64) * scan.agent_ids.size + cols["agent"]
+    if key.size < 2 or np.all(key[1:] > key[:-1]):
         return cols
-
-
-def _fill(path: Path, scan: _Scan, *, chunk: int) -> Tracks:
-    """Second pass: parse again, writing each chunk straight into the final arrays."""
-    name, header = path.name, scan.header
-    vocab = _Words(header.actions)
-    nodes = _Words(header.network.node_ids if header.network is not None else ())
-    ids, ticks, columns = _Ids(scan.agent_ids, name), _Ticks(name), _Columns(scan)
-    with open(path, encoding="utf-8-sig", newline="") as fh, warnings.catch_warnings():
-        warnings.simplefilter("ignore", LogWarning)  # the first pass has said it already
-        _parse_header(fh, name)
-        for data, numbers in _data_chunks(
-            fh, header, scan.columns, scan.column_line + 1, chunk=chunk, name=name
-        ):
-            keep = numbers <= scan.last_line
-            if not keep.all():  # rows appended since the first pass
-                data, numbers = data[keep], numbers[keep]
-                if not data.shape[0]:
-                    break
-            tick = np.asarray(data["tick"])
-            starts, counts = ticks.runs(tick, numbers)
-            ti = np.repeat(np.searchsorted(scan.tick_values, tick[starts]), counts).astype(np.int32)
-            ai = ids.encode(np.asarray(data["agent"]), numbers).astype(np.int32)
-            located = _locate(data, numbers, header, nodes, name)
-            if "level" in scan.columns:
-                located["level"] = data["level"]
-            actions = (
-                vocab.encode(data["action"], numbers, name, "action").astype(np.int16)
-                if "action" in scan.columns
-                else None
-            )
-            columns.add(ti, ai, numbers, located, actions)
-    return _tracks(scan, columns.rows(scan, name), vocab, source=str(path))
+    order = np.argsort(key, kind="stable")  # rows of a tick may come in any agent order
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    if same.size:
+        pairs = np.stack([order[same], order[same + 1]], axis=-1)
+        numbers = np.vectorize(lines.of)(pairs)  # the error path: a few lookups
+        first, second = np.sort(pairs[np.argmin(numbers.max(axis=1))])
+        raise LogError(
+            f"{place(name, lines.of(int(second)))}: agent "
+            f"{scan.agent_ids[cols['agent'][second]]} appears twice at tick "
+            f"{scan.tick_values[cols['tick'][second]]} (also at line {lines.of(int(first))}); "
+            "expected one row per tick and agent"
+        )
+    del key
+    for name_ in list(cols):
+        cols[name_] = cols[name_][order]
+    return cols
 
 
 def _tracks(scan: _Scan, cols: dict, vocab: _Words, *, source: str) -> Tracks:

@@ -8,7 +8,7 @@ agents stand at the centre of their cell.
 
 from __future__ import annotations
 
-import itertools
+import io
 import warnings
 
 import numpy as np
@@ -126,17 +126,39 @@ class _Words:
         return tuple(self.codes)
 
 
+#: Characters read per block for each line of ``chunk`` asked for (a native row is about
+#: 20-40 characters): a block is parsed by one loadtxt call.
+_CHARS_PER_LINE = 32
+
+
 def _blocks(fh, first_number: int, chunk: int):
-    """Yield (raw lines, number of the first, is_last) for chunks of the data section."""
-    number = first_number
-    block = list(itertools.islice(fh, chunk))
-    while block:
-        # Read one block ahead so the final block is known even when the file's line
-        # count is an exact multiple of the chunk size.
-        following = list(itertools.islice(fh, chunk))
+    """Yield (text of whole lines, number of its first line, is_last) for blocks of the
+    data section of about ``chunk`` lines, read as text (no Python object per line)."""
+    number, carry = first_number, ""
+    size = max(chunk * _CHARS_PER_LINE, 64)
+    while True:
+        text = fh.read(size)
+        if not text:
+            if carry:
+                yield carry, number, True
+            return
+        text = carry + text
+        cut = text.rfind("\n") + 1
+        if cut == 0:  # no line end yet: read on
+            carry = text
+            continue
+        block, carry = text[:cut], text[cut:]
+        following = carry or fh.read(1)  # is anything left after this block?
+        if following and not carry:
+            carry = following
         yield block, number, not following
-        number += len(block)
-        block = following
+        number += block.count("\n")
+
+
+def _lines(text: str) -> list[str]:
+    """``text`` split as a file is read: at LF, CR and CR LF only (``str.splitlines``
+    also splits at form feeds and Unicode separators, which a word may hold)."""
+    return io.StringIO(text, newline="").readlines()
 
 
 def _loadtxt(lines, dtype):
@@ -164,21 +186,24 @@ def _refuse_non_ascii_numbers(block, first, columns, name) -> None:
                 )
 
 
-def _parse_block(block, first, columns, dtype, name, is_last):
-    """Rows of one block and their line numbers.
+def _parse_block(block: str, first, columns, dtype, name, is_last):
+    """Rows of one block of text and their line numbers.
 
-    The fast path hands the block to loadtxt whole. Only a block that fails (blank or
-    comment lines, or a bad line) is filtered line by line and, if still refused,
-    diagnosed; a cut-off final line of the file is dropped with a warning.
+    The fast path hands the block to loadtxt whole (as a stream: no object per line).
+    Only a block that fails or comes out short (blank or comment lines, or a bad line) is
+    split into lines, filtered and, if still refused, diagnosed; a cut-off final line of
+    the file is dropped with a warning.
     """
-    if not "".join(block).isascii():  # one C-speed pass; data rows are ASCII but words
-        _refuse_non_ascii_numbers(block, first, columns, name)
+    count = block.count("\n") + (not block.endswith("\n"))
+    if not block.isascii():  # one C-speed pass; data rows are ASCII but words
+        _refuse_non_ascii_numbers(_lines(block), first, columns, name)
     try:
-        data = _loadtxt(block, dtype)
-        if data.shape[0] == len(block):
-            return data, np.arange(first, first + len(block), dtype=np.int64)
+        data = _loadtxt(io.StringIO(block), dtype)
+        if data.shape[0] == count:
+            return data, np.arange(first, first + count, dtype=np.int64)
     except ValueError:
         pass
+    block = _lines(block)
     keep = [i for i, s in enumerate(block) if s.strip() and not s.lstrip().startswith("#")]
     lines = [block[i] for i in keep]
     numbers = np.asarray(keep, dtype=np.int64) + first

@@ -190,7 +190,7 @@ class SceneRenderer:
         if self._places is None:  # the log's own: once
             self._places = (
                 tuple(exit_polygons(self.tracks.geometry)),
-                walkable_polygon(self.tracks.geometry, tl.xy),
+                walkable_polygon(self.tracks.geometry, self.tracks.rows.xy),
             )
         b = self.bounds
         return FrameMarks(
@@ -381,23 +381,32 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
 def _trails(tracks, tl, agents, time_s: float, seconds: float, now):
     """Logged points of ``agents`` from ``seconds`` before ``time_s`` to it, each
     agent's ending at its position ``now`` (a, 2): (K, 2) points, (K,) floors and the
-    (a + 1,) offsets of each agent's run (the timeline's rows are by agent, in time)."""
-    t0 = float(tl.time.min()) if tl.time.size else 0.0
-    width = float(np.ptp(tl.time)) + 1.0 if tl.time.size else 1.0
-    key = tl.agent * width + (tl.time - t0)
-    base = agents.astype(np.float64) * width - t0
-    lo = np.searchsorted(key, base + time_s - seconds, side="left")
-    hi = np.searchsorted(key, base + time_s, side="right")
+    (a + 1,) offsets of each agent's run. An agent's rows are consecutive in the
+    timeline's series, in time: both ends are found by one bisection for all agents."""
+    starts = tracks.agent_starts
+    lo = _bisect(tl, starts[agents], starts[agents + 1], time_s - seconds, right=False)
+    hi = _bisect(tl, starts[agents], starts[agents + 1], time_s, right=True)
     count = hi - lo + 1  # the logged rows, then the position now
-    start = np.r_[0, np.cumsum(count)]
-    rows = np.repeat(lo - start[:-1], count) + np.arange(start[-1])
-    last = start[1:] - 1
-    rows[last] = 0
-    xy = tl.xy[rows].copy()
+    offsets = np.r_[0, np.cumsum(count)]
+    series = np.repeat(lo - offsets[:-1], count) + np.arange(offsets[-1])
+    last = offsets[1:] - 1
+    series[last] = np.maximum(hi - 1, lo)  # a placeholder row of the agent's own
+    xy = tl.xy(series).copy()
     xy[last] = now
-    floor = tl.floor[rows].copy()
-    floor[last] = tl.floor[np.maximum(hi - 1, 0)] if tl.time.size else 0.0
-    return xy, floor, start
+    return xy, tl.floor(series), offsets
+
+
+def _bisect(tl, lo, hi, time_s: float, *, right: bool) -> np.ndarray:
+    """For each range ``lo[i]:hi[i]`` of series positions (times increasing), the first
+    position whose time is above ``time_s`` (``right``) or at or above it."""
+    lo, hi = np.asarray(lo, np.int64).copy(), np.asarray(hi, np.int64).copy()
+    while np.any(open_ := lo < hi):  # about log2(rows per agent) rounds, all agents at once
+        mid = (lo + hi) // 2
+        t = tl.time(np.where(open_, mid, 0))
+        below = (t <= time_s) if right else (t < time_s)
+        lo = np.where(open_ & below, mid + 1, lo)
+        hi = np.where(open_ & ~below, mid, hi)
+    return lo
 
 
 def _legend(anim: Animation, mode: str) -> Legend:

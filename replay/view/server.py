@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import queue
+import sys
 import threading
 from dataclasses import replace
 from http import HTTPStatus
@@ -233,7 +234,11 @@ class Handler(BaseHTTPRequestHandler):
             self._send_json({"error": f"{type(err).__name__}: {err}"}, HTTPStatus.BAD_REQUEST)
         except BrokenPipeError:
             pass
-        except Exception as err:  # one line, never a traceback
+        except Exception as err:  # one line, never a traceback; the console says what
+            print(
+                f"replay view: internal error on {self.path}: {type(err).__name__}: {err}",
+                file=sys.stderr,
+            )
             self._send_json(
                 {"error": f"internal error: {type(err).__name__}"},
                 HTTPStatus.INTERNAL_SERVER_ERROR,

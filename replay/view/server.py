@@ -235,9 +235,8 @@ class Handler(BaseHTTPRequestHandler):
         except BrokenPipeError:
             pass
         except Exception as err:  # one line, never a traceback; the console says what
-            print(
-                f"replay view: internal error on {self.path}: {type(err).__name__}: {err}",
-                file=sys.stderr,
+            sys.stderr.write(
+                f"replay view: internal error on {self.path}: {type(err).__name__}: {err}\n"
             )
             self._send_json(
                 {"error": f"internal error: {type(err).__name__}"},

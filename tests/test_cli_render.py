@@ -332,3 +332,46 @@ def test_start_up_imports_no_scipy_or_gl():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--overlay", "time,bogus"], "unknown overlay 'bogus'; known: time, ids, trails"),
+        (["--agent", "3,x"], "expected agent ids like 12 or 3,17, got '3,x'"),
+        (["--agent", ","], "expected at least one agent id"),
+    ],
+)
+def test_overlay_options_are_checked_by_the_parser(args, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["frame", str(EXAMPLE), "--time", "3", "-o", str(tmp_path / "f.png"), *args])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_frame_with_overlays_and_a_highlighted_agent(tmp_path):
+    plain, marked = tmp_path / "plain.png", tmp_path / "marked.png"
+    assert main(["frame", str(EXAMPLE), "--time", "6", "-o", str(plain), *SMALL]) == 0
+    args = ["--overlay", "time,ids,trails", "--agent", "3", "--trail", "2"]
+    assert main(["frame", str(EXAMPLE), "--time", "6", "-o", str(marked), *SMALL, *args]) == 0
+    a, b = read_png(plain), read_png(marked)
+    assert (
+        a.shape == b.shape
+        and (np.abs(a.astype(int) - b.astype(int)).max(axis=-1) > 40).mean() > 0.01
+    )
+    assert (
+        main(
+            [
+                "frame",
+                str(EXAMPLE),
+                "--time",
+                "6",
+                "-o",
+                str(tmp_path / "n.png"),
+                *SMALL,
+                "--overlay",
+                "none",
+            ]
+        )
+        == 0
+    )
+    assert np.array_equal(read_png(tmp_path / "n.png"), a)

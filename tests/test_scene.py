@@ -279,3 +279,37 @@ def test_only_path_options_are_resolved(tmp_path):
         "unit": "cm",
         "parts": "run_*.txt",
     }
+
+
+def test_overlay_table(tmp_path):
+    text = (
+        f'log = "{EXAMPLE}"\n[overlay]\nshow = ["time", "ids", "exits"]\nagents = [3, 5]\n'
+        "trail_seconds = 2.5\ndensity = 'voronoi'\n"
+        "exits = [[[10.2, 2.4], [10.6, 2.4], [10.6, 3.6]]]\n"
+        "[overlay.areas]\nqueue = [[0, 0], [1, 0], [1, 1], [0, 1]]\n"
+    )
+    overlay = load_scene(write(tmp_path, text)).overlay
+    assert overlay.show == ("time", "ids", "exits") and overlay.agents == (3, 5)
+    assert overlay.trail_seconds == 2.5 and overlay.density == "voronoi"
+    assert overlay.exits == (((10.2, 2.4), (10.6, 2.4), (10.6, 3.6)),)
+    assert overlay.areas == (("queue", ((0, 0), (1, 0), (1, 1), (0, 1))),)
+    assert load_scene(EXAMPLE).overlay.show == ()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("show = ['idz']", r"\[overlay\] overlay 'idz' unknown; known: time, ids"),
+        ("show = 'time'", r"\[overlay\] show must be a list of names, got 'time'"),
+        ("agents = ['a']", r"\[overlay\] agents must be a list of agent ids"),
+        ("trail_seconds = 'long'", r"\[overlay\] trail_seconds must be a number"),
+        ("trail_seconds = -1", r"\[overlay\] trail_seconds must be > 0"),
+        ("exits = [[[0, 0], [1, 0]]]", r"\[overlay\] exit must be a polygon of at least 3"),
+        ("exits = 3", r"\[overlay\] exits must be a list of polygons"),
+        ("areas = [1]", r"\[overlay\] areas must be a table of name = \[\[x, y\], ...\]"),
+        ("colour = 1", r"\[overlay\] unknown key 'colour'; known: show, agents"),
+    ],
+)
+def test_bad_overlay_tables(tmp_path, text, message):
+    with pytest.raises(SceneError, match=message):
+        load_scene(write(tmp_path, f'log = "{EXAMPLE}"\n[overlay]\n{text}\n'))

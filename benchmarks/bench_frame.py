@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -66,8 +67,15 @@ def crowd(n_agents: int, seconds: float, *, seed: int = 0) -> Tracks:
     )
 
 
-def time_processes(logs: dict, at: float, out: Path, repeat: int) -> dict[str, list[float]]:
-    """Wall seconds of ``replay frame`` per log and of ``replay --help``, taking turns."""
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process's finished children so far."""
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def time_processes(logs: dict, at: float, out: Path, repeat: int):
+    """Wall and CPU seconds of ``replay frame`` per log and of ``replay --help``,
+    taking turns."""
     replay = [sys.executable, "-m", "replay"]
     cmds = {"replay --help (start-up)": replay + ["--help"]}
     for name, path in logs.items():
@@ -75,13 +83,15 @@ def time_processes(logs: dict, at: float, out: Path, repeat: int) -> dict[str, l
             "frame", str(path), "--time", f"{at:g}", "-o", str(out), "--force"
         ]  # fmt: skip
     seconds: dict[str, list[float]] = {name: [] for name in cmds}
+    cpu: dict[str, list[float]] = {name: [] for name in cmds}
     subprocess.run(cmds["replay --help (start-up)"], check=True, capture_output=True)
     for _ in range(repeat):
         for name, cmd in cmds.items():
-            start = time.perf_counter()
+            start, used = time.perf_counter(), cpu_seconds()
             subprocess.run(cmd, check=True, capture_output=True)
             seconds[name].append(time.perf_counter() - start)
-    return seconds
+            cpu[name].append(cpu_seconds() - used)
+    return seconds, cpu
 
 
 def time_stages(path: Path, at: float, out: Path) -> dict[str, float]:
@@ -131,19 +141,31 @@ def main() -> None:
             rows = args.agents * (round(minutes * 60 / TICK) + 1)
             print(f"{path.name}: {rows:,} rows, {path.stat().st_size / 1e6:.1f} MB")
         out = Path(tmp) / "frame.png"
-        seconds = time_processes(logs, args.time, out, args.repeat)
+        seconds, cpu = time_processes(logs, args.time, out, args.repeat)
         load = os.getloadavg()[0]
         print(f"\ncold processes, {args.repeat} runs each taking turns (load average {load:.1f})")
-        print(f"{'command':<34} {'median s':>9} {'best s':>7} {'beyond start-up s':>18}")
-        base = statistics.median(seconds["replay --help (start-up)"])
-        medians = {}
+        print(
+            f"{'command':<30} {'median s':>9} {'best s':>7} {'beyond start-up':>16}"
+            f" {'CPU s':>7} {'CPU beyond':>11}"
+        )
+        start_up = "replay --help (start-up)"
+        base, cpu_base = (statistics.median(v[start_up]) for v in (seconds, cpu))
+        beyond = {}
         for name, values in seconds.items():
-            med = medians[name] = statistics.median(values)
-            print(f"{name:<34} {med:9.2f} {min(values):7.2f} {med - base:18.2f}")
-        names = [n for n in medians if n.startswith("replay frame")]
+            med, used = statistics.median(values), statistics.median(cpu[name])
+            beyond[name] = (med - base, used - cpu_base)
+            print(
+                f"{name:<30} {med:9.2f} {min(values):7.2f} {med - base:16.2f}"
+                f" {used:7.2f} {used - cpu_base:11.2f}"
+            )
+        names = [n for n in beyond if n.startswith("replay frame")]
         if len(names) >= 2:
-            ratio = (medians[names[0]] - base) / max(medians[names[-1]] - base, 1e-9)
-            print(f"{names[0]} / {names[-1]}, beyond start-up: {ratio:.2f}x (target <= 1.20)")
+            wall = beyond[names[0]][0] / max(beyond[names[-1]][0], 1e-9)
+            used = beyond[names[0]][1] / max(beyond[names[-1]][1], 1e-9)
+            print(
+                f"{names[0]} / {names[-1]} beyond start-up: {wall:.2f}x wall, {used:.2f}x CPU "
+                "(target <= 1.20)"
+            )
         print(f"\nstages of one cold frame at t = {args.time:g} s, in one process")
         stages = {name: time_stages(path, args.time, out) for name, path in logs.items()}
         print(f"{'stage':<58}" + "".join(f"{name:>10}" for name in stages))

@@ -13,6 +13,7 @@ from replay.render.camera import (
     Subject,
     first_person,
     fitted_overview,
+    floor_under_pixels,
     follow,
     head_joint,
     look_at,
@@ -22,6 +23,7 @@ from replay.render.camera import (
     top_down,
     view,
 )
+from replay.render.camera import project as camera_project
 
 W, H = 160, 90
 BOX = np.array([[-4.0, 0.0, -3.0], [6.0, 3.0, 5.0]])
@@ -184,3 +186,54 @@ def test_bad_cameras_are_named():
         look_at((0, 5, 0), (0, 0, 0))
     with pytest.raises(RenderError, match=r"eye and target are the same point"):
         look_at((1, 2, 3), (1, 2, 3))
+
+
+# ------------------------------------------------------------------ projection
+_cameras = st.builds(
+    lambda eye, target, ortho: (np.array(eye), np.array(target), ortho),
+    st.tuples(*[st.floats(-20, 20)] * 3),
+    st.tuples(*[st.floats(-20, 20)] * 3),
+    st.booleans(),
+)
+
+
+def _camera(eye, target, ortho) -> Camera:
+    if ortho:
+        return Camera.looking_at(eye, target, yfov=None, xmag=8.0, ymag=4.5, zfar=100.0)
+    return Camera.looking_at(eye, target, yfov=np.radians(50))
+
+
+@settings(max_examples=80, deadline=None)
+@given(_cameras, st.lists(st.tuples(*[st.floats(-20, 20)] * 3), min_size=1, max_size=8))
+def test_project_agrees_with_the_inverse_pose(cam, points):
+    eye, target, ortho = cam
+    assume(
+        np.linalg.norm(eye - target) > 0.1
+        and np.linalg.norm(np.cross(eye - target, [0, 1, 0])) > 0.1
+    )
+    camera = _camera(eye, target, ortho)
+    points = np.array(points)
+    px, d = camera_project(camera, points, width=W, height=H)
+    assert np.allclose(d, depth(camera, points))
+    front = d > 0.1
+    assert np.allclose(
+        px[front], project(camera, points[front]), atol=1e-6 * (1 + np.abs(px[front]))
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(_cameras, st.floats(-2, 2))
+def test_floor_under_pixels_inverts_project(cam, floor):
+    eye, target, ortho = cam
+    assume(np.linalg.norm(np.cross(eye - target, [0, 1, 0])) > 0.1 and abs(eye[1] - floor) > 0.5)
+    camera = _camera(eye, target, ortho)
+    plane, d = floor_under_pixels(camera, floor, width=W, height=H)
+    hit = np.isfinite(d)
+    assume(hit.any())
+    ii, jj = np.nonzero(hit)
+    world = np.stack([plane[hit][:, 0], np.full(ii.size, floor), -plane[hit][:, 1]], axis=-1)
+    px, depth_back = camera_project(camera, world, width=W, height=H)
+    assert np.allclose(
+        px, np.stack([jj + 0.5, ii + 0.5], axis=-1), atol=1e-6 * max(1, d[hit].max())
+    )
+    assert np.allclose(depth_back, d[hit], rtol=1e-9, atol=1e-9)

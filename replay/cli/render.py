@@ -124,7 +124,7 @@ def _view_options(p) -> None:
         f"{', '.join(OVERLAYS)}, or none",
     )
     p.add_argument(
-        "--trail", type=float, metavar="S", help="trails show the last S seconds (default 5)"
+        "--trail", type=finite, metavar="S", help="trails show the last S seconds (default 5)"
     )
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
@@ -138,7 +138,7 @@ def _ids(text: str) -> tuple[int, ...]:
         ids = tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError as err:
         raise argparse.ArgumentTypeError(
-            f"expected agent ids like 12 or 3,17, got {text!r}"
+            f"expected agent ids like 12 or 3,17, got {echo(text)}"
         ) from err
     if not ids:
         raise argparse.ArgumentTypeError("expected at least one agent id")
@@ -152,7 +152,7 @@ def _names(text: str) -> tuple[str, ...]:
     unknown = [n for n in names if n not in OVERLAYS]
     if unknown:
         raise argparse.ArgumentTypeError(
-            f"unknown overlay {', '.join(map(repr, unknown))}; known: {', '.join(OVERLAYS)}"
+            f"unknown overlay {', '.join(map(echo, unknown))}; known: {', '.join(OVERLAYS)}"
         )
     return names
 

@@ -24,7 +24,13 @@ def run() -> int:
             signal.signal(s, _note)
     from replay.cli import main
 
-    return main(early=EARLY)
+    code = main(early=EARLY)
+    # The exit status is decided. The interpreter's shutdown puts the default handlers
+    # back, so a signal arriving then would end the process by signal instead: ignore.
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(s) is _note:
+            signal.signal(s, signal.SIG_IGN)
+    return code
 
 
 if __name__ == "__main__":

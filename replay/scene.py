@@ -301,7 +301,7 @@ def _overlay(values: dict, name: str) -> OverlayOptions:
             f"{name}: [overlay] areas must be a table of name = [[x, y], ...], got {areas!r}"
         )
     values["areas"] = tuple((k, _points(v)) for k, v in areas.items())
-    known = {f.name for f in fields(OverlayOptions)}
+    known = [f.name for f in fields(OverlayOptions)]
     for key, value in values.items():
         if key not in known:
             raise SceneError(f"{name}: [overlay] unknown key {key!r}; known: {', '.join(known)}")

@@ -18,7 +18,6 @@ from conftest import ROOT
 
 from replay.cli import main
 from replay.cli.render import parse_times
-from replay.errors import SceneError
 from replay.render.snapshot import read_png
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
@@ -270,17 +269,17 @@ def test_parse_times_single_list_and_ranges():
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("abc", "--time: expected seconds, T1,T2,... or START:END:STEP, got 'abc'"),
+        ("abc", "expected seconds, T1,T2,... or START:END:STEP, got 'abc'"),
         ("1:2", "expected START:END:STEP, got '1:2'"),
         ("2:1:0.5", r"expected START <= END and STEP > 0"),
         ("1:2:0", r"expected START <= END and STEP > 0"),
-        ("nan", "expected finite seconds"),
+        ("nan", "expected a finite number, got 'nan'"),
         (",", "expected at least one time"),
         ("0:1e9:0.001", "more than 100,000 frames"),
     ],
 )
 def test_parse_times_errors(text, message):
-    with pytest.raises(SceneError, match=message):
+    with pytest.raises(ValueError, match=message):
         parse_times(text)
 
 

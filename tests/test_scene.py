@@ -302,7 +302,7 @@ def test_overlay_table(tmp_path):
         ("show = ['idz']", r"\[overlay\] overlay 'idz' unknown; known: time, ids"),
         ("show = 'time'", r"\[overlay\] show must be a list of names, got 'time'"),
         ("agents = ['a']", r"\[overlay\] agents must be a list of agent ids"),
-        ("trail_seconds = 'long'", r"\[overlay\] trail_seconds must be a number"),
+        ("trail_seconds = 'long'", r"\[overlay\] trail_seconds must be a finite number"),
         ("trail_seconds = -1", r"\[overlay\] trail_seconds must be > 0"),
         ("exits = [[[0, 0], [1, 0]]]", r"\[overlay\] exit must be a polygon of at least 3"),
         ("exits = 3", r"\[overlay\] exits must be a list of polygons"),

@@ -83,9 +83,19 @@ def prepare_output(path, *, force: bool, folder: bool = False, inputs=()) -> Non
         say(f"removed {stale.name}, left beside {path} by an interrupted replay run")
 
 
+def _unraisable(report) -> None:
+    """An interrupt raised where Python cannot pass it on (a weakref callback of the
+    import machinery, when Ctrl-C lands in an import) is pending already: say nothing
+    of it here (main reports it); anything else as Python would."""
+    if isinstance(report.exc_value, KeyboardInterrupt) and files.interrupt_pending():
+        return
+    sys.__unraisablehook__(report)
+
+
 def main(argv: list[str] | None = None, *, early=()) -> int:
     """Run the command line; ``early``: signals noted before it took over
     (:mod:`replay.__main__`)."""
+    sys.unraisablehook = _unraisable
     with files.handling_signals(early):
         try:
             files.check_interrupt()
@@ -103,7 +113,12 @@ def main(argv: list[str] | None = None, *, early=()) -> int:
 
 
 def _run(argv) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports numpy and the command modules
+    except Exception:
+        if files.interrupt_pending() is not None:
+            return 1  # Ctrl-C inside an import that turned it into another error
+        raise
     args = parser.parse_args(argv)
     try:
         with limits.command_line(args.limit):
@@ -129,6 +144,13 @@ def _run(argv) -> int:
         where = f": {err.filename}" if err.filename else ""
         say(f"error: {err.strerror or err}{where}")
         return 1
+    except Exception:
+        # A library that swallowed an interrupt inside an import can fail later in any
+        # way (a half-imported module): with the interrupt pending, main says what
+        # happened; without one, a bug shows its traceback.
+        if files.interrupt_pending() is not None:
+            return 1
+        raise
 
 
 if __name__ == "__main__":

@@ -62,7 +62,11 @@ def register(subparsers) -> None:
     )
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     frame.add_argument(
-        "--time", required=True, metavar="T", help="T, T1,T2,..., or START:END:STEP (seconds)"
+        "--time",
+        type=_times,
+        required=True,
+        metavar="T",
+        help="T, T1,T2,..., or START:END:STEP (seconds)",
     )
     frame.add_argument(
         "-o", "--output", type=Path, required=True, metavar="OUT", help="PNG file, or DIR/"
@@ -81,6 +85,7 @@ def register(subparsers) -> None:
     snap.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     snap.add_argument(
         "--times",
+        type=_times,
         required=True,
         metavar="T1,T2,...",
         help="comma-separated seconds, or START:END:STEP",
@@ -251,9 +256,9 @@ def _render(args) -> int:
 MAX_SERIES = 100_000
 
 
-def parse_times(text: str, *, option: str = "--time") -> list[float]:
+def parse_times(text: str) -> list[float]:
     """Seconds from ``T``, ``T1,T2,...`` or ``START:END:STEP`` (END included), or a
-    comma-separated mix; a SceneError names the option and the part that is wrong."""
+    comma-separated mix; a ValueError says which part is wrong."""
     times: list[float] = []
     for part in (p.strip() for p in str(text).split(",")):
         if not part:
@@ -262,28 +267,36 @@ def parse_times(text: str, *, option: str = "--time") -> list[float]:
         try:
             values = [float(v) for v in fields]
         except ValueError as err:
-            raise SceneError(
-                f"{option}: expected seconds, T1,T2,... or START:END:STEP, got {echo(part)}"
+            raise ValueError(
+                f"expected seconds, T1,T2,... or START:END:STEP, got {echo(part)}"
             ) from err
         if not all(math.isfinite(v) for v in values):
-            raise SceneError(f"{option}: expected finite seconds, got {echo(part)}")
+            raise ValueError(f"expected a finite number, got {echo(part)}")
         if len(values) == 1:
             times.append(values[0])
             continue
         if len(values) != 3:
-            raise SceneError(f"{option}: expected START:END:STEP, got {echo(part)}")
+            raise ValueError(f"expected START:END:STEP, got {echo(part)}")
         start, end, step = values
         if not step > 0 or end < start:
-            raise SceneError(
-                f"{option}: expected START <= END and STEP > 0 in START:END:STEP, got {echo(part)}"
+            raise ValueError(
+                f"expected START <= END and STEP > 0 in START:END:STEP, got {echo(part)}"
             )
         count = math.floor((end - start) / step + 1e-9) + 1
         if len(times) + count > MAX_SERIES:
-            raise SceneError(f"{option}: {echo(part)} asks for more than {MAX_SERIES:,} frames")
+            raise ValueError(f"{echo(part)} asks for more than {MAX_SERIES:,} frames")
         times.extend(start + k * step for k in range(count))
     if not times:
-        raise SceneError(f"{option}: expected at least one time, got {echo(text)}")
+        raise ValueError(f"expected at least one time, got {echo(text)}")
     return times
+
+
+def _times(text: str) -> list[float]:
+    """:func:`parse_times` as an argparse type: a bad spec is a usage error."""
+    try:
+        return parse_times(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
 
 
 def _frame(args) -> int:
@@ -292,7 +305,7 @@ def _frame(args) -> int:
     from replay.render.video import PNGWriter, is_folder_output
     from replay.scene import load_tracks
 
-    times = parse_times(args.time)
+    times = args.time
     folder = len(times) > 1 or is_folder_output(args.output)
     if folder and args.output.suffix.lower() == ".png":
         raise RenderError(
@@ -327,7 +340,7 @@ def _frame(args) -> int:
 
 
 def _snapshot(args) -> int:
-    times = parse_times(args.times, option="--times")
+    times = args.times
     if not 0 <= args.tolerance <= 1:
         raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got {args.tolerance}")
     if not 0 <= args.pixel_threshold <= 255:

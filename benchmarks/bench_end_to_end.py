@@ -38,7 +38,7 @@ def time_end_to_end(
     scene = Scene(
         source="bench",
         log=Path("bench"),
-        render=replace(RenderOptions(), width=width, height=height, antialias=aa),
+        render=replace(RenderOptions(), width_px=width, height_px=height, antialias=aa),
     )
     e2e, floor = [], []
     with (
@@ -72,7 +72,7 @@ def memory_run(agents: int, width: int, height: int, frames: int, aa: int) -> No
     scene = Scene(
         source="bench",
         log=Path("bench"),
-        render=replace(RenderOptions(), width=width, height=height, antialias=aa),
+        render=replace(RenderOptions(), width_px=width, height_px=height, antialias=aa),
     )
     marks = {10, frames // 2, frames}
     with (

@@ -42,6 +42,23 @@ class RenderError(ReplayError):
     """Rendering or video output failed."""
 
 
+class OptionError(ReplayError):
+    """A setting is out of range: a field of an options record (``RenderOptions``,
+    ``SpeedThresholds``, ...), which a scene-file key or a command-line option fills.
+
+    ``record`` and ``key`` name the field (``"RenderOptions"``, ``"quality"``) and
+    ``detail`` says what was expected and what was found, so that whoever read the value
+    can name its place instead: ``demo.toml: [render] quality: expected ...``.
+    """
+
+    def __init__(self, record: str, key: str, detail: str):
+        self.record, self.key, self.detail = record, key, detail
+        super().__init__(f"{record}.{key}: {detail}")
+
+    def __reduce__(self):  # pickling (multiprocessing) rebuilds from the three parts
+        return (type(self), (self.record, self.key, self.detail))
+
+
 class LimitError(ReplayError):
     """A size the input implies is over a limit (see :mod:`replay.limits`)."""
 

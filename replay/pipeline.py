@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import colorsys
 import threading
-from dataclasses import replace
+from dataclasses import fields, replace
 from queue import Queue
 
 import numpy as np
@@ -108,8 +108,8 @@ class SceneRenderer:
             self.building,
             vertex_major_faces(self.avatar.faces, self.capacity),
             self._colors_for(np.zeros(0, np.int64), None, 0),
-            width=o.width,
-            height=o.height,
+            width=o.width_px,
+            height=o.height_px,
             backend=o.backend,
             antialias=o.antialias,
             shadows=o.shadows,
@@ -158,8 +158,8 @@ class SceneRenderer:
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
         anim = self.animation
-        start = self.options.start if start is None else start
-        end = self.options.end if end is None else end
+        start = self.options.start_s if start is None else start
+        end = self.options.end_s if end is None else end
         if (start is not None and start > anim.end_s) or (end is not None and end < anim.start_s):
             raise SceneError(
                 f"time range {start} .. {end} s lies outside the log "
@@ -248,14 +248,14 @@ class SceneRenderer:
         camera = view(
             opt.kind,
             bounds=self.bounds,
-            aspect=self.options.width / self.options.height,
-            yfov_deg=opt.yfov,
+            aspect=self.options.width_px / self.options.height_px,
+            yfov_deg=opt.yfov_deg,
             time_s=float(self.animation.frame_time(index)),
-            eye=opt.eye,
-            target=opt.target,
-            orbit_seconds=opt.orbit_seconds,
-            distance=opt.distance,
-            height=opt.height,
+            world_eye_m=opt.world_eye_m,
+            world_target_m=opt.world_target_m,
+            orbit_period_s=opt.orbit_period_s,
+            distance_m=opt.distance_m,
+            height_m=opt.height_m,
             subject=subject,
         )
         self._static_camera = camera if static else None
@@ -295,12 +295,12 @@ class SceneRenderer:
 def _building(scene: Scene, tracks):
     b = scene.building
     if b.mesh is not None:
-        return load_building(b.mesh, units=b.units, up=b.up)
+        return load_building(b.mesh, units=b.unit_m, up=b.up)
     if tracks.geometry is not None:
         return building_from_geometry(
             tracks.geometry,
-            wall_height=b.wall_height,
-            obstacle_height=b.obstacle_height,
+            wall_height=b.wall_height_m,
+            obstacle_height=b.obstacle_height_m,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void
@@ -336,13 +336,19 @@ def action_palette(vocabulary, catalog) -> np.ndarray:
 
 
 def with_overrides(scene: Scene, **values) -> Scene:
-    """The scene with render/camera settings replaced where a value is not None."""
-    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {
-        k: v
-        for k, v in values.items()
-        if v is not None and hasattr(scene.camera, k) and k not in render
-    }
+    """The scene with render/camera settings replaced where a value is not None.
+
+    Names are the fields of ``RenderOptions`` and ``CameraOptions``; another name is a
+    ``TypeError`` (a typo must not be ignored).
+    """
+    known_render = {f.name for f in fields(scene.render)}
+    known_camera = {f.name for f in fields(scene.camera)}
+    unknown = sorted(set(values) - known_render - known_camera)
+    if unknown:
+        raise TypeError(f"with_overrides: unknown setting(s) {', '.join(unknown)}")
+    given = {k: v for k, v in values.items() if v is not None}
+    render = {k: v for k, v in given.items() if k in known_render}
+    camera = {k: v for k, v in given.items() if k in known_camera and k not in render}
     return replace(
         scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )

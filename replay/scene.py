@@ -18,8 +18,8 @@ import numpy as np
 from replay import limits
 from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
-from replay.errors import LimitError, SceneError, echo, place
-from replay.render.camera import CAMERA_KINDS
+from replay.errors import LimitError, OptionError, SceneError, echo, place
+from replay.render.camera import AGENT_KINDS, CAMERA_KINDS
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
 from replay.simlog.options import resolve_paths
 
@@ -55,22 +55,25 @@ class BuildingOptions:
     """[building]: a mesh file, or (without one) walls built from the log's geometry."""
 
     mesh: Path | None = None  # OBJ, glTF/GLB, STL, PLY
-    units: float = 1.0  # metres per mesh unit
+    unit_m: float = 1.0  # metres per mesh unit
     up: str = "y"  # the mesh's up axis: "y" or "z"
-    wall_height: float = 2.5  # metres, for walls built from the log
-    obstacle_height: float | None = None  # metres (None: as tall as the walls)
+    wall_height_m: float = 2.5  # for walls built from the log
+    obstacle_height_m: float | None = None  # None: as tall as the walls
 
     def __post_init__(self):
+        def fail(key: str, detail: str):
+            raise OptionError("BuildingOptions", key, detail)
+
         if self.up not in ("y", "z"):
-            raise ValueError(f'up must be "y" or "z", got {echo(self.up)}')
-        if not (_number(self.units) and self.units > 0):
-            raise ValueError(f"units must be a positive number, got {echo(self.units)}")
-        for key in ("wall_height", "obstacle_height"):
+            fail("up", f'expected "y" or "z", got {echo(self.up)}')
+        if not (_number(self.unit_m) and self.unit_m > 0):
+            fail("unit_m", f"expected a positive number, got {echo(self.unit_m)}")
+        for key in ("wall_height_m", "obstacle_height_m"):
             value = getattr(self, key)
-            if value is None and key == "obstacle_height":
+            if value is None and key == "obstacle_height_m":
                 continue
             if not (_number(value) and value >= MIN_HEIGHT):
-                raise ValueError(f"{key} must be at least {MIN_HEIGHT} m, got {echo(value)}")
+                fail(key, f"expected at least {MIN_HEIGHT} m, got {echo(value)}")
             limits.check("extent", value, where=key)
 
 
@@ -78,94 +81,104 @@ class BuildingOptions:
 class RenderOptions:
     """[render]: image size and quality, time range, looks."""
 
-    width: int = 1280
-    height: int = 720
+    width_px: int = 1280
+    height_px: int = 720
     antialias: int = 2  # supersampling factor (1 = off)
     quality: float = 7.0  # MP4 quality 1..10
-    start: float | None = None  # seconds on the log's clock (default: its first tick)
-    end: float | None = None  # (default: its last tick)
+    start_s: float | None = None  # on the log's clock (default: its first tick)
+    end_s: float | None = None  # (default: its last tick)
     backend: str | None = None  # "osmesa" (default) or "egl"; PYOPENGL_PLATFORM wins
     shadows: bool = False
-    background: tuple = (1.0, 1.0, 1.0)
+    background: tuple = (1.0, 1.0, 1.0)  # RGB in 0..1
     color: str = "id"  # agent shirts: "id", "action" or "speed"
     skinning: str = "linear"  # or "dual_quaternion"
 
     def __post_init__(self):
-        if not 1 <= self.quality <= 10:
-            raise ValueError(f"quality must be in 1..10, got {echo(self.quality)}")
-        if not self.antialias >= 1:
-            raise ValueError(f"antialias must be >= 1, got {echo(self.antialias)}")
-        for key in ("start", "end"):
-            if getattr(self, key) is not None and not np.isfinite(getattr(self, key)):
-                raise ValueError(f"{key} must be a finite number of seconds")
-        if len(self.background) != 3 or not all(
-            isinstance(c, int | float) and 0 <= c <= 1 for c in self.background
-        ):
-            raise ValueError(
-                f"background must be 3 numbers in 0..1 (RGB), got {echo(self.background)}"
-            )
-        if self.skinning not in ("linear", "dual_quaternion"):
-            raise ValueError(
-                f"skinning must be linear or dual_quaternion, got {echo(self.skinning)}"
-            )
-        if self.color not in COLORS:
-            raise ValueError(f"color must be one of {', '.join(COLORS)}, got {echo(self.color)}")
-        for key in ("width", "height", "antialias"):
+        def fail(key: str, detail: str):
+            raise OptionError("RenderOptions", key, detail)
+
+        if not (_number(self.quality) and 1 <= self.quality <= 10):
+            fail("quality", f"expected a number in 1..10, got {echo(self.quality)}")
+        for key in ("width_px", "height_px", "antialias"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int | np.integer):
-                raise ValueError(f"{key} must be a whole number, got {echo(value)}")
-        if self.width % 2 or self.height % 2 or self.width < 2 or self.height < 2:
-            raise ValueError(
-                f"width and height must be even and positive (MP4 needs it), "
-                f"got {self.width}x{self.height}"
-            )
+                fail(key, f"expected a whole number, got {echo(value)}")
+        if not self.antialias >= 1:
+            fail("antialias", f"expected a whole number >= 1, got {echo(self.antialias)}")
+        for key in ("start_s", "end_s"):
+            value = getattr(self, key)
+            if value is not None and not _number(value):
+                fail(key, f"expected a finite number of seconds, got {echo(value)}")
+        bg = self.background
+        if (
+            not isinstance(bg, tuple | list)
+            or len(bg) != 3
+            or not all(_number(c) and 0 <= c <= 1 for c in bg)
+        ):
+            fail("background", f"expected 3 numbers in 0..1 (RGB), got {echo(bg)}")
+        if self.skinning not in ("linear", "dual_quaternion"):
+            fail("skinning", f"expected linear or dual_quaternion, got {echo(self.skinning)}")
+        if self.color not in COLORS:
+            fail("color", f"expected one of {', '.join(COLORS)}, got {echo(self.color)}")
+        for key in ("width_px", "height_px"):
+            value = getattr(self, key)
+            if value < 2 or value % 2:
+                fail(key, f"expected an even number of pixels >= 2 (MP4 needs it), got {value}")
+        if self.backend not in (None, "osmesa", "egl"):
+            fail("backend", f"expected osmesa or egl, got {echo(self.backend)}")
         limits.check(
             "pixels",
-            float(self.width) * self.height * self.antialias**2,
-            where="width x height",
-            asked=f"{self.width} x {self.height} at antialias {self.antialias}",
+            float(self.width_px) * self.height_px * self.antialias**2,
+            where="width_px x height_px",
+            asked=f"{self.width_px} x {self.height_px} at antialias {self.antialias}",
         )
 
 
 @dataclass(frozen=True)
 class CameraOptions:
-    """[camera]: where the view comes from."""
+    """[camera]: where the view comes from (replay.render.camera.view)."""
 
     kind: str = "overview"  # overview, top_down, fixed, orbit, follow, first_person
-    eye: tuple | None = None  # world metres, for "fixed"
-    target: tuple | None = None
+    world_eye_m: tuple | None = None  # for "fixed": (x, height, -y) in the world frame
+    world_target_m: tuple | None = None
     agent: int | None = None  # agent id, for "follow" and "first_person"
-    yfov: float = 45.0  # degrees
-    distance: float = 5.0  # "follow": metres behind the agent ...
-    height: float = 2.0  # ... and above it
-    orbit_seconds: float = 40.0  # "orbit": one turn
+    yfov_deg: float = 45.0
+    distance_m: float = 5.0  # "follow": behind the agent ...
+    height_m: float = 2.0  # ... and above it
+    orbit_period_s: float = 40.0  # "orbit": one turn
 
     def __post_init__(self):
-        if not 0 < self.yfov < 180:
-            raise ValueError(f"yfov must be in (0, 180) degrees, got {echo(self.yfov)}")
-        for key in ("distance", "orbit_seconds"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"{key} must be > 0, got {echo(getattr(self, key))}")
-        for key in ("eye", "target"):
+        def fail(key: str, detail: str):
+            raise OptionError("CameraOptions", key, detail)
+
+        if not (_number(self.yfov_deg) and 0 < self.yfov_deg < 180):
+            fail("yfov_deg", f"expected degrees in (0, 180), got {echo(self.yfov_deg)}")
+        for key in ("distance_m", "orbit_period_s"):
+            value = getattr(self, key)
+            if not (_number(value) and value > 0):
+                fail(key, f"expected a number > 0, got {echo(value)}")
+        if not _number(self.height_m):
+            fail("height_m", f"expected a number of metres, got {echo(self.height_m)}")
+        for key in ("world_eye_m", "world_target_m"):
             value = getattr(self, key)
             if value is not None and (
                 not isinstance(value, tuple)
                 or len(value) != 3
                 or not all(_number(v) for v in value)
             ):
-                raise ValueError(f"{key} must be [x, y, z] in metres, got {echo(value)}")
+                fail(key, f"expected [x, y, z] in metres, got {echo(value)}")
         if self.agent is not None and (
             isinstance(self.agent, bool) or not isinstance(self.agent, int)
         ):
-            raise ValueError(f"agent must be an agent id (a whole number), got {echo(self.agent)}")
+            fail("agent", f"expected an agent id (a whole number), got {echo(self.agent)}")
         if self.kind not in CAMERA_KINDS:
-            raise ValueError(
-                f"kind must be one of {', '.join(CAMERA_KINDS)}, got {echo(self.kind)}"
-            )
-        if self.kind == "fixed" and (self.eye is None or self.target is None):
-            raise ValueError("a fixed camera needs eye = [x, y, z] and target = [x, y, z]")
-        if self.kind in ("follow", "first_person") and self.agent is None:
-            raise ValueError(f"a {self.kind} camera needs agent = <id>")
+            fail("kind", f"expected one of {', '.join(CAMERA_KINDS)}, got {echo(self.kind)}")
+        if self.kind == "fixed":
+            for key in ("world_eye_m", "world_target_m"):
+                if getattr(self, key) is None:
+                    fail(key, "a fixed camera needs it ([x, y, z] in metres), got none")
+        if self.kind in AGENT_KINDS and self.agent is None:
+            fail("agent", f"a {self.kind} camera needs an agent id, got none")
 
 
 @dataclass(frozen=True)
@@ -278,7 +291,7 @@ def _building(values: dict, base: Path, name: str) -> BuildingOptions:
     values = dict(values)
     mesh = values.pop("mesh", None)
     if mesh is not None and not isinstance(mesh, str):
-        raise SceneError(f"{name}: [building] mesh must be a file path, got {echo(mesh)}")
+        raise SceneError(f"{name}: [building] mesh: expected a file path, got {echo(mesh)}")
     options = _options(BuildingOptions, values, name, "building")
     return options if mesh is None else replace(options, mesh=base / mesh)
 
@@ -307,8 +320,8 @@ def _options(cls, values: dict, name: str, section: str):
         return cls(**values)
     except LimitError as err:
         raise LimitError(f"{name}: [{section}] {err}") from err
-    except Exception as err:  # the dataclass's own validation, e.g. SpeedThresholds
-        raise SceneError(f"{name}: [{section}] {err}") from err
+    except OptionError as err:  # the record's own checks: name the file and the key
+        raise SceneError(f"{name}: [{section}] {err.key}: {err.detail}") from err
 
 
 def _converted(value, default):

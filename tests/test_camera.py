@@ -157,13 +157,13 @@ def test_view_dispatches_on_the_kind():
     common = dict(bounds=BOX, aspect=W / H, yfov_deg=45.0, time_s=3.0)
     assert view("top_down", **common).orthographic
     assert in_view(view("overview", **common), trimesh.bounds.corners(BOX))
-    fixed = view("fixed", eye=(0, 5, 10), target=(0, 0, 0), **common)
+    fixed = view("fixed", world_eye_m=(0, 5, 10), world_target_m=(0, 0, 0), **common)
     np.testing.assert_allclose(fixed.pose[:3, 3], [0, 5, 10])
     np.testing.assert_allclose(
-        view("orbit", orbit_seconds=20.0, **common).pose,
+        view("orbit", orbit_period_s=20.0, **common).pose,
         orbit(BOX, 3.0, period_s=20.0, yfov=np.radians(45.0)).pose,
     )
-    follow_cam = view("follow", subject=subject, distance=4.0, height=1.0, **common)
+    follow_cam = view("follow", subject=subject, distance_m=4.0, height_m=1.0, **common)
     np.testing.assert_allclose(follow_cam.pose[:3, 3], [1.0, 2.3, -3.0])
     eyes = view("first_person", subject=subject, **common)
     np.testing.assert_allclose(eyes.pose[:3, 3], [1.0, 1.7, 1.1])

@@ -20,7 +20,7 @@ SMALL = ["--width", "320", "--height", "180", "--antialias", "1"]
 @pytest.fixture(scope="module")
 def renderer():
     scene = with_overrides(
-        load_scene(EXAMPLE), width=320, height=180, antialias=1, backend="osmesa"
+        load_scene(EXAMPLE), width_px=320, height_px=180, antialias=1, backend="osmesa"
     )
     with SceneRenderer(scene) as r:
         yield r
@@ -53,7 +53,7 @@ def test_absent_agents_are_not_drawn(renderer):
 @pytest.mark.parametrize("kind", ["top_down", "orbit", "follow", "first_person"])
 def test_cameras(kind):
     scene = with_overrides(
-        load_scene(EXAMPLE), width=160, height=90, antialias=1, kind=kind, agent=1
+        load_scene(EXAMPLE), width_px=160, height_px=90, antialias=1, kind=kind, agent=1
     )
     with SceneRenderer(scene) as r:
         image = r.frame(r.frame_index(5.0))
@@ -158,7 +158,24 @@ def test_cli_refuses_to_replace_files_and_checks_times(tmp_path, capsys):
         )
         == 1
     )
-    assert "fps must be > 0" in capsys.readouterr().err
+    assert "SceneError: --fps: expected a number > 0, got 0.0" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "frame",
+                str(EXAMPLE),
+                "--time",
+                "3",
+                "-o",
+                str(tmp_path / "f.png"),
+                *SMALL,
+                "--width",
+                "161",
+            ]
+        )
+        == 1
+    )
+    assert "SceneError: --width: expected an even number of pixels >= 2" in capsys.readouterr().err
     frames = tmp_path / "frames"
     frames.mkdir()
     (frames / "notes.txt").write_text("keep")
@@ -180,7 +197,7 @@ def test_snapshot_options_are_checked(tmp_path, capsys):
     ("color", "skinning"), [("action", "linear"), ("speed", "linear"), ("id", "dual_quaternion")]
 )
 def test_colour_modes_and_dual_quaternion_skinning(color, skinning):
-    base = with_overrides(load_scene(EXAMPLE), width=160, height=90, antialias=1)
+    base = with_overrides(load_scene(EXAMPLE), width_px=160, height_px=90, antialias=1)
     scene = with_overrides(base, color=color, skinning=skinning)
     with SceneRenderer(base) as r:
         plain = r.frame(r.frame_index(5.0))

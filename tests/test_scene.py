@@ -5,8 +5,15 @@ from conftest import ROOT
 
 from replay.animation.schedule import AnimationOptions
 from replay.cli import main
-from replay.errors import LimitError, SceneError
-from replay.scene import ASSETS, load_scene, scene_animation
+from replay.errors import LimitError, OptionError, ReplayError, SceneError
+from replay.scene import (
+    ASSETS,
+    BuildingOptions,
+    CameraOptions,
+    RenderOptions,
+    load_scene,
+    scene_animation,
+)
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
 
@@ -53,17 +60,26 @@ hurry = "run"
         ("log = 'a'\n[animation]\nfsp = 3", "\\[animation\\] unknown key 'fsp'; known: fps"),
         ("log = 'a'\n[animation]\nfps = 'fast'", "\\[animation\\] fps must be a finite number"),
         ("log = 'a'\ncatalog = 3", "catalog must be a name \\(default, cmu\\) or a path"),
-        ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps must be > 0, got 0"),
-        ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind must be one of overview"),
-        ("log = 'a'\n[camera]\nyfov = 0", "\\[camera\\] yfov must be in \\(0, 180\\) degrees"),
-        ("log = 'a'\n[camera]\nkind = 'orbit'\norbit_seconds = 0", "orbit_seconds must be > 0"),
+        ("log = 'a'\n[animation]\nfps = 0", "\\[animation\\] fps: expected a number > 0, got 0"),
+        ("log = 'a'\n[camera]\nkind = 'drone'", "\\[camera\\] kind: expected one of overview"),
         (
-            "log = 'a'\n[camera]\neye = [1, 2]\ntarget = [0, 0, 0]\nkind = 'fixed'",
-            "eye must be \\[x, y, z\\] in metres",
+            "log = 'a'\n[camera]\nyfov_deg = 0",
+            "\\[camera\\] yfov_deg: expected degrees in \\(0, 180\\)",
         ),
-        ("log = 'a'\n[render]\nbackground = 'white'", "background must be 3 numbers"),
-        ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
-        ("log = 'a'\n[building]\nup = 'x'", 'up must be "y" or "z"'),
+        (
+            "log = 'a'\n[camera]\nkind = 'orbit'\norbit_period_s = 0",
+            "orbit_period_s: expected a number > 0, got 0",
+        ),
+        (
+            "log = 'a'\n[camera]\nworld_eye_m = [1, 2]\nworld_target_m = [0, 0, 0]\nkind = 'fixed'",
+            "world_eye_m: expected \\[x, y, z\\] in metres, got \\(1, 2\\)",
+        ),
+        ("log = 'a'\n[render]\nbackground = 'white'", "background: expected 3 numbers in 0..1"),
+        (
+            "log = 'a'\n[render]\nquality = 11",
+            "^s.toml: \\[render\\] quality: expected a number in 1..10, got 11$",
+        ),
+        ("log = 'a'\n[building]\nup = 'x'", '\\[building\\] up: expected "y" or "z", got \'x\''),
         ("log = 5", 'expected log = "path/to/log", found 5'),
         # Numbers are refused where they are read, naming the key.
         (
@@ -75,19 +91,20 @@ hurry = "run"
             r"smoothing_s must be a finite number, got nan",
         ),
         (
-            "log = 'a'\n[render]\nheight = 1e308",
-            r"\[render\] height must be a whole number, got 1e\+308",
+            "log = 'a'\n[render]\nheight_px = 1e308",
+            r"\[render\] height_px must be a whole number, got 1e\+308",
         ),
-        ("log = 'a'\n[render]\nwidth = 641.5", r"\[render\] width must be a whole number"),
+        ("log = 'a'\n[render]\nwidth_px = 641.5", r"\[render\] width_px must be a whole number"),
         (
-            "log = 'a'\n[camera]\nkind = 'fixed'\neye = [1, inf, 2]\ntarget = [0, 0, 0]",
-            "eye must be",
+            "log = 'a'\n[camera]\nkind = 'fixed'\n"
+            "world_eye_m = [1, inf, 2]\nworld_target_m = [0, 0, 0]",
+            "world_eye_m must be",
         ),
         (
-            "log = 'a'\n[building]\nobstacle_height = 1e-300",
-            r"\[building\] obstacle_height must be at least 0\.001 m, got 1e-300",
+            "log = 'a'\n[building]\nobstacle_height_m = 1e-300",
+            r"\[building\] obstacle_height_m: expected at least 0\.001 m, got 1e-300",
         ),
-        ("log = 'a'\n[building]\nunits = inf", r"\[building\] units must be a finite number"),
+        ("log = 'a'\n[building]\nunit_m = inf", r"\[building\] unit_m must be a finite number"),
         ("log = 'a'\nlimits = 3", r"\[limits\] must be a table"),
         ("log = [", "not valid TOML"),
     ],
@@ -111,10 +128,14 @@ def test_bad_scenes(tmp_path, text, message):
             r"at 30 fps\); the limit is 1,000,000 frames",
         ),
         (
-            "[render]\nwidth = 100000\nheight = 100000",
-            r"\[render\] width x height: 40,000,000,000 pixels \(100000 x 100000 at antialias 2\)",
+            "[render]\nwidth_px = 100000\nheight_px = 100000",
+            r"\[render\] width_px x height_px: 40,000,000,000 pixels "
+            r"\(100000 x 100000 at antialias 2\)",
         ),
-        ("[building]\nwall_height = 1e300", r"\[building\] wall_height: 1e\+300 m; the limit is"),
+        (
+            "[building]\nwall_height_m = 1e300",
+            r"\[building\] wall_height_m: 1e\+300 m; the limit is",
+        ),
         ("[limits]\nframe = 3", r"s\.toml \[limits\]: unknown limit 'frame'; known: frames"),
         ("[limits]\nfps = -3", r"s\.toml \[limits\]: fps: expected a positive number, got -3"),
     ],
@@ -125,8 +146,8 @@ def test_sizes_past_the_limits_are_refused_where_read(tmp_path, text, message):
 
 
 def test_a_whole_float_is_taken_for_a_whole_number(tmp_path):
-    scene = load_scene(write(tmp_path, "log = 'a'\n[render]\nwidth = 640.0\nheight = 360"))
-    assert scene.render.width == 640 and isinstance(scene.render.width, int)
+    scene = load_scene(write(tmp_path, "log = 'a'\n[render]\nwidth_px = 640.0\nheight_px = 360"))
+    assert scene.render.width_px == 640 and isinstance(scene.render.width_px, int)
 
 
 def test_a_scene_raises_its_own_limits_and_the_command_line_wins(tmp_path, capsys):
@@ -140,9 +161,9 @@ def test_a_scene_raises_its_own_limits_and_the_command_line_wins(tmp_path, capsy
 
 
 def test_building_mesh_path(tmp_path):
-    path = write(tmp_path, f'log = "{EXAMPLE}"\n[building]\nmesh = "office.glb"\nunits = 0.01\n')
+    path = write(tmp_path, f'log = "{EXAMPLE}"\n[building]\nmesh = "office.glb"\nunit_m = 0.01\n')
     scene = load_scene(path)
-    assert scene.building.mesh == tmp_path / "office.glb" and scene.building.units == 0.01
+    assert scene.building.mesh == tmp_path / "office.glb" and scene.building.unit_m == 0.01
 
 
 def test_unknown_motion_in_actions(tmp_path):
@@ -279,3 +300,44 @@ def test_only_path_options_are_resolved(tmp_path):
         "unit": "cm",
         "parts": "run_*.txt",
     }
+
+
+@pytest.mark.parametrize(
+    ("record", "kwargs", "message"),
+    [
+        (RenderOptions, {"width_px": 641}, r"^RenderOptions\.width_px: expected an even number"),
+        (RenderOptions, {"quality": 0}, r"^RenderOptions\.quality: expected a number in 1\.\.10"),
+        (RenderOptions, {"start_s": float("inf")}, r"^RenderOptions\.start_s: expected a finite"),
+        (RenderOptions, {"backend": "vulkan"}, r"^RenderOptions\.backend: expected osmesa or egl"),
+        (
+            CameraOptions,
+            {"kind": "follow"},
+            r"^CameraOptions\.agent: a follow camera needs an agent id, got none$",
+        ),
+        (CameraOptions, {"kind": "fixed"}, r"^CameraOptions\.world_eye_m: a fixed camera needs"),
+        (CameraOptions, {"distance_m": 0}, r"^CameraOptions\.distance_m: expected a number > 0"),
+        (
+            BuildingOptions,
+            {"unit_m": -1},
+            r"^BuildingOptions\.unit_m: expected a number > 0, got -1$",
+        ),
+        (
+            BuildingOptions,
+            {"obstacle_height_m": 0},
+            r"^BuildingOptions\.obstacle_height_m: expected",
+        ),
+    ],
+)
+def test_option_records_name_the_bad_field(record, kwargs, message):
+    with pytest.raises(OptionError, match=message) as info:
+        record(**kwargs)
+    assert isinstance(info.value, ReplayError)
+    assert info.value.record == record.__name__ and info.value.key in str(info.value)
+
+
+def test_a_bad_threshold_in_a_scene_names_the_file_and_key(tmp_path):
+    path = write(tmp_path, "log = 'a'\n[thresholds]\nrun_exit_m_s = 0.1\n")
+    with pytest.raises(
+        SceneError, match=r"^s\.toml: \[thresholds\] run_exit_m_s: expected more than walk_enter"
+    ):
+        load_scene(path)

@@ -11,7 +11,7 @@ from replay.animation.catalog import load_catalog
 from replay.animation.metrics import measure_motion
 from replay.animation.poses import layers
 from replay.animation.schedule import AnimationOptions, animate
-from replay.errors import LimitError, SceneError
+from replay.errors import LimitError, OptionError
 from replay.scene import load_scene, scene_animation
 from replay.simlog import read_log
 from replay.simlog.tracks import Tracks
@@ -223,14 +223,20 @@ def test_an_agent_seen_at_one_tick_between_frames_gets_a_frame(catalog):
 @pytest.mark.parametrize(
     ("option", "message"),
     [
-        ({"fps": 0}, "fps must be > 0"),
-        ({"fps": float("inf")}, "fps must be finite"),
-        ({"transition_s": -1}, "transition_s must be >= 0"),
-        ({"walk_above_m_s": 0.01}, "walk_above_m_s .* must exceed idle_below_m_s"),
+        ({"fps": 0}, r"^AnimationOptions\.fps: expected a number > 0, got 0$"),
+        ({"fps": float("inf")}, r"^AnimationOptions\.fps: expected a finite number, got inf$"),
+        (
+            {"transition_s": -1},
+            r"^AnimationOptions\.transition_s: expected a number >= 0, got -1$",
+        ),
+        (
+            {"walk_above_m_s": 0.01},
+            r"AnimationOptions\.walk_above_m_s: expected more than idle_below_m_s",
+        ),
     ],
 )
 def test_animation_options_are_checked(option, message):
-    with pytest.raises(SceneError, match=message):
+    with pytest.raises(OptionError, match=message):
         AnimationOptions(**option)
 
 
@@ -369,17 +375,20 @@ def test_frames_past_the_limit_are_refused_before_allocating(last):
     ("options", "message"),
     [
         ({"fps": 1e9}, r"^fps: 1,000,000,000 fps; the limit is 10,000 fps"),
-        ({"fps": float("inf")}, r"^fps must be finite, got inf"),
+        ({"fps": float("inf")}, r"^AnimationOptions\.fps: expected a finite number, got inf"),
         (
             {"blend_smoothing_s": 1e9},
             r"blend_smoothing_s: 240,000,000,001 frames of smoothing kernel",
         ),
         ({"level_height_m": 1e300}, r"level_height_m: 1e\+300 m; the limit is 10,000,000 m"),
-        ({"seed": 1, "transition_s": float("nan")}, r"transition_s must be finite, got nan"),
+        (
+            {"seed": 1, "transition_s": float("nan")},
+            r"AnimationOptions\.transition_s: expected a finite number, got nan",
+        ),
     ],
 )
 def test_option_numbers_past_the_limits(options, message):
-    with pytest.raises((LimitError, SceneError), match=message):
+    with pytest.raises((LimitError, OptionError), match=message):
         AnimationOptions(**options)
 
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replay.errors import LogError
+from replay.errors import OptionError
 from replay.simlog import DERIVED_VOCABULARY, SpeedThresholds, read_log
 from replay.simlog.actions import (
     IDLE,
@@ -53,7 +53,7 @@ def _path(speeds, dt=0.1):
 
 def test_window_speed_of_constant_motion_is_exact():
     times, pos = _path(np.full(50, 1.3))
-    speed = speeds(times, pos, np.ones((50, 1), bool), window=1.0)
+    speed = speeds(times, pos, np.ones((50, 1), bool), window_s=1.0)
     np.testing.assert_allclose(speed, 1.3, rtol=1e-9)
 
 
@@ -63,7 +63,7 @@ def test_window_speed_never_reaches_across_a_gap():
     valid[20:25] = False
     pos = pos.copy()
     pos[25:] += [100.0, 0.0]  # came back far away: not movement
-    speed = speeds(times, pos, valid, window=1.0)
+    speed = speeds(times, pos, valid, window_s=1.0)
     assert np.all(speed[valid] < 1.0 + 1e-9)
     assert np.all(speed[~valid] == 0)
 
@@ -104,12 +104,16 @@ def test_short_runs_are_absorbed_but_stretch_starts_kept():
     starts = np.zeros(10, bool)
     starts[0] = True
     seconds = np.arange(10) * 0.1
-    out = absorb_short(states, seconds, starts, min_dwell=0.25, tick_seconds=0.1)
+    out = absorb_short(states, seconds, starts, min_dwell_s=0.25, tick_seconds=0.1)
     np.testing.assert_array_equal(out, [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
     # After a gap the new stretch keeps its first (short) state.
     starts[6] = True
     out = absorb_short(
-        np.array([1, 1, 1, 1, 1, 0, 2, 1, 1, 1]), seconds, starts, min_dwell=0.25, tick_seconds=0.1
+        np.array([1, 1, 1, 1, 1, 0, 2, 1, 1, 1]),
+        seconds,
+        starts,
+        min_dwell_s=0.25,
+        tick_seconds=0.1,
     )
     assert out[6] == 2
 
@@ -130,21 +134,28 @@ def test_thresholds_are_settable():
     times, pos = _path(speeds)
     valid = np.ones((40, 1), bool)
     assert (actions_of(times, pos, valid) == WALK).all()
-    brisk = SpeedThresholds(run_enter=1.7, run_exit=1.5)
+    brisk = SpeedThresholds(run_enter_m_s=1.7, run_exit_m_s=1.5)
     assert (actions_of(times, pos, valid, thresholds=brisk) == RUN).all()
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"walk_exit": 0.5}, r"each exit must not exceed its enter \(walk 0\.5 <= 0\.3"),
-        ({"run_exit": 0.2}, r"walk_enter \(0\.3\) must be below run_exit \(0\.2\)"),
-        ({"window": -1.0}, r"speed threshold window must be a number >= 0, got -1\.0"),
-        ({"min_dwell": float("nan")}, r"speed threshold min_dwell must be a number >= 0"),
+        (
+            {"walk_exit_m_s": 0.5},
+            r"^SpeedThresholds\.walk_exit_m_s: expected at most walk_enter_m_s \(0\.3\), got 0\.5$",
+        ),
+        (
+            {"run_exit_m_s": 0.2},
+            r"SpeedThresholds\.run_exit_m_s: expected more than walk_enter_m_s \(0\.3\), got 0\.2",
+        ),
+        ({"window_s": -1.0}, r"SpeedThresholds\.window_s: expected a number >= 0, got -1\.0"),
+        ({"min_dwell_s": float("nan")}, r"SpeedThresholds\.min_dwell_s: expected a number >= 0"),
+        ({"run_enter_m_s": "fast"}, r"SpeedThresholds\.run_enter_m_s: expected a number >= 0"),
     ],
 )
 def test_bad_thresholds(kwargs, message):
-    with pytest.raises(LogError, match=message):
+    with pytest.raises(OptionError, match=message):
         SpeedThresholds(**kwargs)
 
 
@@ -192,10 +203,10 @@ def test_real_jupedsim_queue_is_mostly_idle_and_does_not_flicker(tmp_path):
 
 def test_window_shorter_than_a_tick_is_a_central_difference():
     times, pos = _path(np.full(10, 2.0), dt=0.5)
-    speed = speeds(times, pos, np.ones((10, 1), bool), window=0.1)
+    speed = speeds(times, pos, np.ones((10, 1), bool), window_s=0.1)
     np.testing.assert_allclose(speed, 2.0)
-    with pytest.raises(LogError, match=r"window must be > 0 seconds, got 0"):
-        SpeedThresholds(window=0)
+    with pytest.raises(OptionError, match=r"window_s: expected seconds > 0, got 0"):
+        SpeedThresholds(window_s=0)
 
 
 def test_thresholds_from_a_scene_table():
@@ -203,8 +214,16 @@ def test_thresholds_from_a_scene_table():
 
     log = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "continuous.rlog"
     slow = read_log(
-        log, thresholds={"walk_enter": 5.0, "walk_exit": 4.0, "run_enter": 9.0, "run_exit": 8.0}
+        log,
+        thresholds={
+            "walk_enter_m_s": 5.0,
+            "walk_exit_m_s": 4.0,
+            "run_enter_m_s": 9.0,
+            "run_exit_m_s": 8.0,
+        },
     )
     assert (slow.dense().actions[slow.dense().valid] == IDLE).all()
-    with pytest.raises(LogError, match=r"unknown speed threshold\(s\) walk; known: min_dwell"):
+    with pytest.raises(
+        OptionError, match=r"^SpeedThresholds\.walk: unknown key; known: window_s, walk_enter_m_s"
+    ):
         read_log(log, thresholds={"walk": 1.0})

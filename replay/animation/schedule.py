@@ -37,7 +37,7 @@ from replay.animation import footlock
 from replay.animation.catalog import Catalog
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import Timeline, build_timeline
-from replay.errors import SceneError, place
+from replay.errors import OptionError, SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
 from replay.simlog.tracks import Tracks
@@ -77,9 +77,11 @@ class AnimationOptions:
             value = getattr(self, f.name)
             if isinstance(value, float | int) and not isinstance(value, bool):
                 if not np.isfinite(value):
-                    raise SceneError(f"{f.name} must be finite, got {value!r}")
+                    raise OptionError(
+                        "AnimationOptions", f.name, f"expected a finite number, got {value!r}"
+                    )
         if not self.fps > 0:
-            raise SceneError(f"fps must be > 0, got {self.fps!r}")
+            raise OptionError("AnimationOptions", "fps", f"expected a number > 0, got {self.fps!r}")
         limits.check("fps", self.fps, where="fps")
         for name in (
             "smoothing_s",
@@ -95,7 +97,9 @@ class AnimationOptions:
             "level_height_m",
         ):
             if not getattr(self, name) >= 0:
-                raise SceneError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+                raise OptionError(
+                    "AnimationOptions", name, f"expected a number >= 0, got {getattr(self, name)!r}"
+                )
         for name in ("smoothing_s", "heading_smoothing_s", "blend_smoothing_s"):
             # scipy's Gaussian kernel spans 4 sigma either side: 8 sigma + 1 frames, and
             # a window computes that much beyond its frames.
@@ -109,12 +113,16 @@ class AnimationOptions:
             )
         limits.check("extent", self.level_height_m, where="level_height_m")
         if not self.walk_above_m_s > self.idle_below_m_s:
-            raise SceneError(
-                f"walk_above_m_s ({self.walk_above_m_s}) must exceed "
-                f"idle_below_m_s ({self.idle_below_m_s})"
+            raise OptionError(
+                "AnimationOptions",
+                "walk_above_m_s",
+                f"expected more than idle_below_m_s ({self.idle_below_m_s}), "
+                f"got {self.walk_above_m_s!r}",
             )
         if not 0 <= self.variety < 1:
-            raise SceneError(f"variety must be in [0, 1), got {self.variety!r}")
+            raise OptionError(
+                "AnimationOptions", "variety", f"expected a number in [0, 1), got {self.variety!r}"
+            )
 
 
 @dataclass(frozen=True, eq=False)

@@ -288,7 +288,7 @@ def _build_part(
         codes,
         time,
         starts,
-        min_dwell=COLOR_HOLD_S,
+        min_dwell_s=COLOR_HOLD_S,
         tick_seconds=tick_s if tracks.n_ticks > 1 else 0.0,
     )
     return {

@@ -15,7 +15,7 @@ from replay import files, limits
 from replay.cli import finite, prepare_output
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
 from replay.cli.reading import add_reader_options
-from replay.errors import RenderError, SceneError, echo, place
+from replay.errors import OptionError, RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
 from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
 from replay.scene import COLORS, scene_limits
@@ -101,6 +101,21 @@ def _view_options(p) -> None:
     add_reader_options(p)
 
 
+# Command-line spelling of the settings the view options fill, for messages.
+_FLAGS = {
+    "width_px": "--width",
+    "height_px": "--height",
+    "fps": "--fps",
+    "kind": "--camera",
+    "agent": "--agent",
+    "color": "--color",
+    "antialias": "--antialias",
+    "backend": "--backend",
+    "start_s": "--start",
+    "end_s": "--end",
+}
+
+
 def _scene(args):
     scene = load_scene_args(args)
     with scene_limits(scene):
@@ -118,19 +133,20 @@ def _overridden(scene, args):
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
         return with_overrides(
             scene,
-            width=args.width,
-            height=args.height,
+            width_px=args.width,
+            height_px=args.height,
             antialias=args.antialias,
             backend=args.backend,
             color=args.color,
             kind=args.camera,
             agent=args.agent,
-            start=getattr(args, "start", None),
-            end=getattr(args, "end", None),
+            start_s=getattr(args, "start", None),
+            end_s=getattr(args, "end", None),
         )
-    except ValueError as err:  # the options' own checks; name the command-line spelling
-        text = str(err).replace("agent = <id>", "--agent ID")
-        raise SceneError(f"{place(args.scene)}: {text}") from err
+    except OptionError as err:  # the options' own checks: name the command-line spelling
+        flag = _FLAGS.get(err.key)
+        where = flag if flag else f"{place(args.scene)}: {err.record}.{err.key}"
+        raise SceneError(f"{where}: {err.detail}") from err
 
 
 def _renderer(args):
@@ -177,7 +193,7 @@ def _render(args) -> int:
         seconds = clock.perf_counter() - start
     print(
         f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
-        f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
+        f"{r.options.width_px}x{r.options.height_px}, in {seconds:.1f} s "
         f"({n / max(seconds, 1e-9):.1f} frames/s)"
     )
     return 0

@@ -323,19 +323,20 @@ def view(
     aspect: float,
     yfov_deg: float,
     time_s: float = 0.0,
-    eye=None,
-    target=None,
-    orbit_seconds: float = 40.0,
-    distance: float = 5.0,
-    height: float = 2.0,
+    world_eye_m=None,
+    world_target_m=None,
+    orbit_period_s: float = 40.0,
+    distance_m: float = 5.0,
+    height_m: float = 2.0,
     subject: Subject | None = None,
 ) -> Camera:
     """The camera of ``kind`` (one of ``CAMERA_KINDS``) at one frame.
 
     ``bounds`` (2, 3) is the world box to frame, ``aspect`` the image width / height;
-    ``eye`` and ``target`` (3,) place a ``fixed`` camera, ``orbit_seconds`` is an orbit's
-    period at ``time_s``, ``distance`` and ``height`` (metres) put a ``follow`` camera
-    behind and above its ``subject``, which ``follow`` and ``first_person`` need.
+    ``world_eye_m`` and ``world_target_m`` (3,) place a ``fixed`` camera,
+    ``orbit_period_s`` is an orbit's period at ``time_s``, ``distance_m`` and ``height_m``
+    put a ``follow`` camera behind and above its ``subject``, which ``follow`` and
+    ``first_person`` need.
     """
     yfov = np.radians(yfov_deg)
     if kind == "overview":
@@ -343,16 +344,16 @@ def view(
     if kind == "top_down":
         return top_down(bounds, aspect=aspect)
     if kind == "fixed":
-        return Camera.looking_at(eye, target, yfov=yfov)
+        return Camera.looking_at(world_eye_m, world_target_m, yfov=yfov)
     if kind == "orbit":
-        return orbit(bounds, time_s, period_s=orbit_seconds, yfov=yfov)
+        return orbit(bounds, time_s, period_s=orbit_period_s, yfov=yfov)
     if kind not in AGENT_KINDS:
         raise RenderError(f"camera: kind must be one of {', '.join(CAMERA_KINDS)}, got {kind!r}")
     if subject is None:
         raise RenderError(f"camera: a {kind} camera needs the agent it rides with")
     root = subject.world_positions[0]
     if kind == "follow":
-        return follow(root, subject.heading, distance_m=distance, height_m=height, yfov=yfov)
+        return follow(root, subject.heading, distance_m=distance_m, height_m=height_m, yfov=yfov)
     return first_person(
         subject.world_positions[subject.head],
         subject.world_rotations[0],

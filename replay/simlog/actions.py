@@ -1,11 +1,11 @@
 """Derive ``idle`` / ``walk`` / ``run`` from movement when a log records no actions.
 
 Continuous simulators (JuPedSim, jpscore, Vadere) log positions only. Speed is measured
-as the displacement over a centred time window (``window`` seconds), not frame to frame:
+as the displacement over a centred time window (``window_s`` seconds), not frame to frame:
 queueing agents in JuPedSim wobble 1-5 cm a frame, which frame to frame reads as
 0.5 m/s, but over a second nets out to almost nothing. Each state change then needs the
 speed to cross an *enter* threshold going up and an *exit* threshold going down
-(hysteresis), and a state held for less than ``min_dwell`` seconds is absorbed into the
+(hysteresis), and a state held for less than ``min_dwell_s`` seconds is absorbed into the
 one before it, so the derived action does not flicker.
 
 Everything works on the log's rows, vectorised (every agent's rows one after the other:
@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from replay.errors import LogError
+from replay.errors import OptionError
 from replay.simlog.tracks import Tracks
 
 #: Codes of the derived vocabulary.
@@ -28,50 +28,53 @@ IDLE, WALK, RUN = 0, 1, 2
 
 @dataclass(frozen=True)
 class SpeedThresholds:
-    """When a moving agent counts as walking or running (metres per second, seconds).
+    """When a moving agent counts as walking or running (m/s, seconds): the one
+    definition of idle / walk / run, also for colouring agents by action.
 
     Defaults: free walking is about 1.3 m/s and jogging starts near 2.5 m/s; an agent
     shuffling forward in a queue at 0.1 m/s is idle for the purpose of picking a motion.
     """
 
-    window: float = 1.0
-    walk_enter: float = 0.3
-    walk_exit: float = 0.15
-    run_enter: float = 2.5
-    run_exit: float = 2.0
-    min_dwell: float = 0.5
+    window_s: float = 1.0
+    walk_enter_m_s: float = 0.3
+    walk_exit_m_s: float = 0.15
+    run_enter_m_s: float = 2.5
+    run_exit_m_s: float = 2.0
+    min_dwell_s: float = 0.5
 
     def __post_init__(self):
-        values = {
-            k: getattr(self, k)
-            for k in ("window", "walk_enter", "walk_exit", "run_enter", "run_exit", "min_dwell")
-        }
-        for key, value in values.items():
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise LogError(f"speed threshold {key} must be a number >= 0, got {value!r}")
-        if self.window <= 0:
-            raise LogError(f"speed threshold window must be > 0 seconds, got {self.window!r}")
-        if not (self.walk_exit <= self.walk_enter and self.run_exit <= self.run_enter):
-            raise LogError(
-                "speed thresholds: each exit must not exceed its enter "
-                f"(walk {self.walk_exit} <= {self.walk_enter}, "
-                f"run {self.run_exit} <= {self.run_enter})"
-            )
-        if not self.walk_enter < self.run_exit:
-            raise LogError(
-                f"speed thresholds: walk_enter ({self.walk_enter}) must be below "
-                f"run_exit ({self.run_exit})"
+        def fail(key: str, detail: str):
+            raise OptionError("SpeedThresholds", key, detail)
+
+        for f in fields(self):
+            value = getattr(self, f.name)
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (number and np.isfinite(value) and value >= 0):
+                fail(f.name, f"expected a number >= 0, got {value!r}")
+        if self.window_s <= 0:
+            fail("window_s", f"expected seconds > 0, got {self.window_s!r}")
+        for kind in ("walk", "run"):
+            enter, exit_ = getattr(self, f"{kind}_enter_m_s"), getattr(self, f"{kind}_exit_m_s")
+            if exit_ > enter:
+                fail(
+                    f"{kind}_exit_m_s",
+                    f"expected at most {kind}_enter_m_s ({enter}), got {exit_!r}",
+                )
+        if not self.walk_enter_m_s < self.run_exit_m_s:
+            fail(
+                "run_exit_m_s",
+                f"expected more than walk_enter_m_s ({self.walk_enter_m_s}), "
+                f"got {self.run_exit_m_s!r}",
             )
 
     @classmethod
     def from_dict(cls, values: dict) -> SpeedThresholds:
         """Thresholds from a mapping such as a scene file's table; unknown keys are errors."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(values) - set(known))
         if unknown:
-            raise LogError(
-                f"unknown speed threshold(s) {', '.join(unknown)}; known: "
-                f"{', '.join(sorted(known))}"
+            raise OptionError(
+                "SpeedThresholds", unknown[0], f"unknown key; known: {', '.join(known)}"
             )
         return cls(**values)
 
@@ -112,7 +115,7 @@ class Series:
 
 
 def window_speed(
-    tracks: Tracks, *, window: float = 1.0, series: Series | None = None
+    tracks: Tracks, *, window_s: float = 1.0, series: Series | None = None
 ) -> np.ndarray:
     """Speed over a centred window, ``|p(t + w/2) - p(t - w/2)| / w``, for every row.
 
@@ -122,7 +125,7 @@ def window_speed(
     Parameters
     ----------
     tracks : Tracks
-    window : float, keyword-only
+    window_s : float, keyword-only
         Seconds.
     series : Series, optional
         ``Series.of(tracks)``, when the caller has it already.
@@ -134,18 +137,18 @@ def window_speed(
     """
     se = Series.of(tracks) if series is None else series
     speed = np.empty(tracks.n_rows)
-    speed[se.order] = _series_speed(tracks, se, window)
+    speed[se.order] = _series_speed(tracks, se, window_s)
     return speed
 
 
-def _series_speed(tracks: Tracks, se: Series, window: float) -> np.ndarray:
+def _series_speed(tracks: Tracks, se: Series, window_s: float) -> np.ndarray:
     times = tracks.times
     t = times[se.tick]
     # At least one tick either side: a window shorter than the tick degrades to a
     # central difference instead of a zero span. Within a stretch ticks are consecutive,
     # so a tick offset is a row offset.
-    lo_tick = np.minimum(np.searchsorted(times, t - window / 2, side="left"), se.tick - 1)
-    hi_tick = np.maximum(np.searchsorted(times, t + window / 2, side="right") - 1, se.tick + 1)
+    lo_tick = np.minimum(np.searchsorted(times, t - window_s / 2, side="left"), se.tick - 1)
+    hi_tick = np.maximum(np.searchsorted(times, t + window_s / 2, side="right") - 1, se.tick + 1)
     idx = np.arange(se.tick.shape[0])
     lo = np.clip(idx + (lo_tick - se.tick), se.first, se.last)
     hi = np.clip(idx + (hi_tick - se.tick), se.first, se.last)
@@ -184,9 +187,9 @@ def schmitt(signal, enter: float, exit_: float, starts) -> np.ndarray:
 
 
 def absorb_short(
-    states, seconds, starts, *, min_dwell: float, tick_seconds: float = 0.0
+    states, seconds, starts, *, min_dwell_s: float, tick_seconds: float = 0.0
 ) -> np.ndarray:
-    """Replace every run of one state shorter than ``min_dwell`` s by the run before it.
+    """Replace every run of one state shorter than ``min_dwell_s`` by the run before it.
 
     The first run of each stretch is kept whatever its length (there is nothing before
     it to extend).
@@ -199,7 +202,7 @@ def absorb_short(
         Time of each row.
     starts : ndarray of bool, shape (M,)
         Rows that open a stretch.
-    min_dwell : float, keyword-only
+    min_dwell_s : float, keyword-only
     tick_seconds : float, keyword-only
         Added to a run's span (a run of one row lasts one tick).
 
@@ -208,14 +211,14 @@ def absorb_short(
     ndarray of int, shape (M,)
     """
     s = np.asarray(states)
-    if s.size == 0 or min_dwell <= 0:
+    if s.size == 0 or min_dwell_s <= 0:
         return s.copy()
     change = np.r_[True, s[1:] != s[:-1]] | starts
     run_id = np.cumsum(change) - 1
     first = np.flatnonzero(change)
     last = np.r_[first[1:], s.size] - 1
     duration = seconds[last] - seconds[first] + tick_seconds
-    keep = (duration >= min_dwell) | starts[first]
+    keep = (duration >= min_dwell_s) | starts[first]
     src = np.maximum.accumulate(np.where(keep, np.arange(first.size), 0))
     return s[first[src]][run_id]
 
@@ -235,14 +238,14 @@ def derive_actions(tracks: Tracks, *, thresholds: SpeedThresholds | None = None)
     """
     th = thresholds or SpeedThresholds()
     se = Series.of(tracks)
-    speed = _series_speed(tracks, se, th.window)
+    speed = _series_speed(tracks, se, th.window_s)
     starts = se.starts
-    moving = schmitt(speed, th.walk_enter, th.walk_exit, starts)
-    fast = schmitt(speed, th.run_enter, th.run_exit, starts)
+    moving = schmitt(speed, th.walk_enter_m_s, th.walk_exit_m_s, starts)
+    fast = schmitt(speed, th.run_enter_m_s, th.run_exit_m_s, starts)
     states = np.where(moving, np.where(fast, RUN, WALK), IDLE).astype(np.int16)
     dt = float(np.median(np.diff(tracks.times))) if tracks.n_ticks > 1 else 0.0
     states = absorb_short(
-        states, tracks.times[se.tick], starts, min_dwell=th.min_dwell, tick_seconds=dt
+        states, tracks.times[se.tick], starts, min_dwell_s=th.min_dwell_s, tick_seconds=dt
     )
     codes = np.empty(tracks.n_rows, dtype=np.int16)
     codes[se.order] = states

@@ -1,4 +1,5 @@
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -8,8 +9,9 @@ from conftest import ROOT, require_mocap
 from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog
 from replay.errors import LimitError, SceneError
 from replay.motion import kinematics, quat
-from replay.motion.bvh import read_bvh
+from replay.motion.bvh import read_bvh, write_bvh
 from replay.motion.clips import retarget
+from replay.motion.skeleton import Clip
 
 CMU = ROOT / "assets" / "cmu_catalog.toml"
 DEFAULT = ROOT / "assets" / "catalog.toml"
@@ -212,3 +214,50 @@ def test_catalog_sizes_past_the_limits(tmp_path, head, entry, message):
     )
     with pytest.raises(LimitError, match=message):
         load_catalog(write(tmp_path, text))
+
+
+def _renamed(name: str, convention: str) -> str:
+    """A CMU-style joint name in another rig's left/right convention."""
+    for word, letter in (("Left", "L"), ("Right", "R")):
+        for prefix in (word, letter):
+            if name.startswith(prefix) and name[len(prefix) : len(prefix) + 1].isupper():
+                rest = name[len(prefix) :]
+                return {
+                    "LFoot": letter + rest,
+                    "Left_Foot": f"{word}_{rest}",
+                    "L_Foot": f"{letter}_{rest}",
+                    "foot_l": f"{rest.lower()}_{letter.lower()}",
+                    "lfoot": (letter + rest).lower(),
+                    "mixamorig:LeftFoot": f"mixamorig:{word}{rest}",
+                }[convention]
+    return name.lower() if convention in ("lfoot", "foot_l") else name
+
+
+@pytest.mark.parametrize(
+    "convention", ["LFoot", "Left_Foot", "L_Foot", "foot_l", "lfoot", "mixamorig:LeftFoot"]
+)
+def test_rigs_of_other_left_right_conventions_load(tmp_path, convention):
+    # The same clip with its joints renamed: the feet must be found on either side.
+    clip = read_bvh(ROOT / "assets" / "motions" / "idle.bvh")
+    names = tuple(_renamed(n, convention) for n in clip.skeleton.names)
+    assert len(set(names)) == len(names) and names != clip.skeleton.names
+    skeleton = replace(clip.skeleton, names=names)
+    write_bvh(tmp_path / "idle.bvh", Clip(skeleton, clip.rotations, clip.positions, clip.fps))
+    spec = {"motions": {"idle": {"file": "idle.bvh", "mode": "loop", "closed": True}}}
+    cat = build_catalog(spec, source=tmp_path / "c.toml")
+    left, right = (names[i] for i in cat.feet)
+    assert (left, right) == (
+        _renamed("LeftToeBase", convention),
+        _renamed("RightToeBase", convention),
+    )
+    np.testing.assert_allclose(kinematics.rest_forward(skeleton), [0.0, 0.0, 1.0], atol=1e-6)
+
+
+def test_a_rig_without_sides_is_named_in_the_error(tmp_path):
+    clip = read_bvh(ROOT / "assets" / "motions" / "idle.bvh")
+    names = tuple(f"joint{i}" for i in range(len(clip.skeleton)))
+    skeleton = replace(clip.skeleton, names=names)
+    write_bvh(tmp_path / "idle.bvh", Clip(skeleton, clip.rotations, clip.positions, clip.fps))
+    spec = {"motions": {"idle": {"file": "idle.bvh", "mode": "loop", "closed": True}}}
+    with pytest.raises(SceneError, match=r"no joints named as a left and a right side .*joint0"):
+        build_catalog(spec, source=tmp_path / "c.toml")

@@ -187,3 +187,26 @@ def test_angular_velocity_of_a_steady_spin_over_any_batch():
     omega = kinematics.angular_velocity(batch, fps=30.0)
     assert omega.shape == (9, 2, 3, 3)
     np.testing.assert_allclose(omega, np.broadcast_to([0.5 * np.pi, 0, 0], omega.shape))
+
+
+@pytest.mark.parametrize(
+    ("names", "sides"),
+    [
+        (["LeftArm", "RightArm", "left_hand", "Right Hand"], ["l", "r", "l", "r"]),
+        (["LHipJoint", "RHipJoint", "lFoot", "rFoot"], ["l", "r", "l", "r"]),
+        (["L_Foot", "R_Foot", "l.hand", "r-hand"], ["l", "r", "l", "r"]),
+        (["foot_l", "foot_r", "Hand.L", "Hand.R", "HandLeft", "HandRight"], list("lrlrlr")),
+        (["lhand", "rhand", "lowerback", "root", "rfoot"], ["l", "r", None, None, None]),
+        (["mixamorig:LeftFoot", "mixamorig:RightFoot", "Hips", "Spine1"], ["l", "r", None, None]),
+        (
+            ["Cleft", "Leftover_", "Left", "R", "LowerBack", "Head"],
+            [None, "l", None, None, None, None],
+        ),
+    ],
+)
+def test_joint_sides_of_common_conventions(names, sides):
+    found = kinematics.joint_sides(names)
+    assert [s and s[0] for s in found] == sides
+    # the two sides of one joint share their key
+    keys = {s[1] for s in found if s}
+    assert all(s is None or s[1] in keys for s in found)

@@ -355,25 +355,18 @@ def _aliases(table, motions, name: str) -> dict[str, str]:
 def _feet(skeleton: Skeleton) -> tuple[int, int]:
     """Lowest rest-pose joint on each side (the toes in a CMU rig)."""
     rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
-    sides = []
+    sides = kinematics.joint_sides(skeleton.names)
+    feet = []
     for side in ("l", "r"):
-        idx = [i for i, n in enumerate(skeleton.names) if _side(n) == side]
+        idx = [i for i, s in enumerate(sides) if s is not None and s[0] == side]
         if not idx:
             raise SceneError(
-                f"catalog skeleton has no joints named Left*/Right* (or L*/R*); "
-                f"cannot find the feet among {', '.join(skeleton.names)}"
+                f"catalog skeleton has no joints named as a left and a right side "
+                f"(LeftFoot, LFoot, L_Foot, foot_l ...); cannot find the feet among "
+                f"{', '.join(skeleton.names)}"
             )
-        sides.append(idx[int(np.argmin(rest[idx, 1]))])
-    return tuple(sides)
-
-
-def _side(name: str) -> str | None:
-    low = name.lower()
-    if low.startswith("left") or re.match(r"^l(?=[A-Z_])", name):
-        return "l"
-    if low.startswith("right") or re.match(r"^r(?=[A-Z_])", name):
-        return "r"
-    return None
+        feet.append(idx[int(np.argmin(rest[idx, 1]))])
+    return tuple(feet)
 
 
 # ------------------------------------------------------------------ preparation

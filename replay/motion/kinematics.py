@@ -98,22 +98,68 @@ def global_positions(clip: Clip) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- heading, height
-_SIDE = re.compile(r"^(?:(left|right)|([lr])(?=[A-Z_]|$))(.*)$", re.IGNORECASE)
+# Left/right markers in joint names. Words and separated letters always count; a
+# capital-led letter (LFoot, lFoot) counts before another capital; a bare lowercase
+# letter (lhand) only where the mirrored name exists, so lowerback is not a left joint.
+_SEP = r"[\s_.\-]"
+_SIDE_FORMS = (
+    re.compile(rf"^(?P<side>left|right){_SEP}*(?P<rest>.+)$", re.IGNORECASE),
+    re.compile(rf"^(?P<rest>.+?)(?:{_SEP}+(?P<side>(?i:left|right))|(?P<camel>Left|Right))$"),
+    re.compile(rf"^(?P<side>[lr]){_SEP}+(?P<rest>.+)$", re.IGNORECASE),
+    re.compile(rf"^(?P<rest>.+?){_SEP}+(?P<side>[lr])$", re.IGNORECASE),
+    re.compile(r"^(?P<side>[LlRr])(?P<rest>[A-Z].*)$"),
+)
+_BARE_SIDE = re.compile(r"^(?P<side>[lr])(?P<rest>[a-z].*)$", re.IGNORECASE)
+
+
+def _side_key(name: str):
+    base = re.split(r"[:|]", name)[-1]  # namespaces: mixamorig:LeftFoot, rig|L_foot
+    for form in _SIDE_FORMS:
+        m = form.match(base)
+        if m:
+            word = m.group("side") or m.groupdict().get("camel")
+            rest = re.sub(_SEP, "", m.group("rest")).lower()
+            if rest:
+                return word[0].lower(), rest
+    return None
+
+
+def joint_sides(names) -> list[tuple[str, str] | None]:
+    """Body side of each joint from its name: ``("l" or "r", key)`` or None.
+
+    ``key`` is the name without its side marker, lower case and without separators,
+    so that the two sides of one joint share it (``LeftArm`` and ``RightArm`` give
+    ``("l", "arm")`` and ``("r", "arm")``). Recognised: ``LeftFoot`` / ``left_foot`` /
+    ``Left Foot``, ``FootLeft`` / ``foot_left``, ``L_Foot`` / ``l.foot``, ``Foot_L`` /
+    ``foot.l``, ``LFoot`` / ``lFoot`` (a side letter before a capital), and ``lfoot`` /
+    ``rfoot`` (a bare side letter) where the mirrored name is also a joint; a namespace
+    (``mixamorig:``) is ignored.
+
+    >>> joint_sides(["Hips", "LFoot", "RFoot", "foot_l", "lowerback", "lhand", "rhand"])
+    [None, ('l', 'foot'), ('r', 'foot'), ('l', 'foot'), None, ('l', 'hand'), ('r', 'hand')]
+    """
+    names = list(names)
+    out = [_side_key(n) for n in names]
+    bare = {}
+    for i, name in enumerate(names):
+        m = _BARE_SIDE.match(re.split(r"[:|]", name)[-1])
+        if out[i] is None and m:
+            bare[i] = (m.group("side").lower(), m.group("rest").lower())
+    keys = set(bare.values())
+    for i, (side, rest) in bare.items():
+        if ({"l": "r", "r": "l"}[side], rest) in keys:
+            out[i] = (side, re.sub(_SEP, "", rest))
+    return out
 
 
 def rest_forward(skeleton: Skeleton) -> np.ndarray:
     """Forward axis of the rest pose in the root's frame, unit, horizontal, shape (3,).
 
-    Found from left/right joint pairs (``LeftArm``/``RightArm``, ``LHipJoint``/
-    ``RHipJoint``): forward = (left - right) x up. Falls back to +Z (the BVH and CMU
-    convention) when the names give no usable pair.
+    Found from left/right joint pairs (:func:`joint_sides`: ``LeftArm``/``RightArm``,
+    ``LHipJoint``/``RHipJoint``): forward = (left - right) x up. Falls back to +Z (the
+    BVH and CMU convention) when the names give no usable pair.
     """
-    keys = {}
-    for i, name in enumerate(skeleton.names):
-        m = _SIDE.match(name)
-        if m:
-            side = (m.group(1) or m.group(2)).lower()[0]
-            keys[(side, m.group(3).lower())] = i
+    keys = {side: i for i, side in enumerate(joint_sides(skeleton.names)) if side}
     rest = rest_positions(skeleton)
     pairs = [(keys[k], keys[("r", k[1])]) for k in keys if k[0] == "l" and ("r", k[1]) in keys]
     left = sum((rest[li] - rest[ri] for li, ri in pairs), np.zeros(3))

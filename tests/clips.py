@@ -47,3 +47,37 @@ def walker(frames=50, *, fps=30.0, speed=1.0, yaw=0.0, j=4, wobble=0.3, skeleton
 
 def random_tree(rng, j):
     return np.array([-1] + [int(rng.integers(0, i)) for i in range(1, j)])
+
+
+# ------------------------------------------------------- other releases of a rig
+def leaf_variant(clip: Clip, *, rename=(), drop=(), add=()) -> Clip:
+    """``clip`` as another release of its database would name it: leaf joints renamed,
+    dropped or added (an added leaf carries 3 rotation channels at its rest pose)."""
+    sk, rename = clip.skeleton, dict(rename)
+    keep = [i for i, n in enumerate(sk.names) if n not in drop]
+    new = {old: k for k, old in enumerate(keep)}
+    names = [rename.get(sk.names[i], sk.names[i]) for i in keep]
+    parents = [-1 if sk.parents[i] < 0 else new[int(sk.parents[i])] for i in keep]
+    offsets = [sk.offsets[i] for i in keep]
+    channels = [sk.channels[i] for i in keep]
+    ends = tuple((new[p], off) for p, off in sk.end_sites if p in new)
+    rot, pos = clip.rotations[:, keep], clip.positions[:, keep]
+    for name, parent, offset in add:
+        names.append(name)
+        parents.append(names.index(parent))
+        offsets.append(np.asarray(offset, dtype=float))
+        channels.append(("Zrotation", "Yrotation", "Xrotation"))
+        rot = np.concatenate([rot, quat.identity((clip.frames, 1))], axis=1)
+        pos = np.concatenate([pos, np.broadcast_to(offset, (clip.frames, 1, 3))], axis=1)
+    return Clip(Skeleton(names, parents, np.array(offsets), channels, ends), rot, pos, clip.fps)
+
+
+def release_2008(clip: Clip) -> Clip:
+    """A 2008-release-style skeleton of a real MB clip: other finger names, a thumb
+    missing, an extra toe tip."""
+    return leaf_variant(
+        clip,
+        rename={"LeftHandIndex1": "LFingers", "RightHandIndex1": "RFingers"},
+        drop=("RThumb",),
+        add=(("LeftToeTip", "LeftToeBase", (0.0, 0.0, 1.5)),),
+    )

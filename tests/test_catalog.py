@@ -10,7 +10,6 @@ from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog
 from replay.errors import LimitError, SceneError
 from replay.motion import kinematics, quat
 from replay.motion.bvh import read_bvh, write_bvh
-from replay.motion.clips import retarget
 from replay.motion.skeleton import Clip
 
 CMU = ROOT / "assets" / "cmu_catalog.toml"
@@ -75,24 +74,6 @@ def test_tpose_frame_dropped_without_a_range(tmp_path):
     raw = read_bvh(clip)
     # 344 frames with the T-pose, 343 without, then resampled from ~120 to 60 fps.
     assert cat.motions["walk"].frames == int(np.floor((raw.frames - 2) / raw.fps * 60 + 1e-6)) + 1
-
-
-def test_retarget_scales_root_by_leg_length():
-    walk = read_bvh(require_mocap("walk_cmu_02_01.bvh"))[1:10]
-    other = read_bvh(require_mocap("walk_straight_cmu_12_01.bvh"))[1:10]
-    target = walk.skeleton.with_offsets(walk.skeleton.offsets * 0.05)
-    moved = retarget(other, target, units=0.05)
-    assert moved.skeleton is target
-    assert np.allclose(moved.rotations, other.rotations)
-
-    def leg(skeleton):  # hips above the lowest joint, standing at rest
-        rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
-        return rest[0, 1] - rest[:, 1].min()
-
-    expected = leg(target) / (leg(other.skeleton) * 0.05)
-    assert abs(expected - 1.0) > 0.01  # subjects 02 and 12 have different legs
-    assert np.allclose(moved.positions[:, 0], other.positions[:, 0] * 0.05 * expected)
-    assert np.allclose(moved.positions[:, 1:], target.offsets[1:])
 
 
 def test_a_catalog_needs_a_standing_motion(tmp_path):

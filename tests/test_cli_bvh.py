@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from capped import refused, run_capped
+from clips import release_2008
 from conftest import require_mocap
 
 from replay.cli import main
@@ -178,10 +179,35 @@ def test_join_other_topology_is_one_line_exit_1(tmp_path, capsys):
     assert err.count("\n") == 1
     assert err.startswith(
         "replay: error: MotionError: walk_start_stop_cmu3dsmax_131_01.bvh "
-        "has a different skeleton from walk_cmu_02_01.bvh: joints differ: "
-        "'LeftUpLeg' vs 'LeftHip'"
+        "has a different skeleton from walk_cmu_02_01.bvh and cannot be mapped by joint "
+        "name: only 9 of 31 joints found by name"
     )
     assert not (tmp_path / "x.bvh").exists()
+
+
+def test_join_and_blend_across_database_releases_map_joints_by_name(tmp_path, capsys):
+    # A 2008-release-style clip (finger leaves named LFingers, a thumb missing, an extra
+    # toe tip) made from a real take: joined and blended onto the older release's rig.
+    other = tmp_path / "jump_2008.bvh"
+    write_bvh(other, release_2008(read_bvh(cmu(JUMP))))
+    expected = (
+        "mapped jump_2008.bvh onto walk_cmu_02_01.bvh's skeleton by joint name: 28 of 31 "
+        "joints matched; at rest: LeftHandIndex1, RightHandIndex1, RThumb; dropped: "
+        "LeftToeTip, LFingers, RFingers; root scaled x"
+    )
+    code, out, err = run(capsys, "bvh", "join", cmu(WALK), other, "-o", tmp_path / "j.bvh")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].startswith(expected) and lines[1].startswith("wrote ")
+    joined = read_bvh(tmp_path / "j.bvh")
+    assert joined.skeleton.names == read_bvh(cmu(WALK)).skeleton.names
+    assert "seam figures not measured" not in out
+    code, out, err = run(
+        capsys, "bvh", "blend", cmu(WALK), other, "--weights", "0.5,0.5", "-o", tmp_path / "b.bvh"
+    )
+    assert code == 0, err
+    assert out.splitlines()[0].startswith(expected)
+    assert read_bvh(tmp_path / "b.bvh").frames == read_bvh(cmu(JUMP)).frames - 1
 
 
 def test_bad_bvh_names_file_and_line(tmp_path, capsys):

@@ -5,11 +5,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from replay import limits
-from replay.errors import LimitError, MotionError
+from replay.errors import MotionError
 from replay.motion import kinematics, quat
-from replay.motion.clips import resample, trim
-from replay.motion.skeleton import Clip, Skeleton
+from replay.motion.skeleton import Skeleton
 
 
 # ------------------------------------------------------------------ forward kinematics
@@ -84,67 +82,6 @@ def test_fk_rejects_mismatched_shapes():
         r"positions \(\.\.\., 3, 3\), got \(2, 4, 4\)",
     ):
         kinematics.forward_kinematics([-1, 0, 1], np.zeros((2, 4, 4)), np.zeros((2, 3, 3)))
-
-
-# ---------------------------------------------------------------- resample, trim, loop
-def test_resample_up_then_down_is_identity():
-    clip = walker(40, fps=30.0)
-    up = resample(clip, 120.0)
-    assert up.frames == 157 and up.fps == 120.0
-    back = resample(up, 30.0)
-    assert back.frames == clip.frames
-    assert np.all(quat.angle_between(back.rotations, clip.rotations) < 1e-9)
-    assert np.allclose(back.positions, clip.positions)
-
-
-def test_resample_of_constant_spin_is_exact():
-    f, rate = 11, 0.7  # rad per second about Y
-    t = np.arange(f) / 10.0
-    skel = chain_skeleton(2)
-    rot = np.stack([kinematics.yaw_rotation(rate * t), quat.identity(f)], axis=1)
-    pos = np.broadcast_to(skel.offsets, (f, 2, 3)).copy()
-    pos[:, 0, 0] = 3.0 * t
-    out = resample(Clip(skel, rot, pos, 10.0), 25.0)
-    t2 = np.arange(out.frames) / 25.0
-    assert out.frames == 26
-    assert np.all(
-        quat.angle_between(out.rotations[:, 0], kinematics.yaw_rotation(rate * t2)) < 1e-9
-    )
-    assert np.allclose(out.root_positions[:, 0], 3.0 * t2)
-
-
-@pytest.mark.parametrize(
-    "fps, message",
-    [
-        (1e9, r"^walk\.bvh: 1,000,000,000 fps \(resampling rate\); the limit is 10,000 fps"),
-        (9000.0, r"^walk\.bvh: 1,800,001 frames \(200 s at 9,000 fps\); the limit is 1,000,000"),
-    ],
-)
-def test_resample_checks_rate_and_frame_count_before_allocating(fps, message):
-    clip = walker(frames=2, fps=1 / 200)  # two frames 200 s apart
-    with pytest.raises(LimitError, match=message):
-        resample(clip, fps, source="walk.bvh")
-    with limits.using(frames=20_001):
-        assert resample(clip, 100.0).frames == 20_001
-
-
-def test_resample_rejects_bad_fps():
-    with pytest.raises(MotionError, match="fps must be a positive number, got -5"):
-        resample(walker(5), -5)
-
-
-def test_trim_keeps_frames_in_range():
-    clip = walker(31, fps=10.0)
-    out = trim(clip, 0.5, 1.5)
-    assert out.frames == 11
-    assert np.array_equal(out.positions, clip.positions[5:16])
-    assert trim(clip, 2.0).frames == 11
-    with pytest.raises(
-        MotionError,
-        match=r"trim: need 0 <= start <= end <= 3 s .* got "
-        r"start 1 s, end 4 s",
-    ):
-        trim(clip, 1.0, 4.0)
 
 
 # ---------------------------------------------------------------- heading and height

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from replay import limits
-from replay.errors import ReplayError, SceneError, echo
+from replay.errors import MotionError, ReplayError, SceneError, echo
 from replay.motion import clips, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh
 from replay.motion.skeleton import Clip, Skeleton
@@ -403,7 +403,10 @@ class _MotionBuilder:
 
     def _prepare(self, key, entry, mode, travel, where, **parts) -> Motion:
         clip, units = _read_entry(entry, self.clip_dir, self.default_units, where)
-        clip = clips.retarget(clip, self.skeleton, units=units, where=where)
+        try:
+            clip = clips.retarget(clip, self.skeleton, units=units)
+        except MotionError as err:
+            raise SceneError(f"{where}: onto the catalog skeleton: {err}") from err
         clip = clips.resample(clip, self.fps, source=where)
         loop_range, loop_error, advance = None, 0.0, None
         if mode == "loop" and entry.get("closed", False):
@@ -415,9 +418,10 @@ class _MotionBuilder:
             loop_range = (0, clip.frames)
         elif mode == "loop":
             min_loop = _number(entry.get("min_loop", 0.6), f"{where}: min_loop")
-            clip, advance, loop_range, loop_error = clips.cut_loop(
-                clip, min_seconds=min_loop, where=where
-            )
+            try:
+                clip, advance, loop_range, loop_error = clips.cut_loop(clip, min_seconds=min_loop)
+            except MotionError as err:
+                raise SceneError(f"{where}: {err}") from err
         rotations, height, sway, speed = clips.split_root(clip, travel=travel, advance=advance)
         facts = measure_clip(
             clip,

@@ -22,7 +22,7 @@ from replay.cli import prepare_output
 from replay.errors import MotionError, ReplayError, echo, place
 from replay.motion import joins, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh, write_bvh
-from replay.motion.clips import resample
+from replay.motion.clips import map_joints, resample, retarget
 from replay.motion.seams import JoinMetrics, measure_join
 from replay.motion.skeleton import Clip
 
@@ -70,7 +70,9 @@ def register(subparsers) -> None:
         type=Path,
         nargs="+",
         metavar="FILE",
-        help="two or more clips of one skeleton topology",
+        help="two or more clips; a clip of another skeleton whose joints differ only in "
+        "leaves (another release of the same database) is mapped onto the first's by "
+        "joint name",
     )
     _output(join)
     join.add_argument(
@@ -93,9 +95,10 @@ def register(subparsers) -> None:
     blend = sub.add_parser(
         "blend",
         help="weighted blend of time-aligned clips",
-        description="Blend clips of one topology with constant weights "
-        "(log-quaternion blend per joint and frame). Clips are resampled "
-        "to the first clip's fps and cut to the shortest. " + _TPOSE_NOTE,
+        description="Blend clips with constant weights (log-quaternion blend per joint "
+        "and frame). Clips are resampled to the first clip's fps and cut to the shortest; "
+        "a clip whose skeleton differs only in leaf joints is mapped onto the first's by "
+        "joint name. " + _TPOSE_NOTE,
     )
     blend.add_argument("files", type=Path, nargs="+", metavar="FILE")
     blend.add_argument(
@@ -233,8 +236,8 @@ def _join(args) -> int:
     if len(args.files) < 2:
         raise ReplayError(f"join needs at least two clips, got {len(args.files)}")
     _check_output(args)
-    clips = [read_bvh(p) for p in args.files]
     labels = [place(p) for p in args.files]
+    clips, mapped = _onto_first([read_bvh(p) for p in args.files], labels)
     joined, seams = joins.join_seams(*clips, transition=args.transition, labels=labels)
     lines = []
     pairs = itertools.pairwise(clips)
@@ -251,8 +254,7 @@ def _join(args) -> int:
     if args.fps is not None:
         joined = resample(joined, args.fps, source=place(args.output))
     write_bvh(args.output, joined, overwrite=args.force)
-    _wrote(args.output, joined)
-    print("\n".join(lines))
+    print("\n".join(mapped + [_wrote_line(args.output, joined)] + lines))
     return 0
 
 
@@ -275,11 +277,38 @@ def _blend(args) -> int:
             f"--weights gives {len(args.weights)} numbers for "
             f"{len(args.files)} clips; give one per clip"
         )
-    clips = [read_bvh(p) for p in args.files]
-    out = joins.blend(clips, args.weights, labels=[place(p) for p in args.files])
+    labels = [place(p) for p in args.files]
+    clips, mapped = _onto_first([read_bvh(p) for p in args.files], labels)
+    out = joins.blend(clips, args.weights, labels=labels)
     write_bvh(args.output, out, overwrite=args.force)
-    _wrote(args.output, out)
+    print("\n".join(mapped + [_wrote_line(args.output, out)]))
     return 0
+
+
+def _onto_first(clips: list[Clip], labels: list[str]) -> tuple[list[Clip], list[str]]:
+    """Clips after the first mapped by joint name onto the first one's skeleton where
+    their skeletons differ (other releases of a motion database name a few leaf joints
+    otherwise), and one line saying what was mapped for each."""
+    first = clips[0].skeleton
+    out, lines = [clips[0]], []
+    for clip, label in zip(clips[1:], labels[1:], strict=True):
+        if first.same_topology(clip.skeleton):
+            out.append(clip)
+            continue
+        if has_tpose_frame(clip):  # judged on the clip's own channels, before mapping
+            clip = clip[1:]
+        try:
+            joint_map = map_joints(clip.skeleton, first)
+        except MotionError as err:
+            raise MotionError(
+                f"{label} has a different skeleton from {labels[0]} and cannot be mapped "
+                f"by joint name: {err}"
+            ) from err
+        out.append(retarget(clip, first, joint_map=joint_map))
+        lines.append(
+            f"mapped {label} onto {labels[0]}'s skeleton by joint name: {joint_map.describe()}"
+        )
+    return out, lines
 
 
 def _resample(args) -> int:
@@ -307,7 +336,11 @@ def _check_output(args) -> None:
 
 
 def _wrote(path: Path, clip: Clip) -> None:
-    print(
+    print(_wrote_line(path, clip))
+
+
+def _wrote_line(path: Path, clip: Clip) -> str:
+    return (
         f"wrote {path}: {clip.frames} frames at {clip.fps:.6g} fps "
         f"({clip.duration:.3f} s), {len(clip.skeleton)} joints"
     )

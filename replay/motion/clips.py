@@ -9,12 +9,12 @@ a name says ``_m``).
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from replay import limits
-from replay.errors import MotionError, SceneError
+from replay.errors import MotionError
 from replay.motion import kinematics, quat
 from replay.motion.skeleton import Clip, Skeleton
 
@@ -75,31 +75,97 @@ def _positive(value, what: str) -> float:
 
 
 # ------------------------------------------------------------------ retarget, loops
-def retarget(clip: Clip, skeleton: Skeleton, *, units: float = 1.0, where: str = "") -> Clip:
-    """``clip`` on ``skeleton`` (metres) by joint name: local rotations copied, the root's
-    translation converted to metres and scaled by the ratio of leg lengths.
+@dataclass(frozen=True, eq=False)
+class JointMap:
+    """How the joints of a source skeleton map by name onto a target skeleton.
+
+    Attributes
+    ----------
+    source_index : ndarray of int, shape (J_target,)
+        Index of each target joint's namesake in the source, -1 where it has none.
+    at_rest : tuple of str
+        Target joints the source lacks: they keep their rest rotation.
+    dropped : tuple of str
+        Source joints the target lacks: their rotations are left out.
+    root_scale : float
+        Factor on the root's translation: target leg length over source leg length
+        (in target units).
+    """
+
+    source_index: np.ndarray
+    at_rest: tuple[str, ...]
+    dropped: tuple[str, ...]
+    root_scale: float
+
+    @property
+    def matched(self) -> int:
+        return int(np.sum(self.source_index >= 0))
+
+    def describe(self) -> str:
+        """One line: what matched, what stays at rest, what was dropped, the root scale."""
+
+        def names(what):
+            return ", ".join(what[:6]) + (f" and {len(what) - 6} more" if len(what) > 6 else "")
+
+        parts = [f"{self.matched} of {len(self.source_index)} joints matched"]
+        if self.at_rest:
+            parts.append(f"at rest: {names(self.at_rest)}")
+        if self.dropped:
+            parts.append(f"dropped: {names(self.dropped)}")
+        parts.append(f"root scaled x{self.root_scale:.3f} (leg length)")
+        return "; ".join(parts)
+
+
+def map_joints(source: Skeleton, target: Skeleton, /, *, units: float = 1.0) -> JointMap:
+    """Map ``source``'s joints onto ``target``'s by name (see :class:`JointMap`).
+
+    Only leaves may differ: the roots must share a name, every matched joint must hang
+    from the namesake of its parent (or both from unmatched joints), and a joint without
+    a namesake must have none below it, because a local rotation copied under another
+    parent would point its bone elsewhere. ``units`` is target units per source unit.
+    """
+    if source.names[0] != target.names[0]:
+        raise MotionError(
+            f"root joint {source.names[0]!r} does not match the skeleton's {target.names[0]!r}"
+        )
+    index = {n: i for i, n in enumerate(source.names)}
+    mapped = np.array([index.get(n, -1) for n in target.names], dtype=np.int64)
+    if np.mean(mapped >= 0) < 0.5:
+        raise MotionError(
+            f"only {int(np.sum(mapped >= 0))} of {len(target)} joints found by name "
+            f"(joints: {', '.join(target.names[:8])} ...)"
+        )
+    for j in np.flatnonzero(mapped >= 0)[1:]:
+        parent = int(target.parents[j])
+        if mapped[parent] < 0 or source.parents[mapped[j]] != mapped[parent]:
+            raise MotionError(
+                f"joint {target.names[j]!r} hangs from {target.names[parent]!r} in one "
+                f"skeleton and from {source.names[source.parents[mapped[j]]]!r} in the "
+                f"other; only leaf joints may differ"
+            )
+    known = set(source.names) & set(target.names)
+    at_rest = tuple(n for n in target.names if n not in known)
+    dropped = tuple(n for n in source.names if n not in known)
+    scale = _leg_length(target) / (_leg_length(source) * units)
+    return JointMap(mapped, at_rest, dropped, float(scale))
+
+
+def retarget(
+    clip: Clip, skeleton: Skeleton, /, *, units: float = 1.0, joint_map: JointMap | None = None
+) -> Clip:
+    """``clip`` on ``skeleton`` by joint name: local rotations copied, the root's
+    translation converted by ``units`` (skeleton units per clip unit) and scaled by the
+    ratio of leg lengths; every other joint takes ``skeleton``'s offsets.
 
     Joints the clip lacks keep their rest rotation (identity); joints only the clip has
-    are dropped. The root must match by name.
+    are dropped (:func:`map_joints`, which ``joint_map`` may give already).
     """
-    src = clip.skeleton
-    if src.names[0] != skeleton.names[0]:
-        raise SceneError(
-            f"{where}: root joint {src.names[0]!r} does not match the catalog "
-            f"skeleton's {skeleton.names[0]!r}"
-        )
-    index = {n: i for i, n in enumerate(src.names)}
-    mapped = np.array([index.get(n, -1) for n in skeleton.names])
-    if np.mean(mapped >= 0) < 0.5:
-        raise SceneError(
-            f"{where}: only {int(np.sum(mapped >= 0))} of {len(skeleton)} "
-            f"catalog joints found by name in the clip"
-        )
+    m = map_joints(clip.skeleton, skeleton, units=units) if joint_map is None else joint_map
+    have = m.source_index >= 0
     rotations = quat.identity((clip.frames, len(skeleton)))
-    rotations[:, mapped >= 0] = clip.rotations[:, mapped[mapped >= 0]]
+    rotations[:, have] = clip.rotations[:, m.source_index[have]]
     positions = np.broadcast_to(skeleton.offsets, (clip.frames,) + skeleton.offsets.shape).copy()
-    ratio = _leg_length(skeleton) / (_leg_length(src) * units)
-    positions[:, 0] = clip.positions[:, 0] * units * ratio
+    positions[:, 0] = clip.positions[:, 0] * units * m.root_scale
     return Clip(skeleton, rotations, positions, clip.fps)
 
 
@@ -120,7 +186,7 @@ def _pose_features(clip: Clip) -> np.ndarray:
 
 
 def cut_loop(
-    clip: Clip, *, min_seconds: float = 0.6, where: str = ""
+    clip: Clip, /, *, min_seconds: float = 0.6
 ) -> tuple[Clip, np.ndarray, tuple[int, int], float]:
     """The best loop ``clip[i:j]`` (frame j ~ frame i) with its seam error spread out.
 
@@ -134,8 +200,8 @@ def cut_loop(
     f = _pose_features(clip)
     gap = max(2, round(min_seconds * clip.fps))
     if clip.frames <= gap + 1:
-        raise SceneError(
-            f"{where}: a loop needs more than {min_seconds} s of frames, "
+        raise MotionError(
+            f"cut_loop: a loop needs more than {min_seconds} s of frames, "
             f"the clip has {clip.duration:.2f} s"
         )
     sq = np.sum(f * f, axis=1)

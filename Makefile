@@ -14,7 +14,7 @@ TOOLS  := .venv-tools
 # Real CMU motion capture, read in place (never copied into the repository).
 export REPLAY_MOCAP_DIR ?= $(abspath ../shared/mocap)
 
-.PHONY: demo motion-demo test lint bench fuzz sysdeps venv lock test-latest test-with clean
+.PHONY: demo motion-demo test test-fast lint bench fuzz sysdeps venv lock test-latest test-with clean
 
 # Renders the default scene (scenes/demo.toml) to renders/demo.mp4.
 demo: sysdeps venv
@@ -27,6 +27,12 @@ motion-demo: venv
 
 test: sysdeps lint
 	$(BIN)/python -m pytest
+
+# The suite without the tests marked slow (each takes seconds: GL probes in fresh
+# processes, rendering through the CLI, console scripts, whole-rig avatar sweeps);
+# everything else, real mocap, JuPedSim and GL included, still runs. Markers: pyproject.toml.
+test-fast: sysdeps lint
+	$(BIN)/python -m pytest -m "not slow"
 
 # The fuzz tests (tests/test_fuzz.py) for longer than `make test` runs them, under a
 # 4 GiB address-space cap so a runaway allocation fails at once; the counts of what

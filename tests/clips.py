@@ -13,9 +13,14 @@ WALK, JUMP = "walk_cmu_02_01.bvh", "jump_cmu_16_01.bvh"
 RUN, WALK2 = "run_jog_cmu_02_03.bvh", "walk_cmu_02_02.bvh"
 
 
-@cache
 def cmu(name: str) -> Clip:
-    return read_bvh(require_mocap(name))
+    """A real CMU clip (read once; every caller is checked for the mocap marker)."""
+    return _read(require_mocap(name))
+
+
+@cache
+def _read(path) -> Clip:
+    return read_bvh(path)
 
 
 # ------------------------------------------------------------------- synthetic clips

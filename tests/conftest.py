@@ -1,9 +1,15 @@
 """Shared test set-up: where the real CMU motion capture is, and how to require it; the
-catalogs, JuPedSim runs and synthetic tracks the animation-stage tests share.
+catalogs, JuPedSim runs and synthetic tracks the animation-stage tests share; the
+markers (pyproject.toml) and the check that keeps them true.
 
 The clips are read in place from $REPLAY_MOCAP_DIR (the Makefile sets it to
 ../shared/mocap); they are never copied into the repository. A test that needs them
 fails with a clear message in CI and is skipped elsewhere when they are missing.
+
+Markers: ``mocap`` (reads the CMU clips), ``jupedsim`` (runs JuPedSim), ``gl`` (opens a
+headless GL context), ``slow`` (seconds or more; ``make test-fast`` skips them). The
+helpers that reach the real thing (:func:`require_mocap`, ``jupedsim_runs.run_scenario``)
+fail a test that uses them without the matching marker, so ``-m`` selections stay true.
 """
 
 import os
@@ -17,8 +23,45 @@ os.environ.setdefault("REPLAY_MOCAP_DIR", str(ROOT.parent / "shared" / "mocap"))
 MOCAP = Path(os.environ["REPLAY_MOCAP_DIR"])
 
 
+_running = None  # the test being set up or run, for require_marker
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    global _running
+    _running = item
+
+
+def require_marker(kind: str, what: str) -> None:
+    """Fail the running test if it uses ``what`` without ``@pytest.mark.<kind>``."""
+    if _running is not None and _running.get_closest_marker(kind) is None:
+        pytest.fail(
+            f"{_running.nodeid} uses {what} but is not marked {kind}: add "
+            f"@pytest.mark.{kind} (or use a fixture that carries it)",
+            pytrace=False,
+        )
+
+
+# Fixtures that bring a marker to every test using them.
+FIXTURE_MARKERS = {
+    "jupedsim_logs": "jupedsim",
+    "jupedsim_run": "jupedsim",  # test_cli_log
+    "jupedsim_sims": "jupedsim",  # test_simlog_jupedsim
+    "cmu_clips": "mocap",  # test_bvh
+    "cmu_catalog": "mocap",  # test_catalog
+}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        for fixture, marker in FIXTURE_MARKERS.items():
+            if fixture in item.fixturenames:
+                item.add_marker(marker)
+
+
 def require_mocap(name: str = "") -> Path:
     """Path of a CMU clip (or the folder); fail in CI, skip elsewhere, when missing."""
+    require_marker("mocap", "the CMU motion capture")
     path = MOCAP / name
     if not path.exists():
         message = (

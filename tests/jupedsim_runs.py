@@ -18,6 +18,7 @@ from pathlib import Path
 
 import jupedsim as jps
 import shapely
+from conftest import require_marker
 
 ROOM = shapely.Polygon([(0, 0), (8, 0), (8, 6), (0, 6)])
 # A 10 m corridor, 4 m wide, narrowing at x = 6 to a 0.8 m door, then a 2 m exit hall.
@@ -71,6 +72,7 @@ def _simulate(path: Path, area, exit_box, spawn, n_agents, *, seconds, every_nth
 
 def run_scenario(name: str, folder: Path) -> Run:
     """Simulate scenario ``name`` ('room' or 'bottleneck') into ``folder/name.sqlite``."""
+    require_marker("jupedsim", "a JuPedSim run")
     path = Path(folder) / f"{name}.sqlite"
     if name == "room":
         return _simulate(

@@ -150,6 +150,7 @@ ALL_CMU = (
 )
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("name", ALL_CMU)
 def test_cmu_avatars_are_whole_people(name):
     avatar = cmu_avatar(name)
@@ -167,6 +168,7 @@ def test_cmu_avatars_are_whole_people(name):
     assert hands[:, 0].min() < -0.15 and hands[:, 0].max() > 0.15
 
 
+@pytest.mark.mocap
 def test_bind_matrices_invert_the_rest_pose():
     avatar = cmu_avatar(WALK)
     rest = kinematics.rest_positions(avatar.skeleton)[: len(avatar.skeleton)] * avatar.scale
@@ -175,6 +177,7 @@ def test_bind_matrices_invert_the_rest_pose():
     np.testing.assert_array_equal(avatar.bind_matrices[:, 3], np.tile([0, 0, 0, 1], (31, 1)))
 
 
+@pytest.mark.mocap
 def test_parts_follow_their_own_joints_on_cmu():
     avatar = cmu_avatar(WALK)
     # The head is rigid on Head but for the jaw's underside, which fades into the neck.
@@ -217,6 +220,7 @@ def test_parts_follow_their_own_joints_on_cmu():
     assert np.all(avatar.vertices[left, 0] > 0.4)
 
 
+@pytest.mark.mocap
 def test_weights_are_smooth_across_the_elbow():
     avatar = cmu_avatar(WALK)
     skel = avatar.skeleton
@@ -230,6 +234,7 @@ def test_weights_are_smooth_across_the_elbow():
     np.testing.assert_allclose(w[blended][:, [upper, fore]].sum(axis=1), 1.0, atol=1e-5)
 
 
+@pytest.mark.mocap
 def test_arms_down_rig_keeps_hands_below_shoulders():
     avatar = cmu_avatar(MAX3DS)
     hands, upper = part_vertices(avatar, "hand"), part_vertices(avatar, "upper_arm")
@@ -290,12 +295,14 @@ def test_non_humanoid_gets_a_capsule_along_every_bone():
         assert np.linalg.norm(avatar.vertices - mid, axis=1).min() < 0.1
 
 
+@pytest.mark.mocap
 def test_explicit_scale_sizes_the_figure():
     skel = cmu_skeleton(WALK)
     small, large = default_avatar(skel, scale=0.05), default_avatar(skel, scale=0.1)
     np.testing.assert_allclose(large.vertices, 2 * small.vertices, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.mocap
 def test_bad_scales_and_skeletons_are_reported():
     skel = cmu_skeleton(WALK)
     with pytest.raises(SceneError, match=r"avatar scale must be a positive number.*got -1"):
@@ -314,6 +321,7 @@ def test_bad_scales_and_skeletons_are_reported():
         default_avatar(flat, scale=1.0)
 
 
+@pytest.mark.mocap
 def test_colours_and_normals():
     avatar = cmu_avatar(WALK)
     colours = default_colors(avatar, shirt=(1, 2, 3))
@@ -327,6 +335,7 @@ def test_colours_and_normals():
     np.testing.assert_allclose(vertex_normals(avatar.vertices, avatar.faces), avatar.normals)
 
 
+@pytest.mark.mocap
 def test_z_up_rest_pose_falls_back_to_capsules():
     # The humanoid rules assume a Y-up rest pose; a Z-up one still gets a body.
     skel = cmu_skeleton(WALK)
@@ -357,6 +366,7 @@ def random_rigs(draw):
     return skeleton([f"j{i}" for i in range(j)], parents, offsets, ends)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(rig=random_rigs())
 def test_any_rig_gets_a_valid_skinned_body(rig):
@@ -369,6 +379,8 @@ def test_any_rig_gets_a_valid_skinned_body(rig):
     check_invariants(avatar)
 
 
+@pytest.mark.slow
+@pytest.mark.mocap
 @settings(max_examples=25, deadline=None)
 @given(
     stretch=st.lists(st.floats(0.7, 1.4), min_size=31, max_size=31),

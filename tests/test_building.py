@@ -253,6 +253,7 @@ def test_bad_geometry_is_reported():
         building_from_geometry(Geometry(grid=bad))
 
 
+@pytest.mark.jupedsim
 def test_real_jupedsim_bottleneck_builds_a_closed_corridor_with_its_exit_open(tmp_path):
     # A real run written by jupedsim, read by the project's reader: the walkable area's
     # boundary is all wall, and the exit stage (inside, at the right edge) becomes a door.

@@ -1,4 +1,4 @@
-"""Tests of replay.motion.bvh on the real CMU clips and on small hand-made fixtures."""
+"""Tests of replay.motion.bvh on the real CMU cmu_clips and on small hand-made fixtures."""
 
 from __future__ import annotations
 
@@ -53,14 +53,14 @@ def mocap(name: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def clips() -> dict[str, Clip]:
+def cmu_clips() -> dict[str, Clip]:
     return {}
 
 
-def cmu(clips: dict, name: str) -> Clip:
-    if name not in clips:
-        clips[name] = bvh.read_bvh(mocap(name))
-    return clips[name]
+def cmu(cmu_clips: dict, name: str) -> Clip:
+    if name not in cmu_clips:
+        cmu_clips[name] = bvh.read_bvh(mocap(name))
+    return cmu_clips[name]
 
 
 def scipy_rotations(skeleton: Skeleton, channels: np.ndarray) -> np.ndarray:
@@ -89,12 +89,12 @@ def wrapped(deg: np.ndarray) -> np.ndarray:
     return (deg + 180.0) % 360.0 - 180.0
 
 
-# --------------------------------------------------------------------------- real clips
+# --------------------------------------------------------------------------- real cmu_clips
 
 
 @pytest.mark.parametrize("name", sorted(CMU_FRAMES))
-def test_reads_cmu_clip(clips, name):
-    clip = cmu(clips, name)
+def test_reads_cmu_clip(cmu_clips, name):
+    clip = cmu(cmu_clips, name)
     skel = clip.skeleton
     assert clip.frames == CMU_FRAMES[name]
     assert len(skel) == 31 and len(skel.end_sites) == 7
@@ -117,6 +117,7 @@ def test_reads_cmu_clip(clips, name):
     )
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("name", ["walk_cmu_02_01.bvh", MAX_FILE])
 def test_rotations_match_scipy(name):
     skel, channels, fps = bvh.read_bvh_channels(mocap(name))
@@ -125,22 +126,22 @@ def test_rotations_match_scipy(name):
     np.testing.assert_array_equal(clip.root_positions, channels[:, :3])
 
 
-def test_mb_skeletons_share_topology(clips):
-    mb = [cmu(clips, n) for n in sorted(CMU_FRAMES) if n != MAX_FILE]
+def test_mb_skeletons_share_topology(cmu_clips):
+    mb = [cmu(cmu_clips, n) for n in sorted(CMU_FRAMES) if n != MAX_FILE]
     assert all(c.skeleton.same_topology(mb[0].skeleton) for c in mb)
-    assert not cmu(clips, MAX_FILE).skeleton.same_topology(mb[0].skeleton)
+    assert not cmu(cmu_clips, MAX_FILE).skeleton.same_topology(mb[0].skeleton)
 
 
 @pytest.mark.parametrize("name", sorted(CMU_FRAMES))
-def test_tpose_frame(clips, name):
-    clip = cmu(clips, name)
+def test_tpose_frame(cmu_clips, name):
+    clip = cmu(cmu_clips, name)
     assert bvh.has_tpose_frame(clip) is (name != MAX_FILE)
     assert not bvh.has_tpose_frame(clip[1:])
 
 
 @pytest.mark.parametrize("name", sorted(CMU_FRAMES))
-def test_round_trip_cmu(clips, name, tmp_path):
-    original = cmu(clips, name)
+def test_round_trip_cmu(cmu_clips, name, tmp_path):
+    original = cmu(cmu_clips, name)
     _, channels, _ = bvh.read_bvh_channels(mocap(name))
     out = tmp_path / name
     bvh.write_bvh(out, original)
@@ -162,13 +163,13 @@ def test_round_trip_cmu(clips, name, tmp_path):
     assert (tmp_path / "twice.bvh").read_bytes() == out.read_bytes()
 
 
-def test_crlf_and_lf_copies_read_alike(clips):
+def test_crlf_and_lf_copies_read_alike(cmu_clips):
     """140_07 is CRLF with four LF lines; 13_29 is LF only; both read to the same layout."""
     crlf = mocap("idle_weight_shift_cmu_140_07.bvh").read_bytes()
     assert b"\r\n" in crlf and re.search(rb"[^\r]\n", crlf)
     lf = bvh.parse_bvh(crlf.replace(b"\r\n", b"\n"), source="lf.bvh")
     cr = bvh.parse_bvh(crlf.replace(b"\r\n", b"\r"), source="cr.bvh")
-    clip = cmu(clips, "idle_weight_shift_cmu_140_07.bvh")
+    clip = cmu(cmu_clips, "idle_weight_shift_cmu_140_07.bvh")
     for other in (lf, cr):
         assert other.skeleton.names == clip.skeleton.names
         np.testing.assert_array_equal(other.rotations, clip.rotations)

@@ -17,7 +17,7 @@ DEFAULT = ROOT / "assets" / "catalog.toml"
 
 
 @pytest.fixture(scope="module")
-def cmu():
+def cmu_catalog():
     require_mocap()
     return load_catalog(CMU)
 
@@ -27,24 +27,27 @@ def default():
     return load_catalog(DEFAULT)
 
 
-def test_cmu_catalog_facts_are_measured_and_plausible(cmu):
-    walk, run = cmu.motions["walk"].facts, cmu.motions["run"].facts
-    assert cmu.gait == ("walk", "run")
+def test_cmu_catalog_facts_are_measured_and_plausible(cmu_catalog):
+    walk, run = cmu_catalog.motions["walk"].facts, cmu_catalog.motions["run"].facts
+    assert cmu_catalog.gait == ("walk", "run")
     assert 1.0 < walk.speed < 1.6 and 2.0 < run.speed < 4.0
     assert 0.9 < walk.cycle_time < 1.3 and 0.5 < run.cycle_time < 0.9
     assert walk.stride_length == pytest.approx(walk.speed * walk.cycle_time)
-    assert cmu.motions["idle"].facts.speed == 0.0
+    assert cmu_catalog.motions["idle"].facts.speed == 0.0
     # Subject 02 is 1.4 m head joint to toe joint in CMU units x 0.0564.
     assert 1.3 < walk.height < 1.6
-    assert [cmu.skeleton.names[i] for i in cmu.feet] == ["LeftToeBase", "RightToeBase"]
+    assert [cmu_catalog.skeleton.names[i] for i in cmu_catalog.feet] == [
+        "LeftToeBase",
+        "RightToeBase",
+    ]
     # Every motion's feet reach one contact level after retargeting.
-    levels = {m.facts.foot_level for m in cmu.motions.values()}
+    levels = {m.facts.foot_level for m in cmu_catalog.motions.values()}
     assert len(levels) == 1
 
 
 @pytest.mark.parametrize("name", ["walk", "run", "idle"])
-def test_loops_close(cmu, name):
-    m = cmu.motions[name]
+def test_loops_close(cmu_catalog, name):
+    m = cmu_catalog.motions[name]
     # Frame F would be frame 0: the wrap step is no larger than the clip's own steps.
     rot = quat.unroll(m.rotations, axis=0)
     steps = quat.angle_between(rot[1:], rot[:-1]).max(axis=-1)
@@ -54,12 +57,13 @@ def test_loops_close(cmu, name):
     assert abs(m.root_height[0] - m.root_height[-1]) < 0.02
 
 
-def test_gait_loops_start_at_left_contact(cmu):
-    for name in cmu.gait:
-        contacts = cmu.motions[name].facts.contacts
+def test_gait_loops_start_at_left_contact(cmu_catalog):
+    for name in cmu_catalog.gait:
+        contacts = cmu_catalog.motions[name].facts.contacts
         assert contacts[0, 0] and not contacts[-1, 0]
 
 
+@pytest.mark.mocap
 def test_tpose_frame_dropped_without_a_range(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
     spec = {
@@ -76,6 +80,7 @@ def test_tpose_frame_dropped_without_a_range(tmp_path):
     assert cat.motions["walk"].frames == int(np.floor((raw.frames - 2) / raw.fps * 60 + 1e-6)) + 1
 
 
+@pytest.mark.mocap
 def test_a_catalog_needs_a_standing_motion(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
     spec = {
@@ -87,7 +92,7 @@ def test_a_catalog_needs_a_standing_motion(tmp_path):
         build_catalog(spec, source=tmp_path / "c.toml")
 
 
-def test_unknown_action_falls_back_with_one_warning(cmu):
+def test_unknown_action_falls_back_with_one_warning(cmu_catalog):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cat = build_catalog(
@@ -141,6 +146,7 @@ def test_bad_catalogs(tmp_path, text, message):
         load_catalog(write(tmp_path, text))
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("head", "entry", "tail", "message"),
     [

@@ -59,6 +59,7 @@ def metre_clip(frames=20) -> Clip:
 
 
 # ------------------------------------------------------------------------------ info
+@pytest.mark.mocap
 def test_info_text(capsys):
     code, out, err = run(capsys, "bvh", "info", cmu(WALK))
     assert code == 0 and err == ""
@@ -68,6 +69,7 @@ def test_info_text(capsys):
     assert "T-pose frame 0: yes" in out
 
 
+@pytest.mark.mocap
 def test_info_json(capsys):
     code, out, _ = run(capsys, "bvh", "info", cmu(JUMP), "--json")
     facts = json.loads(out)
@@ -90,6 +92,7 @@ def test_info_detects_metres_and_accepts_a_given_scale(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------- join, blend, ...
+@pytest.mark.mocap
 def test_join_walk_jump_writes_a_clip_that_reads_back(tmp_path, capsys):
     out_path = tmp_path / "walk_jump.bvh"
     code, out, err = run(capsys, "bvh", "join", cmu(WALK), cmu(JUMP), "-o", out_path)
@@ -107,6 +110,7 @@ def test_join_walk_jump_writes_a_clip_that_reads_back(tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name != "walk_jump.bvh"]  # no temp file
 
 
+@pytest.mark.mocap
 def test_join_three_clips_with_fps_and_transition(tmp_path, capsys):
     out_path = tmp_path / "wrw.bvh"
     code, out, _ = run(
@@ -129,6 +133,7 @@ def test_join_three_clips_with_fps_and_transition(tmp_path, capsys):
     assert back.duration == pytest.approx((343 + 173 + 298 - 3 - 120) / 120.00048, abs=0.04)
 
 
+@pytest.mark.mocap
 def test_join_hard_cut(tmp_path, capsys):
     out_path = tmp_path / "cut.bvh"
     assert (
@@ -138,6 +143,7 @@ def test_join_hard_cut(tmp_path, capsys):
     assert read_bvh(out_path).frames == 343 + 322
 
 
+@pytest.mark.mocap
 def test_blend_writes_shortest_length(tmp_path, capsys):
     out_path = tmp_path / "blend.bvh"
     code, out, _ = run(
@@ -158,6 +164,7 @@ def test_blend_writes_shortest_length(tmp_path, capsys):
     assert "wrote" in out
 
 
+@pytest.mark.mocap
 def test_resample_keeps_or_drops_the_tpose(tmp_path, capsys):
     kept, dropped = tmp_path / "kept.bvh", tmp_path / "dropped.bvh"
     assert run(capsys, "bvh", "resample", cmu(WALK), "--fps", "30", "-o", kept)[0] == 0
@@ -173,6 +180,7 @@ def test_resample_keeps_or_drops_the_tpose(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------- errors
+@pytest.mark.mocap
 def test_join_other_topology_is_one_line_exit_1(tmp_path, capsys):
     code, out, err = run(capsys, "bvh", "join", cmu(WALK), cmu(MAX3DS), "-o", tmp_path / "x.bvh")
     assert code == 1 and out == ""
@@ -185,6 +193,7 @@ def test_join_other_topology_is_one_line_exit_1(tmp_path, capsys):
     assert not (tmp_path / "x.bvh").exists()
 
 
+@pytest.mark.mocap
 def test_join_and_blend_across_database_releases_map_joints_by_name(tmp_path, capsys):
     # A 2008-release-style clip (finger leaves named LFingers, a thumb missing, an extra
     # toe tip) made from a real take: joined and blended onto the older release's rig.
@@ -210,6 +219,7 @@ def test_join_and_blend_across_database_releases_map_joints_by_name(tmp_path, ca
     assert read_bvh(tmp_path / "b.bvh").frames == read_bvh(cmu(JUMP)).frames - 1
 
 
+@pytest.mark.mocap
 def test_bad_bvh_names_file_and_line(tmp_path, capsys):
     bad = tmp_path / "bad.bvh"
     bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
@@ -217,6 +227,7 @@ def test_bad_bvh_names_file_and_line(tmp_path, capsys):
     assert code == 1 and "BVHError: bad.bvh:4:" in err and err.count("\n") == 1
 
 
+@pytest.mark.mocap
 def test_missing_input_and_missing_output_folder(tmp_path, capsys):
     code, _, err = run(capsys, "bvh", "info", tmp_path / "nope.bvh")
     assert code == 1 and "nope.bvh: cannot read" in err
@@ -233,6 +244,7 @@ def test_missing_input_and_missing_output_folder(tmp_path, capsys):
     assert code == 1 and "OutputError: dir.bvh: folder " in err and "does not exist" in err
 
 
+@pytest.mark.mocap
 def test_never_overwrites_input_or_existing_output(tmp_path, capsys):
     src = tmp_path / "walk.bvh"
     shutil.copyfile(cmu(WALK), src)
@@ -249,6 +261,7 @@ def test_never_overwrites_input_or_existing_output(tmp_path, capsys):
     assert read_bvh(out).fps == pytest.approx(30.0)
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     "weights, code, message",
     [
@@ -271,6 +284,7 @@ def test_blend_weight_errors(tmp_path, capsys, weights, code, message):
     assert message in err
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -284,12 +298,15 @@ def test_join_usage_errors_exit_2(tmp_path, capsys, argv, message):
     assert exit_info.value.code == 2 and message in capsys.readouterr().err
 
 
+@pytest.mark.mocap
 def test_join_needs_two_clips(tmp_path, capsys):
     code, _, err = run(capsys, "bvh", "join", cmu(WALK), "-o", tmp_path / "o.bvh")
     assert code == 1 and "join needs at least two clips, got 1" in err
 
 
 # --------------------------------------------------------------- installed script
+@pytest.mark.slow
+@pytest.mark.mocap
 def test_console_script_info_json():
     script = Path(sys.executable).with_name("replay")
     if not script.exists():
@@ -320,6 +337,7 @@ def test_console_script_info_json():
 
 
 # ------------------------------------------------------------------------ the demo
+@pytest.mark.mocap
 def test_demo_writes_walk_jump_and_prints_metrics(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("REPLAY_MOCAP_DIR", str(Path(cmu(WALK)).parent))
     assert demo.main([str(tmp_path / "renders")]) == 0

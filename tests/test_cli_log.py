@@ -124,6 +124,7 @@ def test_format_override(capsys):
     assert "replay: error: LogError: grid.rlog" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_installed_console_script(tmp_path):
     script = Path(sys.executable).parent / "replay"
     assert script.exists(), f"console script missing at {script}: run `pip install -e .`"

@@ -83,6 +83,7 @@ def test_trim_keeps_frames_in_range():
 
 
 # ---------------------------------------------------------------- heading and height
+@pytest.mark.mocap
 def test_retarget_scales_root_by_leg_length():
     walk = read_bvh(require_mocap("walk_cmu_02_01.bvh"))[1:10]
     other = read_bvh(require_mocap("walk_straight_cmu_12_01.bvh"))[1:10]
@@ -101,6 +102,7 @@ def test_retarget_scales_root_by_leg_length():
     assert np.allclose(moved.positions[:, 1:], target.offsets[1:])
 
 
+@pytest.mark.mocap
 def test_map_joints_by_name_keeps_or_drops_unmatched_leaves():
     walk = cmu(WALK)
     other = release_2008(cmu(JUMP))
@@ -116,6 +118,7 @@ def test_map_joints_by_name_keeps_or_drops_unmatched_leaves():
     assert "dropped: LFingers, RFingers, LeftToeTip" in line and "root scaled x" in line
 
 
+@pytest.mark.mocap
 def test_retarget_copies_rotations_by_name_and_scales_the_root():
     walk = cmu(WALK)
     other = release_2008(cmu("walk_straight_cmu_12_01.bvh"))
@@ -136,6 +139,7 @@ def test_retarget_copies_rotations_by_name_and_scales_the_root():
     )
 
 
+@pytest.mark.mocap
 def test_a_join_across_releases_is_as_continuous_as_one_within_a_release():
     walk, jump = cmu(WALK), cmu(JUMP)
     mapped = retarget(release_2008(jump)[1:], walk.skeleton)
@@ -148,6 +152,7 @@ def test_a_join_across_releases_is_as_continuous_as_one_within_a_release():
     assert m.angvel_step_seam <= 1.001 * m.angvel_step_inside_max
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("variant", "message"),
     [
@@ -171,6 +176,7 @@ def test_only_leaves_may_differ(variant, message):
         map_joints(few, walk.skeleton)
 
 
+@pytest.mark.mocap
 def test_cut_loop_closes_a_walk_and_split_root_takes_out_its_travel():
     walk = resample(cmu(WALK)[1:], 60.0)
     loop, advance, (i, j), error = cut_loop(walk, min_seconds=0.8)

@@ -144,6 +144,7 @@ def test_skeleton_follows_cmu_names_and_channel_layout(clips):
         np.testing.assert_array_equal(clip.skeleton.offsets, skel.offsets)
 
 
+@pytest.mark.mocap
 def test_rest_directions_match_cmu_so_rotations_copy_by_name(clips):
     """Bones point where CMU MB's do at rest, so a CMU clip's local rotations put this
     skeleton's limbs in the same directions."""
@@ -169,6 +170,7 @@ def test_rest_directions_match_cmu_so_rotations_copy_by_name(clips):
         assert cos > 0.999, name
 
 
+@pytest.mark.mocap
 def test_cmu_rotations_copied_by_name_point_the_bones_the_same_way(clips):
     cmu = read_bvh(mocap_dir() / "walk_cmu_02_01.bvh")[1:]
     ours = clips["walk"].skeleton
@@ -294,6 +296,7 @@ def _skating_ratio(clip, *, loop: bool) -> float:
     return float(((gpos[:, feet, 1] < 0.05) & (speed[:, feet] > 0.5)).any(axis=1).mean())
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("name", "source"), [("walk", "walk_cmu_02_01.bvh"), ("run", "run_jog_cmu_02_03.bvh")]
 )

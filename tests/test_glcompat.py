@@ -17,6 +17,8 @@ import pytest
 from replay.errors import RenderError
 from replay.render import glcompat
 
+pytestmark = pytest.mark.gl  # every test here draws with a headless GL context
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # Renders a lit box with raw pyrender; prints per-frame program counts and RSS (MiB).
@@ -147,6 +149,7 @@ def egl_ok() -> None:
     need(not glcompat._library_problem("egl"), "EGL missing: apt-get install libegl1 libopengl0")
 
 
+@pytest.mark.slow
 def test_osmesa_program_cache_hits_with_fix():
     # Fails when the bug exists and the patch is missing, whichever PyOpenGL this is.
     osmesa_ok()
@@ -156,6 +159,7 @@ def test_osmesa_program_cache_hits_with_fix():
     assert out["patched"] == (not out["handles_equal"]), "patched only where the bug exists"
 
 
+@pytest.mark.slow
 def test_osmesa_bug_detector_agrees_with_the_unpatched_renderer():
     # Unpatched, pyrender compiles a program per frame exactly when the detector says
     # context handles compare unequal (PyOpenGL 3.1.x); with 4.0 it caches them.
@@ -204,6 +208,7 @@ def test_context_handle_detector_on_both_kinds_of_handle():
         assert glcompat.context_handles_compare_equal(Platform(restype)) is expected
 
 
+@pytest.mark.slow
 def test_renderer_flat_over_200_frames():
     osmesa_ok()
     out = run_probe(RENDERER_PROBE, "200")
@@ -212,6 +217,7 @@ def test_renderer_flat_over_200_frames():
     assert growth < 20, f"RSS grew {growth:.1f} MiB over 190 frames"
 
 
+@pytest.mark.slow
 def test_egl_deleting_one_renderer_keeps_the_other():
     egl_ok()
     out = run_probe(EGL_PROBE, "fix")
@@ -221,6 +227,7 @@ def test_egl_deleting_one_renderer_keeps_the_other():
     assert out["fresh"] == out["before"]
 
 
+@pytest.mark.slow
 def test_egl_probe_detects_the_upstream_bug():
     # If this fails, upstream stopped terminating the shared display on delete.
     egl_ok()
@@ -228,6 +235,7 @@ def test_egl_probe_detects_the_upstream_bug():
     assert "EGL_BAD_DISPLAY" in out.get("error", ""), out
 
 
+@pytest.mark.slow
 def test_env_variable_wins_over_setting():
     egl_ok()
     # OpenGL imported first (as a user's own code may): PyOpenGL 3.1 loads its EGL

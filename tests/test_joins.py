@@ -111,6 +111,7 @@ def test_join_shortens_fades_that_would_overlap():
     assert seam == joins.Seam(1, 4)
 
 
+@pytest.mark.mocap
 def test_join_drops_cmu_tpose_frames():
     walk, jump = cmu(WALK), cmu(JUMP)
     assert has_tpose_frame(walk) and has_tpose_frame(jump)
@@ -137,11 +138,13 @@ def walk_jump(transition=joins.DEFAULT_TRANSITION):
     )
 
 
+@pytest.mark.mocap
 def test_walk_jump_root_continuous():
     _, _, m = walk_jump()
     assert m.root_step_seam <= m.root_step_inside_max
 
 
+@pytest.mark.mocap
 def test_walk_jump_ground_speed_change_within_5_percent_of_walk_speed():
     _out, _seam, m = walk_jump()
     walk = cmu(WALK)[1:]
@@ -155,12 +158,14 @@ def test_walk_jump_ground_speed_change_within_5_percent_of_walk_speed():
     assert m.speed_change_seam <= m.speed_change_straddling <= m.speed_change_inside_max
 
 
+@pytest.mark.mocap
 def test_walk_jump_facing_and_joint_velocity_continuous():
     _, _, m = walk_jump()
     assert m.facing_step_seam_deg < 2.0
     assert m.angvel_step_seam <= m.angvel_step_inside_max
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("names", [(WALK, RUN), (RUN, WALK2), (WALK, RUN, WALK2), (JUMP, WALK)])
 def test_other_real_joins_are_continuous(names):
     out, seams = joins.join_seams(*[cmu(n) for n in names])
@@ -178,6 +183,7 @@ def test_other_real_joins_are_continuous(names):
         assert m.angvel_step_seam <= 1.001 * m.angvel_step_inside_max
 
 
+@pytest.mark.mocap
 def test_join_of_clip_at_other_fps_real():
     jump60 = resample(cmu(JUMP)[1:], 60.0)
     walk = cmu(WALK)
@@ -207,6 +213,7 @@ def test_blend_is_symmetric_in_its_inputs(w):
     assert np.allclose(ab.positions, ba.positions)
 
 
+@pytest.mark.mocap
 def test_blend_of_identical_clips_is_identity():
     a = cmu(WALK)[1:50]
     out = joins.blend([a, a], [0.5, 0.5])
@@ -242,6 +249,7 @@ def test_blend_rejects_bad_weights(weights, message):
         joins.blend([walker(10), walker(10)], weights)
 
 
+@pytest.mark.mocap
 def test_blend_real_walk_and_run_stays_unit_and_between():
     walk, run = cmu(WALK)[1:], cmu(RUN)[1:]
     out = joins.blend([walk, run], [0.3, 0.7])

@@ -65,6 +65,7 @@ def test_fk_batched_equals_per_item_and_broadcasts():
         assert np.array_equal(r, grot[a]) and np.array_equal(p, gpos[a])
 
 
+@pytest.mark.mocap
 def test_fk_real_clip_matches_reference_loop():
     clip = cmu(WALK)[1:6]
     grot, gpos = kinematics.forward_kinematics(
@@ -91,6 +92,7 @@ def test_heading_is_root_yaw(yaw):
     assert np.allclose(kinematics.heading(clip), yaw)
 
 
+@pytest.mark.mocap
 def test_rest_forward_from_left_right_names():
     names = ["Hips", "LeftUpLeg", "RightUpLeg"]
     offsets = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, -1]])  # left is +Z: faces -X
@@ -100,6 +102,7 @@ def test_rest_forward_from_left_right_names():
     assert np.allclose(kinematics.rest_forward(cmu(WALK).skeleton), [0, 0, 1], atol=0.01)
 
 
+@pytest.mark.mocap
 def test_height_and_units_of_cmu_and_scaled_skeletons():
     skel = cmu(WALK).skeleton
     height = kinematics.rest_height(skel)

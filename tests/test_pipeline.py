@@ -12,6 +12,8 @@ from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
 from replay.render.snapshot import check, golden_name, read_png
 from replay.scene import load_scene
 
+pytestmark = pytest.mark.gl  # every test here draws with a headless GL context
+
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
 GOLDEN = ROOT / "tests" / "golden"
 SMALL = ["--width", "320", "--height", "180", "--antialias", "1"]
@@ -60,6 +62,7 @@ def test_cameras(kind):
     assert image.std() > 3  # something is in view, not a blank image
 
 
+@pytest.mark.slow
 def test_render_cli_writes_a_real_mp4(tmp_path, capsys):
     out = tmp_path / "clip.mp4"
     assert main(["render", str(EXAMPLE), "-o", str(out), "--end", "1.0", *SMALL]) == 0
@@ -69,6 +72,7 @@ def test_render_cli_writes_a_real_mp4(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]
 
 
+@pytest.mark.slow
 def test_render_cli_png_folder_and_frame(tmp_path):
     assert (
         main(
@@ -91,6 +95,7 @@ def test_render_cli_png_folder_and_frame(tmp_path):
     assert read_png(tmp_path / "f.png").shape == (180, 320, 3)
 
 
+@pytest.mark.slow
 def test_snapshot_catches_a_moved_agent(tmp_path, capsys):
     golden = tmp_path / "golden"
     args = ["snapshot", str(EXAMPLE), "--golden", str(golden), *SMALL]
@@ -116,6 +121,7 @@ def test_golden_frames(renderer, time):
     assert verdict.ok, verdict.message
 
 
+@pytest.mark.slow
 def test_cli_output_errors_are_one_line(tmp_path, capsys):
     missing = tmp_path / "no" / "such"
     assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(missing / "f.png"), *SMALL]) == 1
@@ -128,6 +134,7 @@ def test_cli_output_errors_are_one_line(tmp_path, capsys):
     assert "unknown output type '.avi'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_refuses_to_replace_files_and_checks_times(tmp_path, capsys):
     mine = tmp_path / "mine.png"
     mine.write_bytes(b"not yours")

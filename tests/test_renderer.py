@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pytest
 import trimesh
+from conftest import require_marker
 from test_camera import project
 
 from replay.errors import RenderError
@@ -12,6 +13,8 @@ from replay.render import glcompat
 from replay.render.camera import Camera, top_down
 from replay.render.normals import vertex_normals
 from replay.render.renderer import Lighting, Renderer, downsample
+
+pytestmark = pytest.mark.gl  # the renderer's tests draw with a headless GL context
 
 W, H = 160, 90
 RED, BLUE = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
@@ -26,6 +29,7 @@ def need(ok: bool, why: str) -> None:
 
 
 def need_gl() -> None:
+    require_marker("gl", "a GL context")
     problem = glcompat._library_problem(os.environ.get("PYOPENGL_PLATFORM") or "osmesa")
     need(not problem, problem)
 
@@ -290,6 +294,7 @@ with Renderer(floor_mesh(), FACES, COLORS, width=W, height=H, antialias=1, camer
 """
 
 
+@pytest.mark.slow
 def test_egl_backend_draws_the_same_scene(renderer, tmp_path):
     import subprocess
     import sys

@@ -172,6 +172,7 @@ def test_unknown_motion_in_actions(tmp_path):
         scene_animation(load_scene(path))
 
 
+@pytest.mark.slow
 def test_cli_metrics_json_and_export(tmp_path, capsys):
     assert main(["metrics", str(EXAMPLE), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)

@@ -15,6 +15,7 @@ def walk_jump_metrics(transition: float) -> JoinMetrics:
     )
 
 
+@pytest.mark.mocap
 def test_walk_jump_hard_cut_is_caught_by_the_metrics():
     # The metrics can fail: a hard cut stops a 1.2 m/s walk dead.
     m = walk_jump_metrics(0.0)

@@ -183,6 +183,7 @@ def test_recorded_actions_are_kept():
     assert not tracks.actions_derived and "idle" not in tracks.vocabulary
 
 
+@pytest.mark.jupedsim
 def test_real_jupedsim_queue_is_mostly_idle_and_does_not_flicker(tmp_path):
     from jupedsim_runs import run_scenario
 

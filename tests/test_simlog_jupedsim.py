@@ -20,7 +20,7 @@ from replay.simlog import jupedsim as reader
 
 
 @pytest.fixture(scope="session")
-def runs(tmp_path_factory):
+def jupedsim_sims(tmp_path_factory):
     folder = tmp_path_factory.mktemp("jupedsim")
     return {name: run_scenario(name, folder) for name in ("room", "bottleneck")}
 
@@ -45,8 +45,8 @@ def _edit(path, *sql):
 
 
 @pytest.mark.parametrize("scenario", ["room", "bottleneck"])
-def test_reads_a_real_run(runs, scenario):
-    run = runs[scenario]
+def test_reads_a_real_run(jupedsim_sims, scenario):
+    run = jupedsim_sims[scenario]
     head = run.path.read_bytes()[:65536]
     assert reader.sniff(run.path, head)
     tracks = reader.read(run.path)
@@ -67,16 +67,16 @@ def test_reads_a_real_run(runs, scenario):
     assert inside.all()
 
 
-def test_writer_kept_every_frame(runs):
+def test_writer_kept_every_frame(jupedsim_sims):
     # 0.01 s steps, every 10th written: frames 0, 1, ... one per 0.1 s of simulated time.
-    run = runs["bottleneck"]
+    run = jupedsim_sims["bottleneck"]
     frames = np.unique(_rows(run.path)[:, 0])
     np.testing.assert_array_equal(frames, np.arange(frames.size))
     assert frames.size == 61  # 6 s simulated, frame 0 included
 
 
-def test_agents_leave_through_the_exit(runs):
-    tracks = reader.read(runs["room"].path)
+def test_agents_leave_through_the_exit(jupedsim_sims):
+    tracks = reader.read(jupedsim_sims["room"].path)
     gone = ~tracks.dense().valid[-1]
     assert tracks.dense().valid[0].all() and gone.any()
     # The last position of an agent that left is at the exit side of the room.
@@ -85,10 +85,10 @@ def test_agents_leave_through_the_exit(runs):
     assert (xy[:, 0] > 6.5).all()
 
 
-def test_bottleneck_agents_queue(runs):
+def test_bottleneck_agents_queue(jupedsim_sims):
     # After 6 s only a few of the 40 agents are through the 0.8 m door; the rest stand in
     # front of it, barely moving over the last second (desired speed is 1.2 m/s).
-    tracks = reader.read(runs["bottleneck"].path)
+    tracks = reader.read(jupedsim_sims["bottleneck"].path)
     x = tracks.dense().positions[-1, :, 0]
     waiting = tracks.dense().valid[-1] & (x < 6.0) & tracks.dense().valid[-11]
     through = (~tracks.dense().valid[-1]) | (x > 6.4)
@@ -98,9 +98,9 @@ def test_bottleneck_agents_queue(runs):
     assert np.median(speed[waiting]) < 0.5
 
 
-def test_version_1_file_read_without_modifying_it(runs, tmp_path):
-    path = _copy(runs["room"], tmp_path)
-    wkt = runs["room"].walkable.wkt
+def test_version_1_file_read_without_modifying_it(jupedsim_sims, tmp_path):
+    path = _copy(jupedsim_sims["room"], tmp_path)
+    wkt = jupedsim_sims["room"].walkable.wkt
     _edit(
         path,
         "DROP TABLE geometry",
@@ -112,14 +112,14 @@ def test_version_1_file_read_without_modifying_it(runs, tmp_path):
     before = hashlib.sha256(path.read_bytes()).hexdigest()
     tracks = reader.read(path)
     assert hashlib.sha256(path.read_bytes()).hexdigest() == before
-    expected = reader.read(runs["room"].path)
+    expected = reader.read(jupedsim_sims["room"].path)
     assert tracks.metadata["schema_version"] == 1
     np.testing.assert_array_equal(tracks.dense().positions, expected.dense().positions)
-    assert tracks.geometry.walkable.equals(runs["room"].walkable)
+    assert tracks.geometry.walkable.equals(jupedsim_sims["room"].walkable)
 
 
-def test_version_3_file_without_orientation(runs, tmp_path):
-    path = _copy(runs["bottleneck"], tmp_path)
+def test_version_3_file_without_orientation(jupedsim_sims, tmp_path):
+    path = _copy(jupedsim_sims["bottleneck"], tmp_path)
     _edit(
         path,
         "ALTER TABLE trajectory_data DROP COLUMN ori_x",
@@ -127,7 +127,7 @@ def test_version_3_file_without_orientation(runs, tmp_path):
         "UPDATE metadata SET value = '3' WHERE key = 'version'",
     )
     tracks = reader.read(path)
-    expected = reader.read(runs["bottleneck"].path)
+    expected = reader.read(jupedsim_sims["bottleneck"].path)
     assert tracks.metadata["schema_version"] == 3
     np.testing.assert_array_equal(tracks.dense().positions, expected.dense().positions)
     np.testing.assert_array_equal(tracks.dense().valid, expected.dense().valid)
@@ -182,8 +182,8 @@ def test_schema_3_as_the_main_branch_writes_it(tmp_path):
     assert tracks.geometry.walkable.equals(shapely.box(0, 0, 10, 5))
 
 
-def test_several_geometries_are_united(runs, tmp_path):
-    path = _copy(runs["room"], tmp_path)
+def test_several_geometries_are_united(jupedsim_sims, tmp_path):
+    path = _copy(jupedsim_sims["room"], tmp_path)
     _edit(path, "INSERT INTO geometry VALUES(1, 'POLYGON ((8 2, 10 2, 10 4, 8 4, 8 2))')")
     walkable = reader.read(path).geometry.walkable
     assert walkable.area == pytest.approx(48 + 4)
@@ -227,15 +227,15 @@ def test_several_geometries_are_united(runs, tmp_path):
         ("DROP TABLE metadata", r"no table 'metadata'; expected a JuPedSim trajectory file"),
     ],
 )
-def test_bad_files(runs, tmp_path, sql, message):
-    path = _copy(runs["room"], tmp_path)
+def test_bad_files(jupedsim_sims, tmp_path, sql, message):
+    path = _copy(jupedsim_sims["room"], tmp_path)
     _edit(path, sql)
     with pytest.raises(LogError, match=message):
         reader.read(path)
 
 
-def test_missing_column(runs, tmp_path):
-    path = _copy(runs["room"], tmp_path)
+def test_missing_column(jupedsim_sims, tmp_path):
+    path = _copy(jupedsim_sims["room"], tmp_path)
     _edit(path, "ALTER TABLE trajectory_data RENAME COLUMN pos_y TO y")
     with pytest.raises(
         LogError,
@@ -245,15 +245,15 @@ def test_missing_column(runs, tmp_path):
         reader.read(path)
 
 
-def test_truncated_file(runs, tmp_path):
+def test_truncated_file(jupedsim_sims, tmp_path):
     path = tmp_path / "cut.sqlite"
-    data = runs["bottleneck"].path.read_bytes()
+    data = jupedsim_sims["bottleneck"].path.read_bytes()
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(LogError, match=r"^cut\.sqlite: damaged SQLite file \(.*malformed"):
         reader.read(path)
 
 
-def test_sniff_rejects_other_files(tmp_path, runs):
+def test_sniff_rejects_other_files(tmp_path, jupedsim_sims):
     other = tmp_path / "other.sqlite"
     _edit(other, "CREATE TABLE t(a)")
     assert not reader.sniff(other, other.read_bytes()[:100])
@@ -262,20 +262,20 @@ def test_sniff_rejects_other_files(tmp_path, runs):
     assert not reader.sniff(text, text.read_bytes())
 
 
-def test_unknown_option(runs):
+def test_unknown_option(jupedsim_sims):
     with pytest.raises(LogError, match="the jupedsim reader takes no options, got fps"):
-        reader.read(runs["room"].path, fps=25)
+        reader.read(jupedsim_sims["room"].path, fps=25)
 
 
-def test_read_log_detects_a_real_run_and_derives_actions(runs):
+def test_read_log_detects_a_real_run_and_derives_actions(jupedsim_sims):
     from replay.simlog import detect_format, read_log
 
-    run = runs["bottleneck"]
+    run = jupedsim_sims["bottleneck"]
     assert detect_format(run.path) == "jupedsim"
     tracks = read_log(run.path)
     assert tracks.actions_derived and set(tracks.vocabulary) == {"idle", "walk", "run"}
     assert (tracks.dense().actions[tracks.dense().valid] >= 0).all()
-    # Nobody runs in a jammed corridor (desired speed 1.2 m/s).
+    # Nobody jupedsim_sims in a jammed corridor (desired speed 1.2 m/s).
     assert not (tracks.dense().actions == tracks.vocabulary.index("run")).any()
 
 

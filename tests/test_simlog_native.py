@@ -406,6 +406,7 @@ def test_writer_refuses_words_it_cannot_write(tmp_path):
 # ---------------------------------------------------------------- streaming memory
 
 
+@pytest.mark.slow
 def test_reader_needs_its_arrays_and_one_chunk_not_python_objects(tmp_path):
     n_agents, n_ticks, chunk = 200, 1000, 1024  # 200,000 rows
     rng = np.random.default_rng(0)

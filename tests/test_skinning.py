@@ -45,6 +45,7 @@ def walk_poses(frames):
     )
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("method", METHODS)
 def test_rest_pose_reproduces_the_rest_mesh(method):
     avatar = walk()[1]
@@ -61,6 +62,7 @@ unit_quats = (
 )
 
 
+@pytest.mark.mocap
 @settings(max_examples=15, deadline=None)
 @given(
     q=unit_quats,
@@ -76,6 +78,7 @@ def test_moving_the_whole_skeleton_moves_the_mesh_rigidly(q, shift, frame, metho
     np.testing.assert_allclose(moved_n, quat.apply(q, base_n), atol=2e-4)
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("method", METHODS)
 def test_batched_equals_one_agent_at_a_time(method):
     rot, pos = walk_poses(np.arange(1, 200, 13))
@@ -87,6 +90,7 @@ def test_batched_equals_one_agent_at_a_time(method):
         np.testing.assert_allclose(normals[a], n, atol=1e-5)
 
 
+@pytest.mark.mocap
 def test_linear_blend_matches_the_textbook_formula():
     # Sum over joints of w_vj (G_j B_j) v, written out with the 4-influence arrays.
     avatar = walk()[1]
@@ -98,6 +102,7 @@ def test_linear_blend_matches_the_textbook_formula():
     np.testing.assert_allclose(skinner("linear")(rot, pos)[0], expected, atol=1e-4)
 
 
+@pytest.mark.mocap
 def test_both_methods_agree_on_ordinary_poses_and_normals_are_unit():
     rot, pos = walk_poses(np.arange(1, 300, 50))
     lbs_v, lbs_n = skinner("linear")(rot, pos)
@@ -109,6 +114,7 @@ def test_both_methods_agree_on_ordinary_poses_and_normals_are_unit():
         np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)
 
 
+@pytest.mark.mocap
 def test_vertices_follow_the_skeleton():
     clip, avatar = walk()
     rot, pos = walk_poses(150)
@@ -135,6 +141,7 @@ def twisted_wrist(degrees):
     return kinematics.forward_kinematics(skel.parents, local, skel.offsets * avatar.scale)
 
 
+@pytest.mark.mocap
 def test_dual_quaternions_keep_a_twisted_wrist_from_collapsing():
     # The CMU forearm points along +X in the rest pose; twist the hand 180 deg about it.
     clip, avatar = walk()
@@ -228,6 +235,7 @@ def test_dual_quaternions_preserve_volume_under_a_180_degree_twist():
     assert kept["dual_quaternion"] - kept["linear"] > 0.15
 
 
+@pytest.mark.mocap
 def test_vertex_major_faces_draw_every_agent():
     avatar = walk()[1]
     rot, pos = walk_poses(np.array([5, 60, 90]))
@@ -240,6 +248,7 @@ def test_vertex_major_faces_draw_every_agent():
         np.testing.assert_array_equal(tris[a], vertices[a][avatar.faces])
 
 
+@pytest.mark.mocap
 def test_wrong_poses_and_methods_are_reported():
     with pytest.raises(
         MotionError,
@@ -254,6 +263,7 @@ def test_wrong_poses_and_methods_are_reported():
         Skinner(walk()[1], method="dqs")
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("method", METHODS)
 def test_the_sign_of_a_joint_quaternion_does_not_matter(method):
     # q and -q are one rotation; forward kinematics may hand either to the skinner.
@@ -265,6 +275,7 @@ def test_the_sign_of_a_joint_quaternion_does_not_matter(method):
     )
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize("method", METHODS)
 def test_global_matrices_skin_like_rotations_and_positions(method):
     rot, pos = walk_poses(np.array([12, 99]))

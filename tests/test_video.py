@@ -173,6 +173,7 @@ def default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_a_terminal_leaves_no_file(tmp_path):
     # Ctrl-C signals the whole foreground process group: Python and its ffmpeg child.
     out = tmp_path / "demo.mp4"

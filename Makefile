@@ -54,6 +54,7 @@ SOURCES := replay tests benchmarks scenes assets
 lint: venv
 	$(BIN)/ruff check $(SOURCES)
 	$(BIN)/ruff format --check $(SOURCES)
+	$(BIN)/mypy
 
 venv: $(STAMP)
 
@@ -110,4 +111,4 @@ sysdeps:
 		apt-get install -y -qq --no-install-recommends $$missing; fi
 
 clean:
-	rm -rf $(VENV) .venv-latest .venv-with $(TOOLS) .pytest_cache .hypothesis .ruff_cache
+	rm -rf $(VENV) .venv-latest .venv-with $(TOOLS) .pytest_cache .hypothesis .ruff_cache .mypy_cache

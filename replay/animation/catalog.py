@@ -23,6 +23,7 @@ import os
 import re
 import tomllib
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -140,7 +141,7 @@ class Catalog:
 
 
 # ------------------------------------------------------------------------ loading
-def load_catalog(path) -> Catalog:
+def load_catalog(path: str | os.PathLike[str]) -> Catalog:
     """Read a catalog TOML file and prepare all its motions (see docs/catalog.md)."""
     path = Path(path)
     try:
@@ -152,7 +153,7 @@ def load_catalog(path) -> Catalog:
     return build_catalog(spec, source=path)
 
 
-def build_catalog(spec: dict, *, source) -> Catalog:
+def build_catalog(spec: dict, *, source: str | os.PathLike[str]) -> Catalog:
     """Prepare a catalog from its parsed TOML (``source`` locates relative clip paths)."""
     source = Path(source)
     name = source.name
@@ -366,7 +367,7 @@ def _feet(skeleton: Skeleton) -> tuple[int, int]:
                 f"{', '.join(skeleton.names)}"
             )
         feet.append(idx[int(np.argmin(rest[idx, 1]))])
-    return tuple(feet)
+    return feet[0], feet[1]
 
 
 # ------------------------------------------------------------------ preparation
@@ -447,7 +448,13 @@ class _MotionBuilder:
 
 
 def measure_clip(
-    clip: Clip, feet, *, speed: float, loop, loop_error: float, looped: bool
+    clip: Clip,
+    feet: Sequence[int],
+    *,
+    speed: float,
+    loop: tuple[int, int] | None,
+    loop_error: float,
+    looped: bool,
 ) -> ClipFacts:
     """Foot contacts, gait cycle, stride and the clip's own foot skating."""
     pos = kinematics.global_positions(clip)[:, list(feet)]  # (F, 2, 3)

@@ -19,6 +19,8 @@ snapping the knee: locking never adds more than the clips' own angular-velocity 
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 
 from replay.animation.catalog import CONTACT_HEIGHT_M
@@ -26,6 +28,7 @@ from replay.errors import SceneError
 from replay.motion import quat
 from replay.motion.curves import smoothstep
 from replay.motion.ik import two_bone_ik
+from replay.motion.skeleton import Skeleton
 
 SLIP_M_S = 0.3  # a held toe follows the clip's own foot up to this fast (not skating) ...
 SLIP_FROM_M = 0.05  # ... once the correction exceeds this (ramping up to MAX_OFFSET_M)
@@ -38,7 +41,7 @@ MAX_OFFSET_M = 0.15  # largest correction: more would snap the knee
 RELEASE_S = 0.15  # the correction fades out over this after a contact ends
 
 
-def leg_chains(skeleton, feet) -> list[list[int]]:
+def leg_chains(skeleton: Skeleton, feet: Sequence[int]) -> list[list[int]]:
     """Joint indices from the root to each toe (root, ..., UpLeg, Leg, Foot, Toe)."""
     chains = []
     for toe in feet:
@@ -55,7 +58,13 @@ def leg_chains(skeleton, feet) -> list[list[int]]:
     return chains
 
 
-def chain_fk(rotations, root, offsets, chain, slot=None):
+def chain_fk(
+    rotations: np.ndarray,
+    root: np.ndarray,
+    offsets: np.ndarray,
+    chain: Sequence[int],
+    slot: Mapping[int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (..., L, 4) and positions (..., L, 3) along one joint chain.
 
     ``slot`` maps joint index -> index into ``rotations`` when they hold a subset."""
@@ -68,7 +77,9 @@ def chain_fk(rotations, root, offsets, chain, slot=None):
     return np.stack(grot, axis=-2), np.stack(gpos, axis=-2)
 
 
-def lock_offsets(toes, floor, valid, fps) -> tuple[np.ndarray, np.ndarray]:
+def lock_offsets(
+    toes: np.ndarray, floor: np.ndarray, valid: np.ndarray, fps: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal toe offsets (F, A, feet, 2) (world x, z) that hold planted toes, and
     where a toe is held (F, A, feet).
 
@@ -125,7 +136,14 @@ def _unit(v, eps=1e-9):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), eps)
 
 
-def apply_offsets(rotations, root, offsets, chains, shift, forward) -> None:
+def apply_offsets(
+    rotations: np.ndarray,
+    root: np.ndarray,
+    offsets: np.ndarray,
+    chains: Sequence[Sequence[int]],
+    shift: np.ndarray,
+    forward: np.ndarray,
+) -> None:
     """Move each foot by ``shift`` (n, A, feet, 2) with two-bone IK, in place on local
     ``rotations`` (n, A, J, 4). ``forward``: (n, A, 3) body forward, for a straight leg."""
     for k, chain in enumerate(chains):

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay import limits
 from replay.errors import MotionError
@@ -221,7 +222,9 @@ def cut_loop(
     return Clip(clip.skeleton, rotations, positions, clip.fps), advance, (i, j), error
 
 
-def split_root(clip: Clip, *, travel: bool, advance=None):
+def split_root(
+    clip: Clip, *, travel: bool, advance: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Heading-free rotations, root height, sway about the travel line, forward speed.
 
     ``advance`` (3,) is a loop's root advance per period (from :func:`cut_loop`); without

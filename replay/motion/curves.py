@@ -7,9 +7,10 @@ fades in the animator, foot-lock releases, skin-weight fades along a limb.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def smoothstep(x, /) -> np.ndarray:
+def smoothstep(x: ArrayLike, /) -> np.ndarray:
     """``3x² - 2x³`` of ``x`` clipped to [0, 1]: zero slope at both ends.
 
     >>> smoothstep([-1.0, 0.25, 0.5, 2.0])
@@ -19,7 +20,7 @@ def smoothstep(x, /) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def smootherstep(x, /) -> np.ndarray:
+def smootherstep(x: ArrayLike, /) -> np.ndarray:
     """``6x⁵ - 15x⁴ + 10x³`` of ``x`` clipped to [0, 1]: zero first and second
     derivatives at both ends.
 

@@ -11,12 +11,20 @@ rotation (a foot stays flat, a hand stays on its palm).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.motion import quat
 
 
 def two_bone_ik(
-    world_positions, world_rotations, goal, /, *, axis, reach=None, max_reach: float = 0.9999
+    world_positions: ArrayLike,
+    world_rotations: ArrayLike,
+    goal: ArrayLike,
+    /,
+    *,
+    axis: ArrayLike,
+    reach: ArrayLike | None = None,
+    max_reach: float = 0.9999,
 ) -> np.ndarray:
     """Local rotations of a chain's top, hinge and end joints that put the end at ``goal``.
 

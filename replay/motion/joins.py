@@ -13,6 +13,7 @@ docs/motion.md.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -61,12 +62,13 @@ def loop(
             )
         n = max(1, int(np.ceil((need - clip.frames) / step)) + 1)
     try:
-        whole = int(n) == n and n >= 1
+        repeats = int(n)  # type: ignore[arg-type]  # None is caught here too
+        whole = repeats == n and repeats >= 1
     except (TypeError, ValueError):
         whole = False
     if not whole:
         raise MotionError(f"loop: n must be a whole number >= 1, got {n!r}")
-    out = clip if n == 1 else join(*[clip] * int(n), transition=transition, drop_tpose=False)
+    out = clip if repeats == 1 else join(*[clip] * repeats, transition=transition, drop_tpose=False)
     return out if duration is None else trim(out, 0.0, duration)
 
 
@@ -85,7 +87,7 @@ def join(
     *more: Clip,
     transition: float = DEFAULT_TRANSITION,
     drop_tpose: bool = True,
-    labels=None,
+    labels: Sequence[str] | None = None,
 ) -> Clip:
     """Clip ``b`` (then each of ``more``) after ``a``; see :func:`join_seams`."""
     return join_seams(a, b, *more, transition=transition, drop_tpose=drop_tpose, labels=labels)[0]
@@ -97,7 +99,7 @@ def join_seams(
     *more: Clip,
     transition: float = DEFAULT_TRANSITION,
     drop_tpose: bool = True,
-    labels=None,
+    labels: Sequence[str] | None = None,
 ) -> tuple[Clip, tuple[Seam, ...]]:
     """Join clips one after another (a left fold) and say where each seam is.
 
@@ -190,7 +192,13 @@ def _edge_velocity(path, end: int, fps: float) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- blend
-def blend(clips, weights, *, drop_tpose: bool = True, labels=None) -> Clip:
+def blend(
+    clips: Sequence[Clip],
+    weights: np.ndarray,
+    *,
+    drop_tpose: bool = True,
+    labels: Sequence[str] | None = None,
+) -> Clip:
     """Weighted blend of time-aligned clips of one topology.
 
     Clips are resampled to the first clip's fps and cut to the shortest; rotations are

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 from replay.motion import quat
@@ -45,7 +47,9 @@ def _levels(parents: tuple[int, ...]) -> tuple[tuple[np.ndarray, np.ndarray], ..
     return tuple((order[a:b], par[order[a:b]]) for a, b in itertools.pairwise(bounds) if b > a)
 
 
-def forward_kinematics(parents, rotations, positions) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics(
+    parents: ArrayLike, rotations: ArrayLike, positions: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Global joint rotations and positions from local ones.
 
     Parameters
@@ -112,19 +116,19 @@ _SIDE_FORMS = (
 _BARE_SIDE = re.compile(r"^(?P<side>[lr])(?P<rest>[a-z].*)$", re.IGNORECASE)
 
 
-def _side_key(name: str):
+def _side_key(name: str) -> tuple[str, str] | None:
     base = re.split(r"[:|]", name)[-1]  # namespaces: mixamorig:LeftFoot, rig|L_foot
     for form in _SIDE_FORMS:
         m = form.match(base)
         if m:
-            word = m.group("side") or m.groupdict().get("camel")
+            word = m.group("side") or m.groupdict().get("camel") or ""
             rest = re.sub(_SEP, "", m.group("rest")).lower()
-            if rest:
+            if word and rest:
                 return word[0].lower(), rest
     return None
 
 
-def joint_sides(names) -> list[tuple[str, str] | None]:
+def joint_sides(names: Sequence[str]) -> list[tuple[str, str] | None]:
     """Body side of each joint from its name: ``("l" or "r", key)`` or None.
 
     ``key`` is the name without its side marker, lower case and without separators,
@@ -169,7 +173,7 @@ def rest_forward(skeleton: Skeleton) -> np.ndarray:
     return forward / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
 
 
-def heading(clip: Clip, *, forward=None) -> np.ndarray:
+def heading(clip: Clip, *, forward: ArrayLike | None = None) -> np.ndarray:
     """Yaw of the root's forward axis on the ground plane per frame, radians, shape (F,).
 
     ``forward`` (3,) overrides :func:`rest_forward`. Values are unwrapped along time.
@@ -179,7 +183,7 @@ def heading(clip: Clip, *, forward=None) -> np.ndarray:
     return np.unwrap(np.arctan2(f[:, 0], f[:, 2]))
 
 
-def yaw_rotation(angle) -> np.ndarray:
+def yaw_rotation(angle: ArrayLike) -> np.ndarray:
     """Rotation about +Y by ``angle`` radians, shape (..., 4)."""
     half = 0.5 * np.asarray(angle, dtype=np.float64)
     zero = np.zeros_like(half)
@@ -196,7 +200,7 @@ def rest_height(skeleton: Skeleton) -> float:
     return float(extent[1] if extent[1] >= 0.5 * extent.max() else extent.max())
 
 
-def detect_units(height) -> tuple[str, float] | None:
+def detect_units(height: float) -> tuple[str, float] | None:
     """``(unit name, metres per unit)`` making ``height`` a plausible human, or None.
 
     Tries the scales in ``UNIT_SCALES``; of those putting the height within
@@ -211,7 +215,7 @@ def detect_units(height) -> tuple[str, float] | None:
 
 
 # ------------------------------------------------------------------ angular velocity
-def angular_velocity(local_rotations, /, *, fps: float) -> np.ndarray:
+def angular_velocity(local_rotations: ArrayLike, /, *, fps: float) -> np.ndarray:
     """Local angular velocity into each frame, rad/s in each joint's own frame.
 
     ``w(i) = 2 log(q(i-1)⁻¹ q(i)) fps`` after making the series sign-continuous.

@@ -17,6 +17,7 @@ runs 5-10x faster this way on the sizes we use (see docs/benchmarks.md).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 
@@ -25,7 +26,7 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _SMALL = 1e-9
 
 
-def identity(shape=()) -> np.ndarray:
+def identity(shape: int | tuple[int, ...] = ()) -> np.ndarray:
     """Identity rotations of the given batch shape.
 
     >>> identity(2)
@@ -38,7 +39,7 @@ def identity(shape=()) -> np.ndarray:
     return q
 
 
-def normalize(q) -> np.ndarray:
+def normalize(q: ArrayLike) -> np.ndarray:
     """Scale to unit length.
 
     >>> normalize([2.0, 0.0, 0.0, 0.0])
@@ -48,7 +49,7 @@ def normalize(q) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def mul(a, b) -> np.ndarray:
+def mul(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b``, then ``a``).
 
     >>> mul([0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])  # 180 deg about z, twice
@@ -66,7 +67,7 @@ def mul(a, b) -> np.ndarray:
     return out
 
 
-def inv(q) -> np.ndarray:
+def inv(q: ArrayLike) -> np.ndarray:
     """Inverse of a unit quaternion (its conjugate).
 
     >>> inv([0.6, 0.8, 0.0, 0.0])
@@ -76,7 +77,7 @@ def inv(q) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def apply(q, v) -> np.ndarray:
+def apply(q: ArrayLike, v: ArrayLike) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by ``q`` (..., 4).
 
     >>> np.round(apply([np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)], [1.0, 0.0, 0.0]), 12) + 0.0
@@ -113,7 +114,7 @@ def _order_axes(order: str) -> tuple[int, int, int, float]:
     return i, j, k, parity
 
 
-def from_euler(angles, order: str, *, degrees: bool = False) -> np.ndarray:
+def from_euler(angles: ArrayLike, order: str, *, degrees: bool = False) -> np.ndarray:
     """Quaternions from intrinsic Euler angles ``(..., 3)`` in ``order``.
 
     >>> np.round(from_euler([90.0, 0.0, 0.0], "ZXY", degrees=True), 6)
@@ -135,7 +136,7 @@ def from_euler(angles, order: str, *, degrees: bool = False) -> np.ndarray:
     return out
 
 
-def to_euler(q, order: str, *, degrees: bool = False) -> np.ndarray:
+def to_euler(q: ArrayLike, order: str, *, degrees: bool = False) -> np.ndarray:
     """Intrinsic Euler angles ``(..., 3)`` in ``order``; the middle angle is in [-90°, 90°].
 
     At gimbal lock (middle angle ±90°) the last angle is set to 0.
@@ -159,7 +160,7 @@ def to_euler(q, order: str, *, degrees: bool = False) -> np.ndarray:
     return np.degrees(out) if degrees else out
 
 
-def to_matrix(q) -> np.ndarray:
+def to_matrix(q: ArrayLike) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)``.
 
     >>> to_matrix([1.0, 0.0, 0.0, 0.0])
@@ -185,7 +186,7 @@ def to_matrix(q) -> np.ndarray:
     return m
 
 
-def from_matrix(m) -> np.ndarray:
+def from_matrix(m: ArrayLike) -> np.ndarray:
     """Unit quaternions (w >= 0) from rotation matrices ``(..., 3, 3)``.
 
     Shepperd's method: each item takes the branch with the largest pivot, which keeps
@@ -223,7 +224,7 @@ def from_matrix(m) -> np.ndarray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
-def log(q) -> np.ndarray:
+def log(q: ArrayLike) -> np.ndarray:
     """Quaternion logarithm ``(..., 3)``: half the rotation angle times the axis.
 
     >>> np.round(log([np.cos(0.25), np.sin(0.25), 0.0, 0.0]), 12)
@@ -239,7 +240,7 @@ def log(q) -> np.ndarray:
     return v * scale
 
 
-def exp(v) -> np.ndarray:
+def exp(v: ArrayLike) -> np.ndarray:
     """Inverse of :func:`log`: the unit quaternion ``(cos|v|, sin|v| v/|v|)``.
 
     >>> exp([0.0, 0.0, 0.0])
@@ -253,7 +254,7 @@ def exp(v) -> np.ndarray:
     return out
 
 
-def angle(q) -> np.ndarray:
+def angle(q: ArrayLike) -> np.ndarray:
     """Rotation angle in [0, pi] of each quaternion.
 
     >>> round(float(angle([0.0, 1.0, 0.0, 0.0])), 6)
@@ -263,7 +264,7 @@ def angle(q) -> np.ndarray:
     return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
 
 
-def angle_between(a, b) -> np.ndarray:
+def angle_between(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """Angle in [0, pi] of the rotation taking ``a`` to ``b``.
 
     >>> float(angle_between([1.0, 0, 0, 0], [-1.0, 0, 0, 0]))  # same rotation
@@ -272,7 +273,7 @@ def angle_between(a, b) -> np.ndarray:
     return angle(mul(inv(a), b))
 
 
-def between(u, v, /) -> np.ndarray:
+def between(u: ArrayLike, v: ArrayLike, /) -> np.ndarray:
     """Shortest-arc rotation taking direction ``u`` to direction ``v`` (..., 3).
 
     The inputs need not be unit length. Opposite directions get a half turn about an axis
@@ -295,7 +296,7 @@ def between(u, v, /) -> np.ndarray:
     return normalize(q)
 
 
-def slerp(q0, q1, t) -> np.ndarray:
+def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike) -> np.ndarray:
     """Spherical linear interpolation along the shorter arc; ``t`` broadcasts over batch.
 
     >>> np.round(slerp([1.0, 0, 0, 0], [0.0, 0, 0, 1.0], 0.5), 6)
@@ -321,7 +322,7 @@ def slerp(q0, q1, t) -> np.ndarray:
     return normalize(out) if np.any(near) else out
 
 
-def unroll(q, axis: int = 0) -> np.ndarray:
+def unroll(q: ArrayLike, axis: int = 0) -> np.ndarray:
     """Flip signs so consecutive quaternions along ``axis`` have a non-negative dot.
 
     Needed before differencing or interpolating a time series: q and -q are the same
@@ -372,7 +373,9 @@ def _markley_reference(quats, w) -> np.ndarray:
     return vectors[..., :, -1]
 
 
-def log_blend(quats, weights, *, reference="nlerp") -> np.ndarray:
+def log_blend(
+    quats: ArrayLike, weights: ArrayLike, *, reference: str | ArrayLike = "nlerp"
+) -> np.ndarray:
     """Weighted blend in log space about a reference ``s``.
 
     ``s · exp(Σ wᵢ ln(s⁻¹ qᵢ))`` with each ``s⁻¹ qᵢ`` flipped to w >= 0 and the weights

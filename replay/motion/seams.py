@@ -8,9 +8,11 @@ units, speeds in units per second, angles in degrees, angular velocity in rad/s.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 from replay.motion.clips import resample
@@ -65,9 +67,9 @@ def measure_join(
     seam_frame: int,
     *,
     transition_frames: int = 0,
-    sources=None,
+    sources: Sequence[Clip] | None = None,
     window: float = VELOCITY_WINDOW,
-    forward=None,
+    forward: ArrayLike | None = None,
     drop_tpose: bool = True,
 ) -> JoinMetrics:
     """Measure a seam of a joined clip (see :class:`JoinMetrics`, docs/motion.md).
@@ -141,9 +143,7 @@ def measure_join(
         speed_change_straddling=straddling,
         speed_change_inside_median=inside["speed"].median(),
         speed_change_inside_max=inside["speed"].max(),
-        mean_speed_before_seam=_Series(
-            np.linalg.norm(np.diff(ground, axis=0), axis=1) * joined.fps
-        ).mean(),
+        mean_speed_before_seam=_mean(np.linalg.norm(np.diff(ground, axis=0), axis=1) * joined.fps),
         facing_step_seam_deg=seam["facing"].max(),
         facing_step_inside_max_deg=inside["facing"].max(),
         angvel_step_seam=seam["angvel"].max(),
@@ -159,7 +159,7 @@ class _Series:
     ``before`` frames back and ``after`` frames ahead; ``joint`` says whose it is."""
 
     values: np.ndarray
-    at: np.ndarray | None = None
+    at: np.ndarray
     before: int = 0
     after: int = 0
     joint: np.ndarray | None = None
@@ -192,11 +192,14 @@ class _Series:
     def median(self) -> float:
         return float(np.median(self.values)) if self.values.size else 0.0
 
-    def mean(self) -> float:
-        return float(self.values.mean()) if self.values.size else 0.0
-
     def argmax_joint(self) -> int:
-        return int(self.joint[np.argmax(self.values)]) if self.values.size else 0
+        if self.joint is None or not self.values.size:
+            return 0
+        return int(self.joint[np.argmax(self.values)])
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(values.mean()) if values.size else 0.0
 
 
 def _continuity(clip: Clip, h: int, forward) -> dict[str, _Series]:

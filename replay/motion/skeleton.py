@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 
@@ -82,7 +83,7 @@ class Skeleton:
         """Same joint names and nesting (bone lengths may differ)."""
         return self.names == other.names and np.array_equal(self.parents, other.parents)
 
-    def with_offsets(self, offsets) -> Skeleton:
+    def with_offsets(self, offsets: ArrayLike) -> Skeleton:
         return replace(self, offsets=np.asarray(offsets, dtype=np.float64))
 
 

@@ -25,7 +25,10 @@ its ``(first_face, end_face)`` range, so a renderer can colour or hide parts.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import shapely
@@ -51,7 +54,9 @@ _UP_AXES = {"y": np.eye(4), "z": PLANE_TO_WORLD}
 
 
 # ----------------------------------------------------------------------- mesh files
-def load_building(path, *, units: float = 1.0, up: str = "y") -> trimesh.Trimesh:
+def load_building(
+    path: str | os.PathLike[str], *, units: float = 1.0, up: str = "y"
+) -> trimesh.Trimesh:
     """Read a building mesh (OBJ, glTF/GLB, STL, PLY) as one mesh in world metres.
 
     Parameters
@@ -122,7 +127,7 @@ def building_from_geometry(
     obstacle_height: float | None = None,
     wall_thickness: float = 0.2,
     floor: bool = True,
-    openings=(),
+    openings: Sequence[object] = (),
     source: str = "",
 ) -> trimesh.Trimesh:
     """A floor, walls and obstacles built from a log's geometry (see module docstring).
@@ -197,7 +202,9 @@ def _check_size(geometry: Geometry, where: str) -> None:
 
 def _plan(geometry: Geometry, thickness: float, doors: BaseGeometry, where: str):
     """Plane polygons (walls, obstacle solids, floor) for the geometry."""
-    walls, solids, floors = [], [], []
+    walls: list[BaseGeometry] = []
+    solids: list[BaseGeometry] = []
+    floors: list[BaseGeometry] = []
     if geometry.walkable is not None:
         area = _polygonal(geometry.walkable, f"{where}: walkable area")
         walls.append(_boundary_walls(area, thickness, doors))
@@ -355,7 +362,7 @@ def _extrude(geom, bottom: float, top: float) -> trimesh.Trimesh | None:
         ) from err
     if not prisms:
         return None
-    mesh = trimesh.util.concatenate(prisms)
+    mesh = cast(trimesh.Trimesh, trimesh.util.concatenate(prisms))
     mesh.apply_translation([0.0, 0.0, bottom])
     mesh.apply_transform(PLANE_TO_WORLD)
     return mesh
@@ -370,6 +377,6 @@ def _assemble(parts, source: str) -> trimesh.Trimesh:
         meshes.append(mesh)
         ranges[name] = (start, start + len(mesh.faces))
         start += len(mesh.faces)
-    building = trimesh.util.concatenate(meshes)
+    building = cast(trimesh.Trimesh, trimesh.util.concatenate(meshes))
     building.metadata.update(parts=ranges, source=source)
     return building

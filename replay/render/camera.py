@@ -14,8 +14,10 @@ frame's agent at a time.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import RenderError
 from replay.motion import kinematics, quat
@@ -68,12 +70,19 @@ class Camera:
         return self.xmag is not None
 
     @classmethod
-    def looking_at(cls, eye, target, *, up=(0.0, 1.0, 0.0), **projection) -> Camera:
+    def looking_at(
+        cls,
+        eye: ArrayLike,
+        target: ArrayLike,
+        *,
+        up: ArrayLike = (0.0, 1.0, 0.0),
+        **projection: Any,
+    ) -> Camera:
         """Camera at `eye` looking at `target`; `projection` as for the constructor."""
         return cls(look_at(eye, target, up=up), **projection)
 
 
-def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+def look_at(eye: ArrayLike, target: ArrayLike, *, up: ArrayLike = (0.0, 1.0, 0.0)) -> np.ndarray:
     """Camera-to-world pose of a camera at `eye` looking at `target`.
 
     Parameters
@@ -101,7 +110,9 @@ def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     return pose
 
 
-def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 10.0) -> Camera:
+def top_down(
+    bounds: ArrayLike, *, aspect: float, margin: float = 0.05, headroom: float = 10.0
+) -> Camera:
     """Orthographic camera looking straight down, framing `bounds`.
 
     The simulation plane's +y (world -Z) is screen up, +x is screen right. The camera
@@ -136,7 +147,12 @@ def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 1
 
 
 def overview(
-    bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float = 0.9, azimuth: float = 0.6
+    bounds: ArrayLike,
+    *,
+    aspect: float,
+    yfov: float = np.pi / 4,
+    elevation: float = 0.9,
+    azimuth: float = 0.6,
 ) -> Camera:
     """Perspective camera that keeps the whole of `bounds` in view.
 
@@ -173,7 +189,7 @@ def overview(
 
 # ------------------------------------------------------------------ camera policy
 def fitted_overview(
-    bounds,
+    bounds: ArrayLike,
     /,
     *,
     aspect: float,
@@ -206,7 +222,7 @@ def fitted_overview(
         [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
     )
     direction = wide.pose[:3, 3] - centre
-    far = np.linalg.norm(direction)
+    far = float(np.linalg.norm(direction))
     direction /= far
     tan_y = np.tan(yfov / 2)
 
@@ -226,7 +242,7 @@ def fitted_overview(
         mid = (near + far) / 2
         near, far = (near, mid) if fits(mid) else (mid, far)
     eye = centre + far * direction
-    radius = np.linalg.norm(hi - lo) / 2
+    radius = float(np.linalg.norm(hi - lo)) / 2
     return Camera(
         look_at(eye, centre),
         yfov=yfov,
@@ -235,18 +251,20 @@ def fitted_overview(
     )
 
 
-def orbit(bounds, time_s: float, /, *, period_s: float, yfov: float) -> Camera:
+def orbit(bounds: ArrayLike, time_s: float, /, *, period_s: float, yfov: float) -> Camera:
     """A camera circling the centre of ``bounds`` (2, 3) once every ``period_s`` seconds,
     at ``time_s`` seconds."""
     bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
     centre = bounds.mean(axis=0)
-    radius = max(np.linalg.norm(bounds[1] - bounds[0]) * 0.75, 1.0)
+    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) * 0.75, 1.0)
     angle = 2 * np.pi * time_s / period_s
     eye = centre + [radius * np.sin(angle), radius * 0.6, radius * np.cos(angle)]
     return Camera.looking_at(eye, centre, yfov=yfov)
 
 
-def follow(world_root, heading: float, /, *, distance_m: float, height_m: float, yfov: float):
+def follow(
+    world_root: ArrayLike, heading: float, /, *, distance_m: float, height_m: float, yfov: float
+) -> Camera:
     """A camera ``distance_m`` behind and ``height_m`` above an agent whose root (hips) is
     at ``world_root`` (3,) and who heads ``heading`` radians, looking at its hips."""
     forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
@@ -256,7 +274,13 @@ def follow(world_root, heading: float, /, *, distance_m: float, height_m: float,
 
 
 def first_person(
-    world_head, world_root_rotation, heading: float, /, *, rest_forward, yfov: float
+    world_head: ArrayLike,
+    world_root_rotation: np.ndarray,
+    heading: float,
+    /,
+    *,
+    rest_forward: np.ndarray,
+    yfov: float,
 ) -> Camera:
     """A camera at an agent's eyes looking where its body faces, a little down.
 
@@ -283,7 +307,9 @@ def head_joint(skeleton: Skeleton) -> int:
     return int(np.argmax(kinematics.rest_positions(skeleton)[: len(names), 1]))
 
 
-def scene_bounds(building_bounds, plane_points, floor_heights) -> np.ndarray:
+def scene_bounds(
+    building_bounds: ArrayLike | None, plane_points: ArrayLike, floor_heights: ArrayLike
+) -> np.ndarray:
     """World box (2, 3) a camera frames: the building's, else where the agents go.
 
     ``building_bounds`` (2, 3) or None; ``plane_points`` (N, 2) simulation-plane positions
@@ -319,12 +345,12 @@ def view(
     kind: str,
     /,
     *,
-    bounds,
+    bounds: np.ndarray,
     aspect: float,
     yfov_deg: float,
     time_s: float = 0.0,
-    world_eye_m=None,
-    world_target_m=None,
+    world_eye_m: ArrayLike | None = None,
+    world_target_m: ArrayLike | None = None,
     orbit_period_s: float = 40.0,
     distance_m: float = 5.0,
     height_m: float = 2.0,
@@ -344,6 +370,8 @@ def view(
     if kind == "top_down":
         return top_down(bounds, aspect=aspect)
     if kind == "fixed":
+        if world_eye_m is None or world_target_m is None:
+            raise RenderError("camera: a fixed camera needs world_eye_m and world_target_m")
         return Camera.looking_at(world_eye_m, world_target_m, yfov=yfov)
     if kind == "orbit":
         return orbit(bounds, time_s, period_s=orbit_period_s, yfov=yfov)

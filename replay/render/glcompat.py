@@ -36,6 +36,7 @@ import ctypes.util
 import os
 import sys
 import threading
+from typing import Any
 
 from replay.errors import RenderError
 
@@ -121,8 +122,11 @@ def _first_working() -> str:
 
 def _library_problem(backend: str) -> str:
     """Why `backend`'s shared libraries cannot be loaded, or '' when they can."""
-    names = {"osmesa": [("OSMesa",)], "egl": [("EGL",), ("OpenGL", "GL")]}[backend]
-    for alternatives in names:
+    names: dict[str, list[tuple[str, ...]]] = {
+        "osmesa": [("OSMesa",)],
+        "egl": [("EGL",), ("OpenGL", "GL")],
+    }
+    for alternatives in names[backend]:
         if not any(_loads(lib) for lib in alternatives):
             found = " or ".join(f"lib{lib}" for lib in alternatives)
             return f"cannot load {found} ({_INSTALL[backend]})"
@@ -198,7 +202,7 @@ def _import_opengl(backend: str) -> None:
         )
 
 
-def context_handles_compare_equal(platform=None) -> bool:
+def context_handles_compare_equal(platform: Any = None) -> bool:
     """Whether two handles to one GL context compare equal on this platform.
 
     Decided from the type the platform's ``GetCurrentContext`` returns, so no context
@@ -237,7 +241,7 @@ def patch_context_key() -> None:
             return ctypes.cast(context, ctypes.c_void_p).value
         return context
 
-    getContext._replay_patched = True
+    getContext._replay_patched = True  # type: ignore[attr-defined]
     getContext.__doc__ = original.__doc__
     contextdata.getContext = getContext
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse
+from numpy.typing import ArrayLike
 
 
-def vertex_normals_operator(faces, n_vertices: int) -> scipy.sparse.csr_matrix:
+def vertex_normals_operator(faces: ArrayLike, n_vertices: int) -> scipy.sparse.csr_matrix:
     """Sparse (V, F) incidence matrix: ``op @ face_cross`` sums area-weighted normals."""
     faces = np.asarray(faces, dtype=np.int64)
     rows = faces.ravel()
@@ -20,7 +21,9 @@ def vertex_normals_operator(faces, n_vertices: int) -> scipy.sparse.csr_matrix:
     return scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n_vertices, len(faces)))
 
 
-def vertex_normals(vertices, faces, *, operator=None) -> np.ndarray:
+def vertex_normals(
+    vertices: ArrayLike, faces: ArrayLike, *, operator: scipy.sparse.csr_matrix | None = None
+) -> np.ndarray:
     """Area-weighted unit vertex normals, vectorised.
 
     Parameters
@@ -41,7 +44,9 @@ def vertex_normals(vertices, faces, *, operator=None) -> np.ndarray:
     return prepared_vertex_normals(v, corners, operator)
 
 
-def prepared_vertex_normals(v: np.ndarray, corners: np.ndarray, operator, /) -> np.ndarray:
+def prepared_vertex_normals(
+    v: np.ndarray, corners: np.ndarray, operator: scipy.sparse.csr_matrix, /
+) -> np.ndarray:
     """:func:`vertex_normals` with its per-topology inputs made once: ``v`` (V, 3)
     float32 vertices, ``corners`` (3, F) contiguous intp face corners (``faces.T``) and
     ``operator`` from :func:`vertex_normals_operator`. The renderer's per-frame path."""

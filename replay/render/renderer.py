@@ -20,14 +20,19 @@ from __future__ import annotations
 
 import ctypes
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay import limits
 from replay.errors import RenderError
 from replay.render import glcompat
 from replay.render.camera import Camera, look_at, overview, top_down
 from replay.render.normals import prepared_vertex_normals, vertex_normals_operator
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "Camera",
@@ -60,7 +65,7 @@ class Lighting:
     color: tuple = (1.0, 1.0, 1.0)
 
 
-def downsample(image, factor: int) -> np.ndarray:
+def downsample(image: ArrayLike, factor: int) -> np.ndarray:
     """Average `factor` x `factor` pixel blocks (the supersampling resolve).
 
     Parameters
@@ -138,15 +143,15 @@ class Renderer:
 
     def __init__(
         self,
-        building=None,
-        faces=None,
-        colors=None,
+        building: trimesh.Trimesh | None = None,
+        faces: ArrayLike | None = None,
+        colors: ArrayLike | None = None,
         *,
         width: int = 640,
         height: int = 360,
         backend: str | None = None,
         antialias: int = 2,
-        background=(1.0, 1.0, 1.0),
+        background: ArrayLike = (1.0, 1.0, 1.0),
         shadows: bool = False,
         camera: Camera | None = None,
         lighting: Lighting | None = None,
@@ -164,10 +169,13 @@ class Renderer:
             asked=f"{self.width} x {self.height} at antialias {self.antialias}",
         )
         background = _rgba(background, 1, "background")[0, :3]
-        self._offscreen = None
-        self._avatar = self._avatar_node = None
+        # pyrender objects (untyped): the off-screen context, the merged avatar mesh's
+        # primitive and node, and the GL buffer names of its positions, normals, colours.
+        self._offscreen: Any = None
+        self._avatar: Any = None
+        self._avatar_node: Any = None
         self._colors = np.zeros((0, 4), dtype=np.float32)
-        self._streams = None  # GL buffer names: positions, normals, colours
+        self._streams: list[int] | None = None
         self.backend = glcompat.select_backend(backend)
         self._pyrender = pyrender = _import_pyrender()
         self._flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if shadows else 0
@@ -175,7 +183,7 @@ class Renderer:
         self._scene = pyrender.Scene(
             bg_color=(*background, 1.0), ambient_light=(lighting.ambient,) * 3
         )
-        self._building_bounds = None
+        self._building_bounds: np.ndarray | None = None
         if building is not None:
             self._add_building(building)
         if faces is not None:
@@ -283,7 +291,7 @@ class Renderer:
         self._scene.set_pose(self._camera_node, camera.pose)
         self._camera = camera
 
-    def set_colors(self, colors) -> None:
+    def set_colors(self, colors: np.ndarray) -> None:
         """Replace the per-vertex avatar colours, shape (V, 3) or (V, 4), or one colour."""
         self._colors = _rgba(colors, self.n_vertices, "set_colors")
         if self._streams is not None:
@@ -291,7 +299,13 @@ class Renderer:
         elif self._avatar is not None:
             self._avatar.color_0 = self._colors
 
-    def render(self, vertices=None, normals=None, *, camera: Camera | None = None) -> np.ndarray:
+    def render(
+        self,
+        vertices: ArrayLike | None = None,
+        normals: ArrayLike | None = None,
+        *,
+        camera: Camera | None = None,
+    ) -> np.ndarray:
         """Draw one frame.
 
         Parameters

@@ -27,14 +27,18 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 from replay.motion import quat
+from replay.render.avatar import Avatar
 
 METHODS = ("linear", "dual_quaternion")
 
 
-def skinning_transforms(rotations, positions, bind_matrices) -> np.ndarray:
+def skinning_transforms(
+    rotations: ArrayLike, positions: ArrayLike, bind_matrices: ArrayLike
+) -> np.ndarray:
     """Global joint transforms times inverse bind, shape (..., J, 3, 4).
 
     Parameters
@@ -54,7 +58,7 @@ def skinning_transforms(rotations, positions, bind_matrices) -> np.ndarray:
     )
 
 
-def vertex_major_faces(faces, n_agents: int) -> np.ndarray:
+def vertex_major_faces(faces: ArrayLike, n_agents: int) -> np.ndarray:
     """Faces of ``n_agents`` copies of a mesh stored vertex-major, shape (A * Fc, 3).
 
     Vertex v of agent a is row ``v * n_agents + a`` of the skinned buffer.
@@ -78,7 +82,7 @@ class Skinner:
         joints). A renderer whose shader normalises anyway may skip this cost.
     """
 
-    def __init__(self, avatar, *, method: str = "linear", unit_normals: bool = True):
+    def __init__(self, avatar: Avatar, *, method: str = "linear", unit_normals: bool = True):
         self.unit_normals = unit_normals
         if method not in METHODS:
             raise MotionError(
@@ -104,7 +108,9 @@ class Skinner:
             self._prepare_dq(np.asarray(avatar.joints), np.asarray(avatar.joint_weights))
 
     # ------------------------------------------------------------------ public
-    def __call__(self, rotations, positions, *, normals: bool = True):
+    def __call__(
+        self, rotations: np.ndarray, positions: np.ndarray, *, normals: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Posed vertices and unit normals, each (A, V, 3) float32 (see module doc).
 
         Parameters
@@ -129,7 +135,9 @@ class Skinner:
             return v[0], None if n is None else n[0]
         return v, n
 
-    def from_matrices(self, matrices, *, normals: bool = True):
+    def from_matrices(
+        self, matrices: ArrayLike, *, normals: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """As calling the skinner, with global joint transforms (A, J, 4, 4) or (J, 4, 4).
 
         The transforms must be rigid (rotation and translation), as forward kinematics

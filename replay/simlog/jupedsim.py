@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import sqlite3
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
@@ -144,7 +145,7 @@ def _walkable(con, name: str, tables: set[str]):
     return shapely.union_all(shapes) if shapes else None
 
 
-def read(path: Path, **options) -> Tracks:
+def read(path: Path, **options: Any) -> Tracks:
     """Read a JuPedSim SQLite trajectory file.
 
     Parameters

@@ -24,6 +24,7 @@ Conventions
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import LogError, place
 from replay.simlog.tracks import Geometry, Rows, Tracks
@@ -192,19 +193,19 @@ def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def tracks_from_rows(
-    ticks,
-    agent_ids,
-    xy,
+    ticks: ArrayLike,
+    agent_ids: ArrayLike,
+    xy: ArrayLike,
     *,
     tick_seconds: float | None = None,
-    times=None,
-    actions=None,
+    times: ArrayLike | None = None,
+    actions: ArrayLike | None = None,
     vocabulary: tuple[str, ...] = (),
-    levels=None,
+    levels: ArrayLike | None = None,
     geometry: Geometry | None = None,
     source: str = "",
     format: str = "",
-    rows=None,
+    rows: ArrayLike | None = None,
 ) -> Tracks:
     """Build ``Tracks`` from long-form rows, one per (tick, agent).
 
@@ -281,7 +282,9 @@ def tracks_from_rows(
     )
 
 
-def require_unique_rows(ticks, agent_ids, *, source: str = "", rows=None) -> None:
+def require_unique_rows(
+    ticks: ArrayLike, agent_ids: ArrayLike, *, source: str = "", rows: ArrayLike | None = None
+) -> None:
     """Raise ``LogError`` naming both rows of the first repeated (tick, agent) pair.
 
     ``tracks_from_rows`` checks this itself; a reader that joins several files calls it
@@ -294,7 +297,12 @@ def require_unique_rows(ticks, agent_ids, *, source: str = "", rows=None) -> Non
 
 
 def require_increasing_ticks(
-    ticks, *, source: str = "", rows=None, what: str = "tick", agents=None
+    ticks: ArrayLike,
+    *,
+    source: str = "",
+    rows: ArrayLike | None = None,
+    what: str = "tick",
+    agents: ArrayLike | None = None,
 ) -> None:
     """Raise ``LogError`` at the first row whose tick is smaller than the one before it.
 

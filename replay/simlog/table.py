@@ -8,7 +8,9 @@ fast path. The rows then go to :func:`replay.simlog.rows.tracks_from_rows`.
 from __future__ import annotations
 
 import io
+import os
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -89,10 +91,10 @@ def _slow_line_numbers(path: Path, skip_lines: int, comment: str) -> np.ndarray:
 
 
 def read_table(
-    path,
+    path: str | os.PathLike[str],
     *,
-    usecols,
-    names,
+    usecols: Sequence[int],
+    names: Sequence[str],
     delimiter: str | None = None,
     skip_lines: int = 0,
     comment: str = "#",
@@ -130,7 +132,8 @@ def read_table(
     usecols, names = tuple(usecols), tuple(names)
     lines, n_lines, ends_with_newline = _scan_lines(path, ord(comment))
     lines = lines[lines > skip_lines]
-    source, cut = path, None
+    source: Path | io.StringIO = path
+    cut = None
     if not ends_with_newline and lines.size and lines[-1] == n_lines:
         data = path.read_bytes()
         head, tail = data.rsplit(b"\n", 1) if b"\n" in data else (b"", data)

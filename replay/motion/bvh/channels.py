@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import BVHError
 from replay.motion import quat
@@ -31,7 +32,9 @@ class _Layout:
 
 
 def _layout(skeleton: Skeleton) -> _Layout:
-    pos, groups, col = [], {}, 0
+    pos: list[tuple[int, int, int]] = []  # (joint, axis, column)
+    groups: dict[str, list[tuple[int, list[int]]]] = {}  # order -> (joint, columns)
+    col = 0
     for j, chans in enumerate(skeleton.channels):
         axes, cols = [], []
         for name in chans:
@@ -58,7 +61,7 @@ def _layout(skeleton: Skeleton) -> _Layout:
     )
 
 
-def clip_from_channels(skeleton: Skeleton, channels, fps: float) -> Clip:
+def clip_from_channels(skeleton: Skeleton, channels: ArrayLike, fps: float) -> Clip:
     """Build a clip from raw BVH channel values.
 
     Parameters
@@ -97,7 +100,7 @@ def channels_from_clip(clip: Clip) -> np.ndarray:
     values[:, lay.pos_col] = clip.positions[:, lay.pos_joint, lay.pos_axis]
     for order, (joints, cols) in lay.groups.items():
         euler = quat.to_euler(clip.rotations[:, joints], order, degrees=True)
-        full = (cols >= 0).all(axis=1)
+        full = np.asarray(np.all(cols >= 0, axis=1))
         euler = np.where(full[:, None], _continuous_branch(euler), _zero_last_branch(euler))
         values[:, cols] = np.unwrap(euler, period=360.0, axis=0)
     return values[:, :-1]

@@ -53,7 +53,7 @@ _FRAME_TIME = re.compile(r"frame\s+time\s*:\s*(.*)", re.IGNORECASE)
 # --------------------------------------------------------------------------- reading
 
 
-def read_bvh(path) -> Clip:
+def read_bvh(path: str | os.PathLike[str]) -> Clip:
     """Read a BVH file.
 
     Parameters
@@ -74,13 +74,13 @@ def read_bvh(path) -> Clip:
     return clip_from_channels(skeleton, channels, fps)
 
 
-def parse_bvh(text, *, source: str = "<string>") -> Clip:
+def parse_bvh(text: str | bytes, *, source: str = "<string>") -> Clip:
     """Parse BVH text (``str`` or ``bytes``); ``source`` names the input in messages."""
     skeleton, channels, fps = _parse(_as_bytes(text), source)
     return clip_from_channels(skeleton, channels, fps)
 
 
-def read_bvh_channels(path) -> tuple[Skeleton, np.ndarray, float]:
+def read_bvh_channels(path: str | os.PathLike[str]) -> tuple[Skeleton, np.ndarray, float]:
     """Read a BVH file without converting angles.
 
     Returns
@@ -280,7 +280,11 @@ def _parse_hierarchy(tok: _Tokens) -> Skeleton:
     if not any(h.channels):
         raise tok.error("expected CHANNELS on at least one joint, got none", root_line)
     return Skeleton(
-        h.names, np.array(h.parents), np.array(h.offsets), h.channels, tuple(h.end_sites)
+        tuple(h.names),
+        np.array(h.parents),
+        np.array(h.offsets),
+        tuple(h.channels),
+        tuple(h.end_sites),
     )
 
 

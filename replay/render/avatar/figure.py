@@ -121,11 +121,11 @@ def _scale(skeleton: Skeleton, scale) -> float:
 def default_colors(
     avatar: Avatar,
     *,
-    shirt=(70, 110, 180),
-    trousers=(55, 60, 75),
-    skin=(224, 182, 150),
-    shoes=(40, 36, 34),
-    hair=(62, 46, 36),
+    shirt: tuple[int, int, int] = (70, 110, 180),
+    trousers: tuple[int, int, int] = (55, 60, 75),
+    skin: tuple[int, int, int] = (224, 182, 150),
+    shoes: tuple[int, int, int] = (40, 36, 34),
+    hair: tuple[int, int, int] = (62, 46, 36),
 ) -> np.ndarray:
     """Per-vertex RGBA colours, shape (V, 4) uint8: clothes by part."""
     by_part = {

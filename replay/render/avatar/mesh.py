@@ -10,7 +10,7 @@ import numpy as np
 TUBE_AROUND = 16
 
 
-def frame(axis, hint):
+def frame(axis: np.ndarray, hint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit (u, v) perpendicular to ``axis`` with u as close to ``hint`` as possible."""
     u = hint - axis * (hint @ axis)
     if np.linalg.norm(u) < 1e-6:
@@ -19,7 +19,18 @@ def frame(axis, hint):
     return u, np.cross(axis, u)
 
 
-def loft(centres, u, v, half_u, half_v, start, end, *, around: int, power: float = 2.0):
+def loft(
+    centres: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    half_u: np.ndarray,
+    half_v: np.ndarray,
+    start: np.ndarray,
+    end: np.ndarray,
+    *,
+    around: int,
+    power: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Closed tube through rings (superellipse cross-sections) capped by two poles.
 
     ``centres`` (K, 3), ``u``/``v`` (3,) or (K, 3) with (u, v, start->end) right-handed,
@@ -48,7 +59,16 @@ def loft(centres, u, v, half_u, half_v, start, end, *, around: int, power: float
     return verts, np.concatenate([quads, cap0, cap1]).astype(np.int32)
 
 
-def capsule(a, b, radii, hint, *, around=TUBE_AROUND, cap_rings=3, body_rings=5):
+def capsule(
+    a: np.ndarray,
+    b: np.ndarray,
+    radii: np.ndarray,
+    hint: np.ndarray,
+    *,
+    around: int = TUBE_AROUND,
+    cap_rings: int = 3,
+    body_rings: int = 5,
+) -> tuple[np.ndarray, np.ndarray]:
     """Tapered capsule from ``a`` to ``b``; ``radii`` (start, middle, end) in metres."""
     axis = (b - a) / np.linalg.norm(b - a)
     u, v = frame(axis, hint)
@@ -64,6 +84,6 @@ def capsule(a, b, radii, hint, *, around=TUBE_AROUND, cap_rings=3, body_rings=5)
     return loft(centres, u, v, r, r, a - radii[0] * axis, b + radii[2] * axis, around=around)
 
 
-def rounded(length_t, power: float):
+def rounded(length_t: np.ndarray, power: float) -> np.ndarray:
     """1 across the middle of [0, 1], falling to 0 at both ends (rounded closures)."""
     return (1.0 - np.abs(2.0 * length_t - 1.0) ** power) ** (1.0 / power)

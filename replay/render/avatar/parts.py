@@ -4,6 +4,7 @@ chain (see the package docstring)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -352,7 +353,9 @@ def _neck_and_head(rig, body, k, y_sh, r_arm):
     ]
 
 
-def bone_parts(rig: Rig, segments, *, radius_scale: float = 1.0) -> list[Piece]:
+def bone_parts(
+    rig: Rig, segments: Sequence[tuple[int, int]], *, radius_scale: float = 1.0
+) -> list[Piece]:
     """A capsule along each (parent, node) bone, weighted to it and its neighbours."""
     out = []
     for parent, node in segments:

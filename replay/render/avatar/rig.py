@@ -28,7 +28,7 @@ class Rig:
         nodes = np.flatnonzero(length > self.eps) + 1
         # A segment runs parent -> node and is moved by the parent joint (the driver).
         self.segments = [(int(self.parents[n]), int(n)) for n in nodes]
-        self.children = [[] for _ in range(len(self.pos))]
+        self.children: list[list[int]] = [[] for _ in range(len(self.pos))]
         for n in range(1, len(self.pos)):
             self.children[self.parents[n]].append(n)
 
@@ -88,7 +88,7 @@ class Chain:
             [[0.0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))]
         )
 
-    def project(self, x) -> np.ndarray:
+    def project(self, x: np.ndarray) -> np.ndarray:
         """Arc length of the nearest chain point to each of ``x`` (V, 3), shape (V,).
 
         Beyond the first and last points the line is extended, so the arc goes negative
@@ -107,7 +107,7 @@ class Chain:
         return self.arc[k] + t_near[rows, k] * np.sqrt(length2[k])
 
 
-def humanoid(rig: Rig):
+def humanoid(rig: Rig) -> Body | None:
     """Head, spine, legs and arms of a humanoid rest pose, or None if it is not one."""
     leaves = rig.leaves(0)
     head = max(leaves, key=lambda n: rig.pos[n, 1])
@@ -142,7 +142,7 @@ def humanoid(rig: Rig):
 class Body:
     """Body frame (x left, y up, z forward) and the humanoid's chains."""
 
-    def __init__(self, rig, spine, legs, arms):
+    def __init__(self, rig: Rig, spine: list[int], legs: list[list[int]], arms: list[list[int]]):
         up = rig.pos[spine[-1]] - rig.pos[0]
         self.up = up / np.linalg.norm(up)
         toes = sum((rig.pos[p[-1]] - rig.pos[p[-2]] for p in legs), np.zeros(3))

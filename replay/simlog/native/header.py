@@ -69,7 +69,7 @@ class _Header:
 
     name: str
     version: int = 0
-    values: dict = field(default_factory=dict)  # single keys -> (value text, line)
+    values: dict[str, tuple[str, int]] = field(default_factory=dict)  # key -> (text, line)
     repeated: dict = field(default_factory=lambda: {k: [] for k in REPEATED_KEYS})
     extra: dict = field(default_factory=dict)  # x-* keys, kept in Tracks.metadata
     space: str = ""
@@ -221,7 +221,8 @@ class _Header:
             if edges:
                 raise LogError(f"{place(self.name, edges[0][1])}: edge without any nodes")
             return
-        ids, coords, levels, kinds, seen = [], [], [], [], {}
+        ids, coords, levels, kinds = [], [], [], []
+        seen: dict[str, int] = {}  # node id -> header line
         for text, line in nodes:
             where = place(self.name, line)
             parts = text.split()

@@ -272,9 +272,9 @@ def _fractions(values, numbers, name):
             f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
             f"number from 0 to 1, got {echo(str(stripped[bad]))}"
         ) from err
-    bad = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
-    if bad.any():
-        i = int(np.argmax(bad))
+    outside = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
+    if outside.any():
+        i = int(np.argmax(outside))
         raise LogError(
             f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
             f"from 0 to 1, got {echo(str(stripped[i]))}"

@@ -3,10 +3,13 @@
 Stages, one folder each, lowest first (a stage never imports a higher one;
 tests/test_layers.py checks it):
 
-* ``motion/``: the motion core -- quat, skeleton, kinematics, joins, ``bvh/``
-* ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``)
+* ``motion/``: the motion core -- quat, skeleton, kinematics, clips, joins, seams, ik,
+  curves, ``bvh/``
+* ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``; rows,
+  the text table scanner, derived actions)
 * ``animation/``: catalog -> schedule (poses), footlock, metrics, export
-* ``render/``: building, avatar, skinning, camera, glcompat -> renderer, video, snapshot
+* ``render/``: building, ``avatar/``, skinning, normals, camera, glcompat -> renderer, video,
+  snapshot
 * then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
   per command group); ``errors``, ``limits`` and ``files`` serve every stage.
 

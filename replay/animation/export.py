@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from replay import files
-from replay.animation.schedule import Animation
 from replay.errors import SceneError
 from replay.motion.bvh import write_bvh
 from replay.motion.skeleton import Clip
+
+if TYPE_CHECKING:  # schedule imports agent_index from here
+    from replay.animation.schedule import Animation
 
 
 def agent_index(agent_ids, agent_id, /, *, where: str = "") -> int:

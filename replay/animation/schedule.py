@@ -35,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
+from replay.animation.export import agent_index
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import Timeline, build_timeline
 from replay.errors import OptionError, SceneError, place
@@ -229,14 +230,7 @@ class Animation:
 
     def agent_index(self, agent_id) -> int:
         """Position of ``agent_id`` in ``agent_ids``; a SceneError listing ids if absent."""
-        hits = np.flatnonzero(self.agent_ids == agent_id)
-        if agent_id is None or len(hits) == 0:
-            ids = self.agent_ids
-            shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
-            raise SceneError(
-                f"no agent with id {agent_id} in the log; it has {len(ids)} agents: {shown}"
-            )
-        return int(hits[0])
+        return agent_index(self.agent_ids, agent_id)
 
     def present(self, first: int, last: int) -> np.ndarray:
         """Sorted indices of the agents present at any frame from ``first`` to ``last``."""

@@ -8,8 +8,9 @@ fails with a clear message in CI and is skipped elsewhere when they are missing.
 
 Markers: ``mocap`` (reads the CMU clips), ``jupedsim`` (runs JuPedSim), ``gl`` (opens a
 headless GL context), ``slow`` (seconds or more; ``make test-fast`` skips them). The
-helpers that reach the real thing (:func:`require_mocap`, ``jupedsim_runs.run_scenario``)
-fail a test that uses them without the matching marker, so ``-m`` selections stay true.
+helpers that reach the real thing (:func:`require_mocap`, ``jupedsim_runs.run_scenario``,
+the renderer's GL context) fail a test that uses them without the matching marker, so
+``-m`` selections stay true.
 """
 
 import os
@@ -40,6 +41,23 @@ def require_marker(kind: str, what: str) -> None:
             f"@pytest.mark.{kind} (or use a fixture that carries it)",
             pytrace=False,
         )
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _gl_contexts_need_the_gl_marker():
+    """Every headless GL context a test opens in this process goes through the renderer:
+    watch it (the renderer itself runs unchanged) so an unmarked test fails by name."""
+    from replay.render.renderer import Renderer
+
+    original = Renderer._open_context
+
+    def checked(self):
+        require_marker("gl", "a headless GL context")
+        return original(self)
+
+    Renderer._open_context = checked
+    yield
+    Renderer._open_context = original
 
 
 # Fixtures that bring a marker to every test using them.

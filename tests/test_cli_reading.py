@@ -122,6 +122,8 @@ def test_warning_hints_and_the_options_that_silence_them(name, bare_cm, tmp_path
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_frame_renders_a_log_read_with_options(bare_cm, tmp_path, capsys):
     out = tmp_path / "f.png"
     argv = ["frame", str(bare_cm), "--time", "1", "-o", str(out), "-O", "fps=16"]

@@ -80,7 +80,13 @@ def test_targets_on_native_examples(catalog, name):
     check_targets(m, name, skip=KNOWN_MISSES.get((catalog_name(catalog), name), {}))
 
 
-@pytest.mark.parametrize("case", sorted(KNOWN_MISSES))
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param(c, marks=pytest.mark.mocap) if c[0] == "cmu" else c
+        for c in sorted(KNOWN_MISSES)
+    ],
+)
 def test_known_misses(case):
     catalog, name = case
     if catalog == "cmu":
@@ -92,6 +98,7 @@ def test_known_misses(case):
     pytest.xfail("known limits: " + "; ".join(KNOWN_MISSES[case].values()))
 
 
+@pytest.mark.slow
 def test_the_demo_meets_the_targets():
     scene = load_scene(ROOT / "scenes" / "demo.toml")
     m = measure_motion(scene_animation(scene)[2])

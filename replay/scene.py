@@ -206,7 +206,7 @@ def scene_limits(scene: Scene):
 
 
 def load_scene(
-    path,
+    path: str | os.PathLike[str],
     *,
     catalog: str | None = None,
     log_format: str | None = None,

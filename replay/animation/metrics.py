@@ -30,6 +30,7 @@ Poses are evaluated in chunks of frames, so memory stays bounded for long logs.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
@@ -88,7 +89,7 @@ def measure_motion(anim: Animation, /, *, chunk: int = 96) -> MotionMetrics:
     spin = max(2, round(SPIN_WINDOW_S * fps))
     pad = max(half, round(FACING_WINDOW_S * fps) // 2 + 1, 2 * spin + 1, round(FLIP_S * fps) + 1)
     usage = np.zeros(len(anim.bank.motions))  # agent-frames each bank clip dominates
-    acc = {
+    acc: dict[str, Any] = {
         "err": [],
         "heading": [],
         "low": 0,

@@ -77,7 +77,9 @@ class ClipBank:
         self.height = np.concatenate([p.root_height for p in parts])
         self.sway = np.concatenate([p.root_sway for p in parts])
 
-    def sample(self, clip, t, joints=None):
+    def sample(
+        self, clip: np.ndarray, t: np.ndarray, joints: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rotations (..., J, 4), root height (...,) and sway (..., 2) of clips at times t
         (only the ``joints`` listed, if given)."""
         n = self.frames[clip]
@@ -104,7 +106,7 @@ class ClipBank:
 
 
 # ------------------------------------------------------------------ layers
-def layers(anim: Animation, win: Window):
+def layers(anim: Animation, win: Window) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Weighted clip samples of every (frame, agent) of ``win``: clip ids, times (s) and
     weights, each (n, a, 3 * LAYERS), weights summing to 1 where the agent is present.
 
@@ -204,7 +206,8 @@ def _locomotion(anim: Animation, speed, phase, clock):
     gap = np.where(k1 > k, speeds[k1] - speeds[k], 1.0)
     g1 = np.where(k1 > k, np.clip((speed - speeds[k]) / gap, 0.0, 1.0), 0.0)
     ids = np.array([bank.index[g.name] for g in gait])
-    cycles = np.array([max(1, round(g.duration / g.facts.cycle_time)) for g in gait])
+    # Gait motions have a measured cycle (the catalog checks it).
+    cycles = np.array([max(1, round(g.duration / float(g.facts.cycle_time or 1.0))) for g in gait])
     for layer, which, w in ((1, k, 1.0 - g1), (2, k1, g1)):
         clip[..., layer] = ids[which]
         time[..., layer] = np.mod(phase / cycles[which], 1.0) * bank.frames[ids[which]] / bank.fps
@@ -280,7 +283,9 @@ def leg_poses(anim: Animation, win: Window) -> np.ndarray:
     return toes
 
 
-def raw_poses(anim: Animation, win: Window, joints=None):
+def raw_poses(
+    anim: Animation, win: Window, joints: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Root positions (n, a, 3) and local rotations (n, a, J, 4) before foot locking
     (of the ``joints`` listed, if given: the root first). Items where an agent is absent
     get the identity rotation at its plane position: nothing is sampled for them."""

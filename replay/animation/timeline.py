@@ -34,7 +34,9 @@ Rules (times in seconds, positions in metres on the simulation plane):
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -92,15 +94,15 @@ class Timeline:
     def n_runs(self) -> int:
         return self.run_state.shape[0]
 
-    def time(self, series) -> np.ndarray:
+    def time(self, series: np.ndarray) -> np.ndarray:
         """Seconds of the rows at series positions ``series`` (any shape)."""
         return self.tracks.times[self.tracks.rows.tick[self.order[series]]]
 
-    def xy(self, series) -> np.ndarray:
+    def xy(self, series: np.ndarray) -> np.ndarray:
         """Plane positions (..., 2) of the rows at series positions ``series``."""
         return self.tracks.rows.xy[self.order[series]]
 
-    def floor(self, series) -> np.ndarray:
+    def floor(self, series: np.ndarray) -> np.ndarray:
         """Floor heights (m) of the rows at series positions ``series``."""
         level = self.tracks.rows.level
         if level is None:
@@ -117,7 +119,7 @@ def build_timeline(
     tracks: Tracks,
     *,
     state_of_action: np.ndarray,
-    stride,
+    stride: Callable[[np.ndarray], np.ndarray],
     half_frame_s: float,
     gap_s: float | None,
     heading_window_s: float,
@@ -154,7 +156,7 @@ def build_timeline(
         gap_s = 3.0 * float(np.median(steps)) if steps.size else np.inf
     m = tracks.n_rows
     order = tracks.by_agent
-    out = {
+    out: dict[str, np.ndarray] = {
         "span": np.empty(m, np.int32),
         "run": np.empty(m, np.int32),
         "phase": np.empty(m, np.float32),
@@ -162,9 +164,9 @@ def build_timeline(
         "heading": np.empty(m, np.float32),
         "color": np.empty(m, np.int16),
     }
-    tables: dict[str, list] = {}
+    parts_of: dict[str, list[np.ndarray]] = {}
     offsets = {"span": 0, "run": 0}
-    settings = dict(
+    settings: dict[str, Any] = dict(
         state_of_action=state_of_action,
         stride=stride,
         half_frame_s=half_frame_s,
@@ -186,10 +188,10 @@ def build_timeline(
         for key, value in part["tables"].items():
             if key == "run_previous":
                 value = np.where(value >= 0, value + offsets["run"], -1)
-            tables.setdefault(key, []).append(value)
+            parts_of.setdefault(key, []).append(value)
         offsets["span"] += part["n_spans"]
         offsets["run"] += part["n_runs"]
-    tables = {key: np.concatenate(parts) for key, parts in tables.items()}
+    tables = {key: np.concatenate(parts) for key, parts in parts_of.items()}
     series_of_row = np.empty(m, dtype=np.int32)
     series_of_row[order] = np.arange(m, dtype=np.int32)
     return Timeline(

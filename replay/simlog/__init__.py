@@ -15,8 +15,10 @@ are listed in its ``PATH_OPTIONS`` (:func:`path_options`).
 from __future__ import annotations
 
 import importlib
+import os
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from replay.errors import LogError, echo, place
 from replay.simlog import options as _options
@@ -73,7 +75,7 @@ def _check_file(path: Path) -> None:
         raise LogError(f"{place(path)}: not a file ({path})")
 
 
-def detect_format(path) -> str:
+def detect_format(path: str | os.PathLike[str]) -> str:
     """Name of the first reader in :data:`READERS` that recognises the file's content.
 
     Raises
@@ -98,12 +100,12 @@ def detect_format(path) -> str:
 
 
 def read_log(
-    path,
+    path: str | os.PathLike[str],
     *,
     format: str | None = None,
     thresholds: SpeedThresholds | dict | None = None,
     max_speed: float = DEFAULT_MAX_SPEED,
-    **options,
+    **options: Any,
 ) -> Tracks:
     """Read any supported simulation log.
 

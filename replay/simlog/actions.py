@@ -159,7 +159,7 @@ def _series_speed(tracks: Tracks, se: Series, window_s: float) -> np.ndarray:
         return np.where(span > 0, disp / np.where(span > 0, span, 1.0), 0.0)
 
 
-def schmitt(signal, enter: float, exit_: float, starts) -> np.ndarray:
+def schmitt(signal: np.ndarray, enter: float, exit_: float, starts: np.ndarray) -> np.ndarray:
     """Two-level hysteresis along a series: on at ``signal >= enter``, off below ``exit_``.
 
     Between the thresholds the previous state holds. At the first row of each stretch,
@@ -187,7 +187,12 @@ def schmitt(signal, enter: float, exit_: float, starts) -> np.ndarray:
 
 
 def absorb_short(
-    states, seconds, starts, *, min_dwell_s: float, tick_seconds: float = 0.0
+    states: np.ndarray,
+    seconds: np.ndarray,
+    starts: np.ndarray,
+    *,
+    min_dwell_s: float,
+    tick_seconds: float = 0.0,
 ) -> np.ndarray:
     """Replace every run of one state shorter than ``min_dwell_s`` by the run before it.
 

@@ -11,6 +11,7 @@ A file without a header is read by position; the ``columns=`` option
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -62,7 +63,7 @@ def role(word: str) -> tuple[str | None, str | None]:
     return _ROLE.get(m.group(1).lower()), unit
 
 
-def find_roles(words, *, where: str, found: str) -> dict[str, int]:
+def find_roles(words: Sequence[str], *, where: str, found: str) -> dict[str, int]:
     """Index of each field among header ``words`` (the first word naming it wins).
 
     Raises ``LogError`` naming the first required field no word names.
@@ -82,7 +83,7 @@ def find_roles(words, *, where: str, found: str) -> dict[str, int]:
     return out
 
 
-def parse_columns(value, *, where: str) -> dict[str, int]:
+def parse_columns(value: str | Sequence[str], *, where: str) -> dict[str, int]:
     """Field index of each field named by the ``columns=`` option.
 
     ``value`` is ``'frame,id,x,y'`` (or a list of names), one name per field in file
@@ -125,7 +126,9 @@ def _step_per_frame(agents, frames, xy) -> float | None:
     return float(np.median(dist / (f[1:] - f[:-1])[pair]))
 
 
-def check_id_frame(ids, frames, xy, *, where: str, names: str) -> None:
+def check_id_frame(
+    ids: np.ndarray, frames: np.ndarray, xy: np.ndarray, *, where: str, names: str
+) -> None:
     """Refuse a table whose id and frame fields, taken by position, are swapped.
 
     Read the right way round, each agent's consecutive rows are one person a small step

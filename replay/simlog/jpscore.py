@@ -46,9 +46,11 @@ frame::
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +173,7 @@ def _layout(head: str, columns, where: str):
 
 
 def _framerate(head: str, path: Path, fps, *, named_columns: bool) -> float:
+    text = fps
     if fps is not None:
         try:
             value = float(fps)
@@ -189,14 +192,14 @@ def _framerate(head: str, path: Path, fps, *, named_columns: bool) -> float:
                 f"{place(path)}: no '#framerate: <frames per second>' line in the "
                 "header; add one or " + option_hint("fps", 16)
             )
+        text = match.group(1)
         try:
-            value = float(match.group(1))
+            value = float(text)
         except ValueError:
             value = float("nan")
     if not np.isfinite(value) or value <= 0:
         raise LogError(
-            f"{place(path)}: framerate {fps if fps is not None else match.group(1)!r}"
-            " is not a positive number of frames per second"
+            f"{place(path)}: framerate {text!r} is not a positive number of frames per second"
         )
     return value
 
@@ -204,10 +207,10 @@ def _framerate(head: str, path: Path, fps, *, named_columns: bool) -> float:
 def _parts(path: Path, parts) -> list[Path]:
     if parts is None:
         pattern = re.compile(re.escape(path.stem) + r"_(\d+)" + re.escape(path.suffix) + "$")
-        found = sorted(
+        numbered = sorted(
             (int(m.group(1)), p) for p in path.parent.iterdir() if (m := pattern.match(p.name))
         )
-        return [path] + [p for _, p in found]
+        return [path] + [p for _, p in numbered]
     if isinstance(parts, str):
         found = sorted(path.parent.glob(parts))
         if not found:
@@ -217,9 +220,9 @@ def _parts(path: Path, parts) -> list[Path]:
 
 
 def _order(files: list[Path], heads: list[str]) -> list[int]:
-    counts = [_COUNT.search(h) for h in heads]
-    if all(counts):
-        return sorted(range(len(files)), key=lambda i: int(counts[i].group(1)))
+    counts = [m.group(1) for h in heads if (m := _COUNT.search(h))]
+    if len(counts) == len(heads):
+        return sorted(range(len(files)), key=lambda i: int(counts[i]))
     return list(range(len(files)))
 
 
@@ -267,7 +270,7 @@ def _faces(lines: list) -> list:
     return list(shapely.get_parts(shapely.polygonize(noded)))
 
 
-def read_geometry(path) -> Geometry:
+def read_geometry(path: str | os.PathLike[str]) -> Geometry:
     """Walkable area and obstacles of a jpscore geometry XML file (metres).
 
     Walls (subroom ``polygon`` elements), crossings and transitions are polygonized into
@@ -348,9 +351,9 @@ def read(
     *,
     fps: float | None = None,
     unit: str | None = None,
-    parts=None,
-    geometry=None,
-    columns=None,
+    parts: str | Sequence[str | os.PathLike[str]] | None = None,
+    geometry: str | os.PathLike[str] | None = None,
+    columns: str | Sequence[str] | None = None,
 ) -> Tracks:
     """Read jpscore TXT trajectories (one file or all its parts).
 

@@ -15,6 +15,7 @@ hint is true wherever it is printed.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
 
@@ -22,7 +23,7 @@ from types import ModuleType
 FORMAT_HINT = "force one with --format NAME, log_format = NAME in a scene or format= in Python"
 
 
-def option_hint(key: str, example) -> str:
+def option_hint(key: str, example: object) -> str:
     """``'give the reader option fps (-O fps=16; fps = 16 under a scene's [log_options])'``."""
     toml = f'"{example}"' if isinstance(example, str) and not _is_number(example) else example
     return (
@@ -51,7 +52,7 @@ def path_options(reader: ModuleType) -> tuple[str, ...]:
     return tuple(getattr(reader, "PATH_OPTIONS", ()))
 
 
-def resolve_paths(options: dict, base: Path, keys) -> dict:
+def resolve_paths(options: dict, base: Path, keys: Iterable[str]) -> dict:
     """``options`` with every relative path under ``keys`` made relative to ``base``
     (a string or a list of strings; other values are left for the reader to judge)."""
     out = dict(options)

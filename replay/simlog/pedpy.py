@@ -24,6 +24,7 @@ pandas ``to_csv`` of a PedPy frame, other simulators)::
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -88,7 +89,13 @@ def _frame_rate(head: str, path: Path, fps) -> float:
     return value
 
 
-def read(path: Path, *, fps: float | None = None, unit: str | None = None, columns=None) -> Tracks:
+def read(
+    path: Path,
+    *,
+    fps: float | None = None,
+    unit: str | None = None,
+    columns: str | Sequence[str] | None = None,
+) -> Tracks:
     """Read an ``id, frame, x, y`` table.
 
     Parameters

@@ -10,6 +10,8 @@ option that would change it. Units: metres and seconds (as read).
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import shapely
@@ -51,7 +53,7 @@ def _steps(tracks: Tracks) -> tuple[np.ndarray, np.ndarray]:
     return dist, dt
 
 
-def warn_units(tracks: Tracks, *, options=()) -> bool:
+def warn_units(tracks: Tracks, *, options: Iterable[str] = ()) -> bool:
     """Warn when the motion is implausible for the unit it was read in; True when it warned.
 
     Implausible: the median speed of moving agents is above ``MAX_MEDIAN_SPEED``; or,
@@ -116,7 +118,7 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
     geo = tracks.geometry
     if geo is None or geo.walkable is None or tracks.n_rows == 0:
         return np.zeros(0, dtype=np.int64)
-    area = geo.walkable
+    area: Any = geo.walkable  # a shapely geometry (shapely ships no type hints)
     if geo.obstacles:
         area = area.difference(shapely.union_all(list(geo.obstacles)))
     area = area.buffer(tolerance)
@@ -134,7 +136,9 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
     return np.flatnonzero(suspect & (seen_inside == 0))
 
 
-def warn_outside(tracks: Tracks, *, options=(), path_options=()) -> int:
+def warn_outside(
+    tracks: Tracks, *, options: Iterable[str] = (), path_options: Iterable[str] = ()
+) -> int:
     """Warn about agents outside the walkable area for their whole life; their count.
 
     The hint names the reader's path options (a geometry file) and ``unit`` when the

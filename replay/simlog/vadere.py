@@ -36,6 +36,7 @@ beside the file, or several) the log is drawn without walls, with a ``LogWarning
 from __future__ import annotations
 
 import json
+import os
 import re
 import warnings
 from pathlib import Path
@@ -223,7 +224,9 @@ def _step_seconds(path: Path, fps, scenario_path: Path | None) -> float:
     )
 
 
-def read(path: Path, *, fps: float | None = None, scenario=None) -> Tracks:
+def read(
+    path: Path, *, fps: float | None = None, scenario: str | os.PathLike[str] | None = None
+) -> Tracks:
     """Read a Vadere ``postvis.traj`` (interpolated onto a frame grid) or per-time-step
     trajectory file.
 
@@ -260,19 +263,19 @@ def read(path: Path, *, fps: float | None = None, scenario=None) -> Tracks:
         skip_lines=1,
         n_fields=len(names),
     )
+    grid_fps = DEFAULT_FPS if fps is None else fps  # footstep events go onto this grid
     if steps:
         ticks, ids, xy = values[:, 0], values[:, 1], values[:, 2:4]
     else:
-        fps = DEFAULT_FPS if fps is None else fps
         order = np.lexsort((values[:, 1], values[:, 0]))  # by agent, then start time
         values, lines = values[order], lines[order]
         agent, start, end = values[:, 0], values[:, 1], values[:, 2]
         _check_steps(agent, start, end, lines, path)
-        ticks, ids, xy = _grid_samples(agent, start, end, values[:, 3:5], values[:, 5:7], fps)
+        ticks, ids, xy = _grid_samples(agent, start, end, values[:, 3:5], values[:, 5:7], grid_fps)
     # The scenario only once the trajectory has read: a broken file says so first.
     scenario_path = _find_scenario(path, scenario)
     geometry, targets = read_scenario(scenario_path) if scenario_path else (None, [])
-    step = _step_seconds(path, fps, scenario_path) if steps else 1.0 / fps
+    step = _step_seconds(path, fps, scenario_path) if steps else 1.0 / grid_fps
     tracks = tracks_from_rows(
         ticks,
         ids,

@@ -29,7 +29,8 @@ test: sysdeps lint
 	$(BIN)/python -m pytest
 
 # The suite without the tests marked slow (each takes seconds: GL probes in fresh
-# processes, rendering through the CLI, console scripts, whole-rig avatar sweeps);
+# processes, rendering through the CLI and the signal tests that start renders, console
+# scripts, whole-rig avatar sweeps, the demo's metrics);
 # everything else, real mocap, JuPedSim and GL included, still runs. Markers: pyproject.toml.
 test-fast: sysdeps lint
 	$(BIN)/python -m pytest -m "not slow"

@@ -186,6 +186,7 @@ def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
         load_catalog(write(tmp_path, text))
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("head", "entry", "message"),
     [

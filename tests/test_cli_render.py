@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import imageio.v3 as iio
+import pytest
 from conftest import ROOT
 
 from replay.cli import main
@@ -54,6 +55,8 @@ def complete_png(path: Path) -> bool:
 
 
 # --------------------------------------------------------------------- signals
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_ctrl_c_at_any_moment_of_start_up_ends_clean(tmp_path):
     # Eight runs at once, each interrupted at another moment: while importing, reading,
     # animating, rendering or writing. Every one ends as 130 with nothing written, or
@@ -101,6 +104,8 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_ctrl_c_a_library_swallows_still_ends_as_interrupted(tmp_path):
     out = tmp_path / "f.png"
     proc = subprocess.run(
@@ -119,6 +124,8 @@ def test_ctrl_c_a_library_swallows_still_ends_as_interrupted(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_path):
     out = tmp_path / "v.mp4"
     args = ("render", EXAMPLE, "-o", out, "--end", "4", *SMALL)
@@ -150,6 +157,8 @@ def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_pa
     assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_an_ignored_sigint_stays_ignored(tmp_path):
     # A background job of a non-interactive shell (`replay render ... &`) starts with
     # SIGINT ignored, so that the terminal's Ctrl-C reaches the foreground only.
@@ -167,6 +176,8 @@ def test_an_ignored_sigint_stays_ignored(tmp_path):
 
 
 # --------------------------------------------------------------------- outputs
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_two_renders_to_one_new_name_never_both_succeed(tmp_path):
     out = tmp_path / "f.png"
     procs = [start("frame", EXAMPLE, "--time", str(t), "-o", out, *SMALL) for t in (2, 9)]
@@ -188,6 +199,8 @@ def test_force_replaces_regular_files_only(tmp_path, capsys):
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_one_folder_rule_for_every_command(tmp_path, capsys):
     missing = tmp_path / "no" / "such"
     for argv in (
@@ -239,6 +252,8 @@ PIPED = textwrap.dedent(
 )
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_output_into_a_closed_pipe_is_no_error():
     proc = subprocess.run(
         [sys.executable, "-c", PIPED, "log", "info", str(EXAMPLE), "--json"],

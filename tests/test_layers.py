@@ -15,6 +15,7 @@ from conftest import ROOT
 PACKAGE = ROOT / "replay"
 STAGES = {
     "errors": 0,
+    "limits": 0,
     "files": 0,
     "motion": 1,
     "simlog": 2,

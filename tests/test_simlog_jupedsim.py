@@ -283,19 +283,19 @@ def test_read_log_detects_a_real_run_and_derives_actions(jupedsim_sims):
 LAST = "(SELECT max(rowid) FROM trajectory_data)"
 
 
-def test_frame_numbers_a_float_cannot_hold_are_refused(runs, tmp_path):
-    path = _copy(runs["room"], tmp_path)
+def test_frame_numbers_a_float_cannot_hold_are_refused(jupedsim_sims, tmp_path):
+    path = _copy(jupedsim_sims["room"], tmp_path)
     _edit(path, f"UPDATE trajectory_data SET frame = {2**62} WHERE rowid = {LAST}")
     with pytest.raises(LogError, match=r"copy\.sqlite:\d+: expected an integer tick below 2\*\*53"):
         reader.read(path)
 
 
-def test_far_frames_and_slow_rates_read_but_are_refused_for_animation(runs, tmp_path):
+def test_far_frames_and_slow_rates_read_but_are_refused_for_animation(jupedsim_sims, tmp_path):
     # One row at frame 10^9, or fps = 1e-9: a log that lasts years. Reading it is cheap;
     # animating it would allocate frames x agents arrays.
     far, slow = (
-        _copy(runs["room"], tmp_path, "far.sqlite"),
-        _copy(runs["room"], tmp_path, "slow.sqlite"),
+        _copy(jupedsim_sims["room"], tmp_path, "far.sqlite"),
+        _copy(jupedsim_sims["room"], tmp_path, "slow.sqlite"),
     )
     _edit(far, f"UPDATE trajectory_data SET frame = 1000000000 WHERE rowid = {LAST}")
     _edit(slow, "UPDATE metadata SET value = '1e-9' WHERE key = 'fps'")

@@ -272,11 +272,36 @@ def test_fuzz_jupedsim(rows, edits, fps, version, wkt, folder, catalog):
 
 # --------------------------------------------------------------------- scenes
 TABLES = {
-    "animation": ["fps", "seed", "smoothing", "transition", "level_height", "variety", "foot_lock"],
-    "render": ["width", "height", "antialias", "quality", "start", "end", "background", "color"],
-    "camera": ["kind", "eye", "target", "agent", "yfov", "distance", "orbit_seconds"],
-    "building": ["units", "up", "wall_height", "obstacle_height", "mesh"],
-    "thresholds": ["window", "walk_enter", "run_enter", "min_dwell"],
+    "animation": [
+        "fps",
+        "seed",
+        "smoothing_s",
+        "transition_s",
+        "level_height_m",
+        "variety",
+        "foot_lock",
+    ],
+    "render": [
+        "width_px",
+        "height_px",
+        "antialias",
+        "quality",
+        "start_s",
+        "end_s",
+        "background",
+        "color",
+    ],
+    "camera": [
+        "kind",
+        "world_eye_m",
+        "world_target_m",
+        "agent",
+        "yfov_deg",
+        "distance_m",
+        "orbit_period_s",
+    ],
+    "building": ["unit_m", "up", "wall_height_m", "obstacle_height_m", "mesh"],
+    "thresholds": ["window_s", "walk_enter_m_s", "run_enter_m_s", "min_dwell_s"],
     "limits": ["frames", "fps", "pixels", "cells", "extent"],
 }
 TOML_VALUE = st.sampled_from(

@@ -320,7 +320,7 @@ def test_only_path_options_are_resolved(tmp_path):
         (
             BuildingOptions,
             {"unit_m": -1},
-            r"^BuildingOptions\.unit_m: expected a number > 0, got -1$",
+            r"^BuildingOptions\.unit_m: expected a positive number, got -1$",
         ),
         (
             BuildingOptions,

@@ -78,7 +78,7 @@ def _cut(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[:limit] + "…"
 
 
-def echo(value, limit: int = ECHO_LIMIT) -> str:
+def echo(value: object, limit: int = ECHO_LIMIT) -> str:
     """How a message shows a piece of input: quoted, one line, at most ``limit`` characters.
 
     >>> echo("0.0 1.5")
@@ -94,7 +94,7 @@ def echo(value, limit: int = ECHO_LIMIT) -> str:
     return _cut(one_line(repr(value)), limit)
 
 
-def place(path, line=None) -> str:
+def place(path: str | os.PathLike[str] | None, line: int | None = None) -> str:
     """``'walk.bvh:14'`` style prefix for messages (file name only, not the full path).
 
     The name is shown on one line (control characters escaped) and cut to

@@ -135,13 +135,13 @@ def commit_section() -> Iterator[None]:
 
 
 # ---------------------------------------------------------------- temporary names
-def temporary_name(path, suffix: str = "") -> Path:
+def temporary_name(path: str | os.PathLike[str], suffix: str = "") -> Path:
     """``dir/.NAME.replay-PID-XXXXXXXX{suffix}`` beside ``path`` (not created)."""
     path = Path(path)
     return path.parent / f".{path.name}.replay-{os.getpid()}-{secrets.token_hex(4)}{suffix}"
 
 
-def temporary_file(path, suffix: str = ".tmp") -> Path:
+def temporary_file(path: str | os.PathLike[str], suffix: str = ".tmp") -> Path:
     """A new empty temporary file beside ``path``, with the permissions ``open(path, 'w')``
     would give it (``tempfile.mkstemp`` makes them owner-only)."""
     while True:
@@ -154,7 +154,7 @@ def temporary_file(path, suffix: str = ".tmp") -> Path:
         return tmp
 
 
-def temporary_folder(folder) -> Path:
+def temporary_folder(folder: str | os.PathLike[str]) -> Path:
     """A new temporary folder inside ``folder`` (a folder output), for its files."""
     while True:
         tmp = temporary_name(Path(folder) / PARTIAL)
@@ -175,7 +175,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def stale_temporaries(path, *, folder: bool = False) -> list[Path]:
+def stale_temporaries(path: str | os.PathLike[str], *, folder: bool = False) -> list[Path]:
     """Temporaries of ``path`` left by replay processes that no longer run.
 
     For a file, ``.NAME.replay-PID-*`` beside it; for a folder output, the temporary
@@ -224,7 +224,7 @@ def _lstat(path: Path) -> os.stat_result | None:
         return None
 
 
-def require_replaceable(path) -> None:
+def require_replaceable(path: str | os.PathLike[str]) -> None:
     """Raise ``OutputError`` unless ``path`` is absent or a regular file."""
     path = Path(path)
     st = _lstat(path)
@@ -234,7 +234,13 @@ def require_replaceable(path) -> None:
         )
 
 
-def prepare_output(path, *, overwrite: bool, folder: bool = False, inputs=()) -> list[Path]:
+def prepare_output(
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool,
+    folder: bool = False,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> list[Path]:
     """Check, before any work, that ``path`` can be written; clear its stale temporaries.
 
     A file output: its folder must exist and be writable; an existing output must be a
@@ -272,7 +278,7 @@ def prepare_output(path, *, overwrite: bool, folder: bool = False, inputs=()) ->
     return stale
 
 
-def make_folder(path) -> bool:
+def make_folder(path: str | os.PathLike[str]) -> bool:
     """Create the folder output ``path`` if missing (not its parents); True if created."""
     path = Path(path)
     try:
@@ -345,7 +351,7 @@ def _placeholder_noreplace(src: Path, dst: Path) -> None:
     os.replace(src, dst)
 
 
-def move(src, dst, *, overwrite: bool) -> None:
+def move(src: str | os.PathLike[str], dst: str | os.PathLike[str], *, overwrite: bool) -> None:
     """Move the finished temporary ``src`` to ``dst`` (see the module docstring).
 
     Raises ``OutputError`` when ``dst`` appeared meanwhile (without ``overwrite``) or
@@ -366,7 +372,7 @@ def move(src, dst, *, overwrite: bool) -> None:
         ) from None
 
 
-def commit(src, dst, *, overwrite: bool) -> None:
+def commit(src: str | os.PathLike[str], dst: str | os.PathLike[str], *, overwrite: bool) -> None:
     """:func:`move` as the point of no return (:func:`commit_section`)."""
     with commit_section():
         move(src, dst, overwrite=overwrite)
@@ -394,7 +400,9 @@ def commit_all(pairs: Iterable[tuple[Path, Path]], *, overwrite: bool) -> list[P
 
 
 @contextlib.contextmanager
-def atomic_output(path, *, suffix: str = ".tmp", overwrite: bool = True) -> Iterator[Path]:
+def atomic_output(
+    path: str | os.PathLike[str], *, suffix: str = ".tmp", overwrite: bool = True
+) -> Iterator[Path]:
     """Context manager yielding a temporary path to write; moved to ``path`` on success.
 
     Without ``overwrite`` the move fails (``OutputError``) if ``path`` exists by then;

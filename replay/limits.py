@@ -36,6 +36,7 @@ import contextvars
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from replay.errors import LimitError, echo
 
@@ -109,7 +110,7 @@ def using(
     origin: str = "",
     weak: bool = False,
     **more: object,
-):
+) -> Iterator[Limits]:
     """Limits changed inside the ``with`` block: ``with limits.using(frames=5_000_000):``.
 
     Parameters
@@ -125,7 +126,8 @@ def using(
         Leave the limits the command line has set alone (a scene's values are weak).
     """
     limits, origins = _current.get()
-    changed, origins = {}, dict(origins)
+    changed: dict[str, Any] = {}
+    origins = dict(origins)
     where = origin or "limits"
     for name, raw in {**(values or {}), **more}.items():
         if name not in NAMES:
@@ -142,7 +144,7 @@ def using(
         _current.reset(token)
 
 
-def command_line(pairs: Iterator[str] | list[str]):
+def command_line(pairs: Iterator[str] | list[str]) -> contextlib.AbstractContextManager[Limits]:
     """``using`` for the values of ``--limit NAME=VALUE`` options."""
     return using(dict(parse(p) for p in pairs), origin=_COMMAND_LINE)
 

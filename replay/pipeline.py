@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import colorsys
 import threading
+from collections.abc import Iterable, Sequence
 from dataclasses import fields, replace
 from queue import Queue
+from typing import Any, Protocol
 
 import numpy as np
 
+from replay.animation.catalog import Catalog
 from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
-from replay.animation.schedule import Animation, animate
+from replay.animation.schedule import Animation, Window, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
@@ -38,6 +41,7 @@ from replay.render.camera import (
 )
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
+from replay.render.video import FrameWriter
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
 from replay.simlog import Tracks
 
@@ -52,6 +56,12 @@ ACTION_PALETTE = {
     "crawl": (0.6, 0.25, 0.7),
     "jump": (0.2, 0.7, 0.35),
 }
+
+
+class Progress(Protocol):
+    """A progress bar (``tqdm``): told of each frame written."""
+
+    def update(self, n: int = 1) -> object: ...
 
 
 class SceneRenderer:
@@ -93,16 +103,18 @@ class SceneRenderer:
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        self._subject = None  # the agent a follow / first-person camera rides with
+        # (agent index, head joint, rest forward axis) of a follow / first-person camera
+        self._subject: tuple[int, int, np.ndarray] | None = None
         if opt.kind in AGENT_KINDS:
             self._subject = (
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
                 head_joint(self.catalog.skeleton),
                 kinematics.rest_forward(self.catalog.skeleton),
             )
-        self._chunk = None  # (first frame, window, world rotations, world positions)
-        self._slots = None  # agents in the mesh slots the colours were last set for
-        self._static_camera = None
+        # (first frame, window, world rotations, world positions) of the posed chunk
+        self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
+        self._slots: np.ndarray | None = None  # agents in the mesh slots last coloured
+        self._static_camera: Camera | None = None
         o = self.options
         self.renderer = Renderer(
             self.building,
@@ -133,6 +145,7 @@ class SceneRenderer:
         positions = np.zeros((self.capacity,) + gpos.shape[2:])
         rotations[:a], positions[:a] = grot[k], gpos[k]
         vertices, normals = self.skinner(rotations, positions)
+        assert normals is not None  # the skinner returns them unless told not to
         shown = np.zeros(self.capacity, dtype=bool)
         shown[:a] = win.valid[k]
         if self.camera_options.kind == "first_person":
@@ -176,7 +189,9 @@ class SceneRenderer:
             )
         return range(first, last + 1)
 
-    def render_to(self, writer, frames, *, progress=None) -> int:
+    def render_to(
+        self, writer: FrameWriter, frames: Iterable[int], *, progress: Progress | None = None
+    ) -> int:
         """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
 
         Encoding runs in a second thread, overlapping the next frame's posing, skinning
@@ -263,6 +278,7 @@ class SceneRenderer:
 
     def _subject_at(self, index: int) -> Subject:
         """The camera's agent at frame ``index``, or at its nearest frame of presence."""
+        assert self._subject is not None  # only follow / first-person cameras ask
         agent, head, forward = self._subject
         win, grot, gpos, k = self._pose(index)
         slot = win.agent_slot(agent)
@@ -321,7 +337,7 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
 
 
-def action_palette(vocabulary, catalog) -> np.ndarray:
+def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
     """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
     word's own colour if it has one, else that of the motion it plays."""
     grey = (0.5, 0.5, 0.5)
@@ -335,7 +351,7 @@ def action_palette(vocabulary, catalog) -> np.ndarray:
     return np.array(rows + [grey], dtype=np.float64)
 
 
-def with_overrides(scene: Scene, **values) -> Scene:
+def with_overrides(scene: Scene, **values: Any) -> Scene:
     """The scene with render/camera settings replaced where a value is not None.
 
     Names are the fields of ``RenderOptions`` and ``CameraOptions``; another name is a

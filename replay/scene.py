@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
@@ -199,7 +200,7 @@ class Scene:
     limits: dict = field(default_factory=dict)  # [limits]: name -> value (replay.limits)
 
 
-def scene_limits(scene: Scene):
+def scene_limits(scene: Scene) -> AbstractContextManager[limits.Limits]:
     """The scene's ``[limits]`` in force inside the ``with`` block (the command line's
     ``--limit`` values win over them)."""
     return limits.using(scene.limits, origin=f"{place(scene.source)} [limits]", weak=True)
@@ -331,11 +332,6 @@ def _converted(value, default):
     if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float):
         return int(value)
     return value
-
-
-def _number(value) -> bool:
-    """A finite int or float (not a bool)."""
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 # Whole numbers a float may stand for exactly (TOML writes 720.0 as readily as 720).

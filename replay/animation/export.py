@@ -8,11 +8,13 @@ after it leaves, its first and last poses are held.
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay import files
 from replay.errors import SceneError
@@ -23,14 +25,14 @@ if TYPE_CHECKING:  # schedule imports agent_index from here
     from replay.animation.schedule import Animation
 
 
-def agent_index(agent_ids, agent_id, /, *, where: str = "") -> int:
+def agent_index(agent_ids: ArrayLike, agent_id: int | None, /, *, where: str = "") -> int:
     """Position of ``agent_id`` in ``agent_ids`` (A,), the log's agents.
 
     A ``SceneError`` naming the id and the first ids of the log if it is absent
     (``where`` prefixes the message, e.g. ``"camera: "``).
     """
     ids = np.asarray(agent_ids)
-    hits = np.flatnonzero(ids == agent_id) if agent_id is not None else []
+    hits = np.flatnonzero(ids == agent_id) if agent_id is not None else np.zeros(0, np.int64)
     if len(hits) == 0:
         shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
         raise SceneError(
@@ -81,14 +83,18 @@ def presence(anim: Animation, index: int) -> tuple[float, float]:
     return float(tl.span_begin[mine].min() + half), float(tl.span_end[mine].max() - half)
 
 
-def export_agent(anim: Animation, agent_id: int, path, *, overwrite: bool = True) -> Path:
+def export_agent(
+    anim: Animation, agent_id: int, path: str | os.PathLike[str], *, overwrite: bool = True
+) -> Path:
     """Write agent ``agent_id``'s whole animation to the BVH file ``path``."""
     path = Path(path)
     write_bvh(path, agent_clip(anim, agent_index(anim.agent_ids, agent_id)), overwrite=overwrite)
     return path
 
 
-def export_all(anim: Animation, folder, *, overwrite: bool = True) -> list[Path]:
+def export_all(
+    anim: Animation, folder: str | os.PathLike[str], *, overwrite: bool = True
+) -> list[Path]:
     """Write every agent to ``folder/agent_<id>.bvh``, all files or none.
 
     ``folder`` is created if missing (its parent must exist). The files are written to a

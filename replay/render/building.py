@@ -183,7 +183,11 @@ def _check_size(geometry: Geometry, where: str) -> None:
     shapes = [g for g in (geometry.walkable, *geometry.obstacles) if isinstance(g, BaseGeometry)]
     count = sum(int(shapely.get_num_coordinates(g)) for g in shapes)
     grid = geometry.grid
-    if grid is not None and np.shape(grid.blocked) == tuple(grid.shape)[::-1]:
+    if (
+        grid is not None
+        and grid.blocked is not None
+        and grid.blocked.shape == tuple(grid.shape)[::-1]
+    ):
         count += 4 * len(_wall_runs(grid)[0])  # a bad mask is reported by _grid_plan
     limits.check("vertices", count, where=where, asked="of the geometry to build")
     farthest = max(

@@ -9,10 +9,12 @@ differing pixels in red.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import RenderError, place
 from replay.files import atomic_output
@@ -35,11 +37,11 @@ def golden_name(time: float) -> str:
     return f"t{time:08.3f}".replace(".", "_") + ".png"
 
 
-def read_png(path) -> np.ndarray:
+def read_png(path: str | os.PathLike[str]) -> np.ndarray:
     import imageio.v3 as iio
 
     try:
-        image = iio.imread(path)
+        image = iio.imread(Path(path))
     except Exception as err:  # imageio raises many kinds for a bad file
         raise RenderError(f"{place(path)}: cannot read golden image ({err})") from err
     return np.asarray(image)[..., :3]
@@ -50,7 +52,7 @@ def diff_name(golden: Path) -> Path:
     return golden.with_name(golden.stem + ".diff.png")
 
 
-def write_png(path, image, *, overwrite: bool = True) -> None:
+def write_png(path: str | os.PathLike[str], image: ArrayLike, *, overwrite: bool = True) -> None:
     """Write ``image`` (H, W, 3) uint8 as a PNG, atomically (:func:`replay.files.atomic_output`)."""
     import imageio.v3 as iio
 
@@ -62,7 +64,11 @@ def write_png(path, image, *, overwrite: bool = True) -> None:
 
 
 def compare(
-    image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD, tolerance: float = TOLERANCE
+    image: ArrayLike,
+    golden: ArrayLike,
+    *,
+    pixel_threshold: int = PIXEL_THRESHOLD,
+    tolerance: float = TOLERANCE,
 ) -> tuple[float, np.ndarray]:
     """Share of differing pixels and the (H, W) mask of them."""
     image, golden = np.asarray(image), np.asarray(golden)
@@ -77,7 +83,7 @@ def compare(
 
 
 def check(
-    image,
+    image: np.ndarray,
     golden_path: Path,
     *,
     update: bool = False,

@@ -17,8 +17,10 @@ import re
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay import files
 from replay.errors import RenderError, place
@@ -35,18 +37,27 @@ def _check_frame(frame, size, where: str) -> np.ndarray:
     return a
 
 
-class _Writer:
+class FrameWriter:
     """Common life cycle: open a temporary target, commit or discard it on exit."""
 
-    def __init__(self, path, overwrite: bool):
+    def __init__(self, path: str | os.PathLike[str], overwrite: bool):
         self.path = Path(path)
         self.overwrite = bool(overwrite)
         self.count = 0
-        self._size = None
+        self._size: tuple[int, ...] | None = None  # (H, W) of the first frame
         self._done = False
 
     def __enter__(self):
         return self
+
+    def write(self, frame: ArrayLike) -> None:  # append one (H, W, 3) uint8 frame
+        raise NotImplementedError
+
+    def _finish(self) -> None:  # move the finished output to its final name
+        raise NotImplementedError
+
+    def _discard(self) -> None:  # remove whatever was written
+        raise NotImplementedError
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
@@ -73,7 +84,7 @@ class _Writer:
         self._discard()
 
 
-class MP4Writer(_Writer):
+class MP4Writer(FrameWriter):
     """Write frames to an H.264 MP4 with imageio-ffmpeg.
 
     Parameters
@@ -99,7 +110,7 @@ class MP4Writer(_Writer):
 
     def __init__(
         self,
-        path,
+        path: str | os.PathLike[str],
         *,
         fps: float = 25.0,
         quality: float = 7.0,
@@ -116,9 +127,9 @@ class MP4Writer(_Writer):
         self.fps, self.quality, self.codec = float(fps), float(quality), codec
         # Named, not created: ffmpeg creates it with the user's usual permissions.
         self._tmp = files.temporary_name(self.path, ".partial.mp4")
-        self._writer = None
+        self._writer: Any = None  # imageio's ffmpeg writer, opened at the first frame
 
-    def write(self, frame) -> None:
+    def write(self, frame: ArrayLike) -> None:
         """Append one (H, W, 3) uint8 frame."""
         files.check_interrupt()
         a = _check_frame(frame, self._size, place(self.path))
@@ -210,7 +221,7 @@ class MP4Writer(_Writer):
             self._tmp.unlink(missing_ok=True)
 
 
-class PNGWriter(_Writer):
+class PNGWriter(FrameWriter):
     """Write frames as numbered PNGs into a folder.
 
     Frames go to a hidden temporary folder inside `path` and are moved to
@@ -231,7 +242,14 @@ class PNGWriter(_Writer):
         Replace regular files of the frames' names (see above).
     """
 
-    def __init__(self, path, *, prefix: str = "frame_", start: int = 0, overwrite: bool = True):
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        prefix: str = "frame_",
+        start: int = 0,
+        overwrite: bool = True,
+    ):
         super().__init__(path, overwrite)
         if not self.path.parent.is_dir():
             raise RenderError(f"{place(path)}: parent folder {self.path.parent} does not exist")
@@ -242,7 +260,7 @@ class PNGWriter(_Writer):
         self._tmp = files.temporary_folder(self.path)
         self.files: list[Path] = []
 
-    def write(self, frame) -> None:
+    def write(self, frame: ArrayLike) -> None:
         """Add one (H, W, 3) uint8 frame."""
         files.check_interrupt()
         a = _check_frame(frame, self._size, place(self.path))
@@ -273,7 +291,7 @@ class PNGWriter(_Writer):
                 pass
 
 
-def is_folder_output(path) -> bool:
+def is_folder_output(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` names a folder of PNG frames: it ends in a separator or is an
     existing folder. Anything else names a file (docs/reliability.md, "Outputs")."""
     text = os.fspath(path)
@@ -281,8 +299,8 @@ def is_folder_output(path) -> bool:
 
 
 def open_writer(
-    path, *, fps: float = 25.0, quality: float = 7.0, overwrite: bool = True
-) -> _Writer:
+    path: str | os.PathLike[str], *, fps: float = 25.0, quality: float = 7.0, overwrite: bool = True
+) -> FrameWriter:
     """A writer chosen by the destination: a ``.mp4`` file, or numbered PNGs in a
     folder (a path ending in a separator, or an existing folder).
 

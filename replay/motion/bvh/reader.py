@@ -25,6 +25,7 @@ and the writer in :mod:`.writer`; :mod:`replay.motion.bvh` re-exports all three.
 from __future__ import annotations
 
 import io
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -7,6 +7,7 @@ stay continuous from frame to frame (:func:`replay.motion.bvh.channels.channels_
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,9 @@ from replay.motion.bvh.channels import channels_from_clip
 from replay.motion.skeleton import Clip, Skeleton
 
 
-def write_bvh(path, clip: Clip, *, decimals: int = 6, overwrite: bool = True) -> None:
+def write_bvh(
+    path: str | os.PathLike[str], clip: Clip, *, decimals: int = 6, overwrite: bool = True
+) -> None:
     """Write a clip as BVH, atomically (a temporary file in the same folder, then a
     rename: :func:`replay.files.atomic_output`; without ``overwrite`` it never replaces
     a file), with each joint's channel layout and order from its skeleton.
@@ -67,7 +70,7 @@ def format_bvh(clip: Clip, *, decimals: int = 6) -> str:
 
 
 def _depth_first(skel: Skeleton) -> list[int]:
-    children = [[] for _ in range(len(skel))]
+    children: list[list[int]] = [[] for _ in range(len(skel))]
     for j, p in enumerate(skel.parents[1:], 1):
         children[p].append(j)
     order, stack = [], [0]

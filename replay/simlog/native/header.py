@@ -193,7 +193,9 @@ class _Header:
     def _cells(self, key: str, shape) -> np.ndarray:
         """Mask (rows, columns) of the cells of 'C R' or 'C0 R0 C1 R1' (inclusive
         rectangle) lines; filled by slices, so a rectangle costs no cell list."""
-        mask = np.zeros((shape[1], shape[0]), dtype=bool) if self.repeated[key] else None
+        if not self.repeated[key]:
+            return np.zeros((0, 0), dtype=bool)
+        mask = np.zeros((shape[1], shape[0]), dtype=bool)
         for text, line in self.repeated[key]:
             where = place(self.name, line)
             v = _numbers(text, (2, 4), key, where, int)
@@ -209,7 +211,7 @@ class _Header:
                     f"expected col 0-{shape[0] - 1}, row 0-{shape[1] - 1}"
                 )
             mask[min(r0, r1) : max(r0, r1) + 1, min(c0, c1) : max(c0, c1) + 1] = True
-        return mask if mask is not None else np.zeros((0, 0), dtype=bool)
+        return mask
 
     def _finish_network(self) -> None:
         nodes, edges = self.repeated["node"], self.repeated["edge"]

@@ -6,7 +6,9 @@ back gives equal arrays.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,13 +49,13 @@ def _grid_cells(tracks: Tracks, grid: Grid):
     return None
 
 
-def _space(tracks: Tracks) -> tuple[str, object]:
+def _space(tracks: Tracks) -> tuple[str, Any]:
     geometry = tracks.geometry or Geometry()
     place_ = tracks.metadata.get("network_place")
     if (
         geometry.network is not None
         and isinstance(place_, dict)
-        and np.shape(place_.get("node")) == (tracks.n_rows,)
+        and np.shape(place_.get("node", ())) == (tracks.n_rows,)
     ):
         return "network", place_
     if geometry.grid is not None:
@@ -144,7 +146,9 @@ def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK
             cols["col"] = located[part, 0].tolist()
             cols["row"] = located[part, 1].tolist()
         elif space == "network":
-            ids = np.asarray(tracks.geometry.network.node_ids + ("",), dtype=object)
+            network = tracks.geometry.network if tracks.geometry else None
+            assert network is not None  # _space said "network"
+            ids = np.asarray(network.node_ids + ("",), dtype=object)
             to = located["to"][part]
             frac = located["fraction"][part]
             cols["node"] = ids[located["node"][part]].tolist()
@@ -165,7 +169,7 @@ def _row_blocks(tracks: Tracks, space: str, located, ticks, step, *, chunk=CHUNK
         yield [",".join(map(str, row)) + "\n" for row in zip(*cols.values(), strict=True)]
 
 
-def write_native(path, tracks: Tracks, *, overwrite: bool = True) -> Path:
+def write_native(path: str | os.PathLike[str], tracks: Tracks, *, overwrite: bool = True) -> Path:
     """Write ``tracks`` as a native log (atomically: :func:`replay.files.atomic_output`).
 
     Grid tracks whose positions are all cell centres are written in grid space, network

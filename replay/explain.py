@@ -16,9 +16,13 @@ not the log. Units: seconds, metres, m/s, degrees in the report (radians in the 
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.animation.poses import layers
 from replay.animation.schedule import LOCOMOTION, Animation
@@ -36,13 +40,13 @@ def _agent_rows(tracks: Tracks, a: int) -> np.ndarray:
     return tracks.by_agent[tracks.agent_starts[a] : tracks.agent_starts[a + 1]]
 
 
-def _own_speed(tracks: Tracks, rows: np.ndarray, window: float) -> np.ndarray:
+def _own_speed(tracks: Tracks, rows: np.ndarray, window_s: float) -> np.ndarray:
     """Window speed (m/s) of one agent's ``rows``, exactly as the whole log gives it
     (the measure only ever looks at the agent's own rows)."""
     r = tracks.rows
     own = Rows(r.tick[rows], np.zeros(rows.shape[0], np.int32), r.xy[rows], r.action[rows])
     alone = Tracks(tracks.agent_ids[:1], tracks.times, own)
-    return window_speed(alone, window=window)
+    return window_speed(alone, window_s=window_s)
 
 
 def _neighbours(tracks: Tracks, a: int, rows: np.ndarray, radius: float):
@@ -63,11 +67,11 @@ def _neighbours(tracks: Tracks, a: int, rows: np.ndarray, radius: float):
 
 def explain(
     anim: Animation,
-    agent_id,
+    agent_id: int,
     time_s: float,
     /,
     *,
-    exits=(),
+    exits: Sequence[ArrayLike] = (),
     thresholds: SpeedThresholds | None = None,
 ) -> dict:
     """Everything :mod:`replay.explain` reports for agent ``agent_id`` at ``time_s``, as
@@ -108,7 +112,7 @@ def _log_facts(anim, a, rows, nearest, exits, thresholds) -> dict:
     r = tracks.rows
     row = rows[nearest]
     times = tracks.times[r.tick[rows]]
-    speed = _own_speed(tracks, rows, thresholds.window)
+    speed = _own_speed(tracks, rows, thresholds.window_s)
     code = int(r.action[row])
     word = tracks.vocabulary[code] if code >= 0 else None
     # How long the action has held: back to the first row of this run of it (a gap in
@@ -129,7 +133,7 @@ def _log_facts(anim, a, rows, nearest, exits, thresholds) -> dict:
         "action_derived": bool(tracks.actions_derived),
         "action_held_s": round(held, 3),
         "speed_m_s": round(float(speed[nearest]), 3),
-        "speed_window_s": thresholds.window,
+        "speed_window_s": thresholds.window_s,
         "neighbours_within_m": NEIGHBOUR_M,
         "neighbours": [
             {"agent": _plain(tracks.agent_ids[r.agent[o]]), "distance_m": round(float(d), 3)}
@@ -152,21 +156,21 @@ def _action_reason(word, speed, held, tracks, th: SpeedThresholds) -> str:
     if not tracks.actions_derived:
         return f"{word}: the log's own action, for {held:.1f} s"
     if word == "idle":
-        if speed < th.walk_enter:
+        if speed < th.walk_enter_m_s:
             return (
-                f"idle: speed {speed:.2f} m/s below walk_enter {th.walk_enter:g} m/s "
+                f"idle: speed {speed:.2f} m/s below walk_enter_m_s = {th.walk_enter_m_s:g} "
                 f"for {held:.1f} s"
             )
         return (
-            f"idle: speed {speed:.2f} m/s reached walk_enter {th.walk_enter:g} m/s for less "
-            f"than min_dwell {th.min_dwell:g} s (absorbed)"
+            f"idle: speed {speed:.2f} m/s reached walk_enter_m_s = {th.walk_enter_m_s:g} for less "
+            f"than min_dwell_s = {th.min_dwell_s:g} (absorbed)"
         )
     if word == "walk":
         return (
-            f"walk: speed {speed:.2f} m/s between walk_exit {th.walk_exit:g} and run_enter "
-            f"{th.run_enter:g} m/s for {held:.1f} s"
+            f"walk: speed {speed:.2f} m/s between walk_exit_m_s = {th.walk_exit_m_s:g} and "
+            f"run_enter_m_s = {th.run_enter_m_s:g} for {held:.1f} s"
         )
-    return f"run: speed {speed:.2f} m/s above run_exit {th.run_exit:g} m/s for {held:.1f} s"
+    return f"run: speed {speed:.2f} m/s above run_exit_m_s = {th.run_exit_m_s:g} for {held:.1f} s"
 
 
 def _animator_facts(anim: Animation, win, t: float) -> dict:
@@ -179,8 +183,8 @@ def _animator_facts(anim: Animation, win, t: float) -> dict:
         span = max(opt.walk_above_m_s - opt.idle_below_m_s, 1e-9)
         idle = 1.0 - float(smoothstep((speed - opt.idle_below_m_s) / span))
         why = (
-            f"locomotion: blend speed {speed:.2f} m/s (idle_below {opt.idle_below_m_s:g}, "
-            f"walk_above {opt.walk_above_m_s:g} m/s): {idle:.0%} idle, {1 - idle:.0%} gait"
+            f"locomotion: blend speed {speed:.2f} m/s (idle_below_m_s = {opt.idle_below_m_s:g}, "
+            f"walk_above_m_s = {opt.walk_above_m_s:g}): {idle:.0%} idle, {1 - idle:.0%} gait"
         )
     else:
         why = f"{state}: the log's action plays motion {state}"
@@ -296,7 +300,9 @@ def as_text(report: dict) -> str:
 
 
 # ------------------------------------------------------------------ over a life
-def agent_timeline(anim: Animation, agent_id, /, *, thresholds: SpeedThresholds | None = None):
+def agent_timeline(
+    anim: Animation, agent_id: int, /, *, thresholds: SpeedThresholds | None = None
+) -> dict:
     """The agent's life, frame by frame and row by row: a dict of arrays (see
     :func:`plot_timeline`). Frames: ``times``, ``speed`` (the animation's),
     ``blend_speed``, ``state`` (names), ``path_error`` (m); rows: ``row_times``,
@@ -329,14 +335,14 @@ def agent_timeline(anim: Animation, agent_id, /, *, thresholds: SpeedThresholds 
         "state": np.where(valid, state, ""),
         "path_error": np.where(valid, err, np.nan),
         "row_times": tracks.times[tracks.rows.tick[rows]],
-        "log_speed": _own_speed(tracks, rows, thresholds.window),
+        "log_speed": _own_speed(tracks, rows, thresholds.window_s),
         "action": vocab[codes],
         "neighbours": count,
         "thresholds": replace(thresholds),
     }
 
 
-def plot_timeline(timeline: dict, time_s: float, path, /) -> None:
+def plot_timeline(timeline: dict, time_s: float, path: str | os.PathLike[str], /) -> None:
     """Speed, action, state, path error and neighbours over the agent's life, the
     chosen time marked: a PNG at ``path`` (written atomically)."""
     import matplotlib
@@ -352,7 +358,7 @@ def plot_timeline(timeline: dict, time_s: float, path, /) -> None:
     ax = axes[0]
     ax.plot(tl["row_times"], tl["log_speed"], color="0.3", lw=1, label="log (window speed)")
     ax.plot(tl["times"], tl["blend_speed"], color="tab:blue", lw=1.5, label="animator (blend)")
-    for value, name in ((th.walk_enter, "walk_enter"), (th.run_enter, "run_enter")):
+    for value, name in ((th.walk_enter_m_s, "walk_enter_m_s"), (th.run_enter_m_s, "run_enter_m_s")):
         ax.axhline(value, color="tab:red", lw=0.8, ls=":")
         ax.text(tl["times"][0], value, f" {name}", color="tab:red", va="bottom", fontsize=7)
     ax.set_ylabel("speed m/s")
@@ -389,7 +395,7 @@ def _bands(ax, times, labels, title: str) -> None:
     ax.set_ylabel(title)
 
 
-def matplotlib_patch(color, label):
+def matplotlib_patch(color: Any, label: str) -> Any:
     from matplotlib.patches import Patch
 
     return Patch(color=color, label=label)

@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import colorsys
 import threading
-from dataclasses import replace
+from collections.abc import Iterable, Sequence
+from dataclasses import fields, replace
 from queue import Queue
+from typing import Any, Protocol
 
 import numpy as np
 
+from replay.animation.catalog import Catalog
 from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
-from replay.animation.schedule import Animation, animate
+from replay.animation.schedule import Animation, Window, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
@@ -40,6 +43,7 @@ from replay.render.camera import (
 from replay.render.overlay import FrameMarks, Legend, compose
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
+from replay.render.video import FrameWriter
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
 from replay.simlog import Tracks
 from replay.simlog.places import exit_polygons, walkable_polygon
@@ -55,6 +59,12 @@ ACTION_PALETTE = {
     "crawl": (0.6, 0.25, 0.7),
     "jump": (0.2, 0.7, 0.35),
 }
+
+
+class Progress(Protocol):
+    """A progress bar (``tqdm``): told of each frame written."""
+
+    def update(self, n: int = 1) -> object: ...
 
 
 class SceneRenderer:
@@ -97,24 +107,27 @@ class SceneRenderer:
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        self._subject = None  # the agent a follow / first-person camera rides with
+        # (agent index, head joint, rest forward axis) of a follow / first-person camera
+        self._subject: tuple[int, int, np.ndarray] | None = None
         if opt.kind in AGENT_KINDS:
             self._subject = (
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
                 head_joint(self.catalog.skeleton),
                 kinematics.rest_forward(self.catalog.skeleton),
             )
-        self._chunk = None  # (first frame, window, world rotations, world positions)
-        self._slots = None  # agents in the mesh slots the colours were last set for
-        self._static_camera = None
-        self._places = None  # (exit polygons, walkable polygon) for overlays
+        # (first frame, window, world rotations, world positions) of the posed chunk
+        self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
+        self._slots: np.ndarray | None = None  # agents in the mesh slots last coloured
+        self._static_camera: Camera | None = None
+        # (exit polygons, walkable polygon) of the log's geometry, for overlays
+        self._places: tuple[tuple[np.ndarray, ...], Any] | None = None
         o = self.options
         self.renderer = Renderer(
             self.building,
             vertex_major_faces(self.avatar.faces, self.capacity),
             self._colors_for(np.zeros(0, np.int64), None, 0),
-            width=o.width,
-            height=o.height,
+            width=o.width_px,
+            height=o.height_px,
             backend=o.backend,
             antialias=o.antialias,
             shadows=o.shadows,
@@ -138,6 +151,7 @@ class SceneRenderer:
         positions = np.zeros((self.capacity,) + gpos.shape[2:])
         rotations[:a], positions[:a] = grot[k], gpos[k]
         vertices, normals = self.skinner(rotations, positions)
+        assert normals is not None  # the skinner returns them unless told not to
         shown = np.zeros(self.capacity, dtype=bool)
         shown[:a] = win.valid[k]
         if self.camera_options.kind == "first_person":
@@ -174,9 +188,11 @@ class SceneRenderer:
         agents = win.agents[cols]
         camera, o = self._camera(index), self.options
         if vertices is not None:  # every 8th vertex of each body bounds it on screen
-            px, depth = project(camera, vertices[cols, ::8], width=o.width, height=o.height)
+            px, depth = project(
+                camera, vertices[cols, ::8], width_px=o.width_px, height_px=o.height_px
+            )
         else:
-            px, depth = project(camera, gpos[k, cols], width=o.width, height=o.height)
+            px, depth = project(camera, gpos[k, cols], width_px=o.width_px, height_px=o.height_px)
         front = depth > camera.znear
         lo = np.where(front[..., None], px, np.inf).min(axis=1)
         hi = np.where(front[..., None], px, -np.inf).max(axis=1)
@@ -184,7 +200,7 @@ class SceneRenderer:
         boxes[~np.isfinite(boxes).all(axis=1)] = np.nan
         t = float(anim.frame_time(index))
         trail_xy, trail_floor, trail_start = _trails(
-            self.tracks, tl, agents, t, self.overlay.trail_seconds, win.sim_plane[k, cols]
+            self.tracks, tl, agents, t, self.overlay.trail_s, win.sim_plane[k, cols]
         )
         colors = _agent_colors(anim, self.options.color, win.agents, win, k)[cols]
         if self._places is None:  # the log's own: once
@@ -208,15 +224,15 @@ class SceneRenderer:
             trail_start=trail_start,
             legend=_legend(anim, self.options.color),
             walkable=self._places[1],
-            exits=tuple(np.asarray(e, float) for e in self.overlay.exits) + self._places[0],
+            exits=tuple(np.asarray(e, float) for e in self.overlay.plane_exits_m) + self._places[0],
             extent=np.array([b[0, 0], -b[1, 2], b[1, 0], -b[0, 2]]),
         )
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
         anim = self.animation
-        start = self.options.start if start is None else start
-        end = self.options.end if end is None else end
+        start = self.options.start_s if start is None else start
+        end = self.options.end_s if end is None else end
         if (start is not None and start > anim.end_s) or (end is not None and end < anim.start_s):
             raise SceneError(
                 f"time range {start} .. {end} s lies outside the log "
@@ -233,7 +249,9 @@ class SceneRenderer:
             )
         return range(first, last + 1)
 
-    def render_to(self, writer, frames, *, progress=None) -> int:
+    def render_to(
+        self, writer: FrameWriter, frames: Iterable[int], *, progress: Progress | None = None
+    ) -> int:
         """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
 
         Encoding runs in a second thread, overlapping the next frame's posing, skinning
@@ -305,14 +323,14 @@ class SceneRenderer:
         camera = view(
             opt.kind,
             bounds=self.bounds,
-            aspect=self.options.width / self.options.height,
-            yfov_deg=opt.yfov,
+            aspect=self.options.width_px / self.options.height_px,
+            yfov_deg=opt.yfov_deg,
             time_s=float(self.animation.frame_time(index)),
-            eye=opt.eye,
-            target=opt.target,
-            orbit_seconds=opt.orbit_seconds,
-            distance=opt.distance,
-            height=opt.height,
+            world_eye_m=opt.world_eye_m,
+            world_target_m=opt.world_target_m,
+            orbit_period_s=opt.orbit_period_s,
+            distance_m=opt.distance_m,
+            height_m=opt.height_m,
             subject=subject,
         )
         self._static_camera = camera if static else None
@@ -320,6 +338,7 @@ class SceneRenderer:
 
     def _subject_at(self, index: int) -> Subject:
         """The camera's agent at frame ``index``, or at its nearest frame of presence."""
+        assert self._subject is not None  # only follow / first-person cameras ask
         agent, head, forward = self._subject
         win, grot, gpos, k = self._pose(index)
         slot = win.agent_slot(agent)
@@ -352,12 +371,12 @@ class SceneRenderer:
 def _building(scene: Scene, tracks):
     b = scene.building
     if b.mesh is not None:
-        return load_building(b.mesh, units=b.units, up=b.up)
+        return load_building(b.mesh, units=b.unit_m, up=b.up)
     if tracks.geometry is not None:
         return building_from_geometry(
             tracks.geometry,
-            wall_height=b.wall_height,
-            obstacle_height=b.obstacle_height,
+            wall_height=b.wall_height_m,
+            obstacle_height=b.obstacle_height_m,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void
@@ -421,7 +440,7 @@ def _legend(anim: Animation, mode: str) -> Legend:
     return Legend("shirt: a hue per agent id")
 
 
-def action_palette(vocabulary, catalog) -> np.ndarray:
+def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
     """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
     word's own colour if it has one, else that of the motion it plays."""
     grey = (0.5, 0.5, 0.5)
@@ -435,14 +454,20 @@ def action_palette(vocabulary, catalog) -> np.ndarray:
     return np.array(rows + [grey], dtype=np.float64)
 
 
-def with_overrides(scene: Scene, **values) -> Scene:
-    """The scene with render/camera settings replaced where a value is not None."""
-    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {
-        k: v
-        for k, v in values.items()
-        if v is not None and hasattr(scene.camera, k) and k not in render
-    }
+def with_overrides(scene: Scene, **values: Any) -> Scene:
+    """The scene with render/camera settings replaced where a value is not None.
+
+    Names are the fields of ``RenderOptions`` and ``CameraOptions``; another name is a
+    ``TypeError`` (a typo must not be ignored).
+    """
+    known_render = {f.name for f in fields(scene.render)}
+    known_camera = {f.name for f in fields(scene.camera)}
+    unknown = sorted(set(values) - known_render - known_camera)
+    if unknown:
+        raise TypeError(f"with_overrides: unknown setting(s) {', '.join(unknown)}")
+    given = {k: v for k, v in values.items() if v is not None}
+    render = {k: v for k, v in given.items() if k in known_render}
+    camera = {k: v for k, v in given.items() if k in known_camera and k not in render}
     return replace(
         scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )

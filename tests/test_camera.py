@@ -159,13 +159,13 @@ def test_view_dispatches_on_the_kind():
     common = dict(bounds=BOX, aspect=W / H, yfov_deg=45.0, time_s=3.0)
     assert view("top_down", **common).orthographic
     assert in_view(view("overview", **common), trimesh.bounds.corners(BOX))
-    fixed = view("fixed", eye=(0, 5, 10), target=(0, 0, 0), **common)
+    fixed = view("fixed", world_eye_m=(0, 5, 10), world_target_m=(0, 0, 0), **common)
     np.testing.assert_allclose(fixed.pose[:3, 3], [0, 5, 10])
     np.testing.assert_allclose(
-        view("orbit", orbit_seconds=20.0, **common).pose,
+        view("orbit", orbit_period_s=20.0, **common).pose,
         orbit(BOX, 3.0, period_s=20.0, yfov=np.radians(45.0)).pose,
     )
-    follow_cam = view("follow", subject=subject, distance=4.0, height=1.0, **common)
+    follow_cam = view("follow", subject=subject, distance_m=4.0, height_m=1.0, **common)
     np.testing.assert_allclose(follow_cam.pose[:3, 3], [1.0, 2.3, -3.0])
     eyes = view("first_person", subject=subject, **common)
     np.testing.assert_allclose(eyes.pose[:3, 3], [1.0, 1.7, 1.1])
@@ -213,7 +213,7 @@ def test_project_agrees_with_the_inverse_pose(cam, points):
     )
     camera = _camera(eye, target, ortho)
     points = np.array(points)
-    px, d = camera_project(camera, points, width=W, height=H)
+    px, d = camera_project(camera, points, width_px=W, height_px=H)
     assert np.allclose(d, depth(camera, points))
     front = d > 0.1
     assert np.allclose(
@@ -227,12 +227,12 @@ def test_floor_under_pixels_inverts_project(cam, floor):
     eye, target, ortho = cam
     assume(np.linalg.norm(np.cross(eye - target, [0, 1, 0])) > 0.1 and abs(eye[1] - floor) > 0.5)
     camera = _camera(eye, target, ortho)
-    plane, d = floor_under_pixels(camera, floor, width=W, height=H)
+    plane, d = floor_under_pixels(camera, floor, width_px=W, height_px=H)
     hit = np.isfinite(d)
     assume(hit.any())
     ii, jj = np.nonzero(hit)
     world = np.stack([plane[hit][:, 0], np.full(ii.size, floor), -plane[hit][:, 1]], axis=-1)
-    px, depth_back = camera_project(camera, world, width=W, height=H)
+    px, depth_back = camera_project(camera, world, width_px=W, height_px=H)
     assert np.allclose(
         px, np.stack([jj + 0.5, ii + 0.5], axis=-1), atol=1e-6 * max(1, d[hit].max())
     )

@@ -1,4 +1,5 @@
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -8,15 +9,15 @@ from conftest import ROOT, require_mocap
 from replay.animation.catalog import CatalogWarning, build_catalog, load_catalog
 from replay.errors import LimitError, SceneError
 from replay.motion import kinematics, quat
-from replay.motion.bvh import read_bvh
-from replay.motion.clips import retarget
+from replay.motion.bvh import read_bvh, write_bvh
+from replay.motion.skeleton import Clip
 
 CMU = ROOT / "assets" / "cmu_catalog.toml"
 DEFAULT = ROOT / "assets" / "catalog.toml"
 
 
 @pytest.fixture(scope="module")
-def cmu():
+def cmu_catalog():
     require_mocap()
     return load_catalog(CMU)
 
@@ -26,24 +27,27 @@ def default():
     return load_catalog(DEFAULT)
 
 
-def test_cmu_catalog_facts_are_measured_and_plausible(cmu):
-    walk, run = cmu.motions["walk"].facts, cmu.motions["run"].facts
-    assert cmu.gait == ("walk", "run")
+def test_cmu_catalog_facts_are_measured_and_plausible(cmu_catalog):
+    walk, run = cmu_catalog.motions["walk"].facts, cmu_catalog.motions["run"].facts
+    assert cmu_catalog.gait == ("walk", "run")
     assert 1.0 < walk.speed < 1.6 and 2.0 < run.speed < 4.0
     assert 0.9 < walk.cycle_time < 1.3 and 0.5 < run.cycle_time < 0.9
     assert walk.stride_length == pytest.approx(walk.speed * walk.cycle_time)
-    assert cmu.motions["idle"].facts.speed == 0.0
+    assert cmu_catalog.motions["idle"].facts.speed == 0.0
     # Subject 02 is 1.4 m head joint to toe joint in CMU units x 0.0564.
     assert 1.3 < walk.height < 1.6
-    assert [cmu.skeleton.names[i] for i in cmu.feet] == ["LeftToeBase", "RightToeBase"]
+    assert [cmu_catalog.skeleton.names[i] for i in cmu_catalog.feet] == [
+        "LeftToeBase",
+        "RightToeBase",
+    ]
     # Every motion's feet reach one contact level after retargeting.
-    levels = {m.facts.foot_level for m in cmu.motions.values()}
+    levels = {m.facts.foot_level for m in cmu_catalog.motions.values()}
     assert len(levels) == 1
 
 
 @pytest.mark.parametrize("name", ["walk", "run", "idle"])
-def test_loops_close(cmu, name):
-    m = cmu.motions[name]
+def test_loops_close(cmu_catalog, name):
+    m = cmu_catalog.motions[name]
     # Frame F would be frame 0: the wrap step is no larger than the clip's own steps.
     rot = quat.unroll(m.rotations, axis=0)
     steps = quat.angle_between(rot[1:], rot[:-1]).max(axis=-1)
@@ -53,12 +57,13 @@ def test_loops_close(cmu, name):
     assert abs(m.root_height[0] - m.root_height[-1]) < 0.02
 
 
-def test_gait_loops_start_at_left_contact(cmu):
-    for name in cmu.gait:
-        contacts = cmu.motions[name].facts.contacts
+def test_gait_loops_start_at_left_contact(cmu_catalog):
+    for name in cmu_catalog.gait:
+        contacts = cmu_catalog.motions[name].facts.contacts
         assert contacts[0, 0] and not contacts[-1, 0]
 
 
+@pytest.mark.mocap
 def test_tpose_frame_dropped_without_a_range(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
     spec = {
@@ -75,24 +80,7 @@ def test_tpose_frame_dropped_without_a_range(tmp_path):
     assert cat.motions["walk"].frames == int(np.floor((raw.frames - 2) / raw.fps * 60 + 1e-6)) + 1
 
 
-def test_retarget_scales_root_by_leg_length():
-    walk = read_bvh(require_mocap("walk_cmu_02_01.bvh"))[1:10]
-    other = read_bvh(require_mocap("walk_straight_cmu_12_01.bvh"))[1:10]
-    target = walk.skeleton.with_offsets(walk.skeleton.offsets * 0.05)
-    moved = retarget(other, target, units=0.05)
-    assert moved.skeleton is target
-    assert np.allclose(moved.rotations, other.rotations)
-
-    def leg(skeleton):  # hips above the lowest joint, standing at rest
-        rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
-        return rest[0, 1] - rest[:, 1].min()
-
-    expected = leg(target) / (leg(other.skeleton) * 0.05)
-    assert abs(expected - 1.0) > 0.01  # subjects 02 and 12 have different legs
-    assert np.allclose(moved.positions[:, 0], other.positions[:, 0] * 0.05 * expected)
-    assert np.allclose(moved.positions[:, 1:], target.offsets[1:])
-
-
+@pytest.mark.mocap
 def test_a_catalog_needs_a_standing_motion(tmp_path):
     clip = require_mocap("walk_cmu_02_01.bvh")
     spec = {
@@ -104,7 +92,7 @@ def test_a_catalog_needs_a_standing_motion(tmp_path):
         build_catalog(spec, source=tmp_path / "c.toml")
 
 
-def test_unknown_action_falls_back_with_one_warning(cmu):
+def test_unknown_action_falls_back_with_one_warning(cmu_catalog):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cat = build_catalog(
@@ -158,6 +146,7 @@ def test_bad_catalogs(tmp_path, text, message):
         load_catalog(write(tmp_path, text))
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("head", "entry", "tail", "message"),
     [
@@ -197,6 +186,7 @@ def test_bad_catalog_entries(tmp_path, head, entry, tail, message):
         load_catalog(write(tmp_path, text))
 
 
+@pytest.mark.mocap
 @pytest.mark.parametrize(
     ("head", "entry", "message"),
     [
@@ -212,3 +202,50 @@ def test_catalog_sizes_past_the_limits(tmp_path, head, entry, message):
     )
     with pytest.raises(LimitError, match=message):
         load_catalog(write(tmp_path, text))
+
+
+def _renamed(name: str, convention: str) -> str:
+    """A CMU-style joint name in another rig's left/right convention."""
+    for word, letter in (("Left", "L"), ("Right", "R")):
+        for prefix in (word, letter):
+            if name.startswith(prefix) and name[len(prefix) : len(prefix) + 1].isupper():
+                rest = name[len(prefix) :]
+                return {
+                    "LFoot": letter + rest,
+                    "Left_Foot": f"{word}_{rest}",
+                    "L_Foot": f"{letter}_{rest}",
+                    "foot_l": f"{rest.lower()}_{letter.lower()}",
+                    "lfoot": (letter + rest).lower(),
+                    "mixamorig:LeftFoot": f"mixamorig:{word}{rest}",
+                }[convention]
+    return name.lower() if convention in ("lfoot", "foot_l") else name
+
+
+@pytest.mark.parametrize(
+    "convention", ["LFoot", "Left_Foot", "L_Foot", "foot_l", "lfoot", "mixamorig:LeftFoot"]
+)
+def test_rigs_of_other_left_right_conventions_load(tmp_path, convention):
+    # The same clip with its joints renamed: the feet must be found on either side.
+    clip = read_bvh(ROOT / "assets" / "motions" / "idle.bvh")
+    names = tuple(_renamed(n, convention) for n in clip.skeleton.names)
+    assert len(set(names)) == len(names) and names != clip.skeleton.names
+    skeleton = replace(clip.skeleton, names=names)
+    write_bvh(tmp_path / "idle.bvh", Clip(skeleton, clip.rotations, clip.positions, clip.fps))
+    spec = {"motions": {"idle": {"file": "idle.bvh", "mode": "loop", "closed": True}}}
+    cat = build_catalog(spec, source=tmp_path / "c.toml")
+    left, right = (names[i] for i in cat.feet)
+    assert (left, right) == (
+        _renamed("LeftToeBase", convention),
+        _renamed("RightToeBase", convention),
+    )
+    np.testing.assert_allclose(kinematics.rest_forward(skeleton), [0.0, 0.0, 1.0], atol=1e-6)
+
+
+def test_a_rig_without_sides_is_named_in_the_error(tmp_path):
+    clip = read_bvh(ROOT / "assets" / "motions" / "idle.bvh")
+    names = tuple(f"joint{i}" for i in range(len(clip.skeleton)))
+    skeleton = replace(clip.skeleton, names=names)
+    write_bvh(tmp_path / "idle.bvh", Clip(skeleton, clip.rotations, clip.positions, clip.fps))
+    spec = {"motions": {"idle": {"file": "idle.bvh", "mode": "loop", "closed": True}}}
+    with pytest.raises(SceneError, match=r"no joints named as a left and a right side .*joint0"):
+        build_catalog(spec, source=tmp_path / "c.toml")

@@ -61,6 +61,8 @@ def complete_png(path: Path) -> bool:
 
 
 # --------------------------------------------------------------------- signals
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_ctrl_c_at_any_moment_of_start_up_ends_clean(tmp_path):
     # Eight runs at once, each interrupted at another moment: while importing, reading,
     # animating, rendering or writing. Every one ends as 130 with nothing written, or
@@ -108,6 +110,8 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_ctrl_c_a_library_swallows_still_ends_as_interrupted(tmp_path):
     out = tmp_path / "f.png"
     proc = subprocess.run(
@@ -126,6 +130,8 @@ def test_ctrl_c_a_library_swallows_still_ends_as_interrupted(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_path):
     out = tmp_path / "v.mp4"
     args = ("render", EXAMPLE, "-o", out, "--end", "4", *SMALL)
@@ -157,6 +163,8 @@ def test_sigterm_cleans_up_like_ctrl_c_and_sigkill_leftovers_go_next_time(tmp_pa
     assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_an_ignored_sigint_stays_ignored(tmp_path):
     # A background job of a non-interactive shell (`replay render ... &`) starts with
     # SIGINT ignored, so that the terminal's Ctrl-C reaches the foreground only.
@@ -174,6 +182,8 @@ def test_an_ignored_sigint_stays_ignored(tmp_path):
 
 
 # --------------------------------------------------------------------- outputs
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_two_renders_to_one_new_name_never_both_succeed(tmp_path):
     out = tmp_path / "f.png"
     procs = [start("frame", EXAMPLE, "--time", str(t), "-o", out, *SMALL) for t in (2, 9)]
@@ -195,6 +205,8 @@ def test_force_replaces_regular_files_only(tmp_path, capsys):
     assert os.path.exists(fifo) and not os.path.isfile(fifo)
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_one_folder_rule_for_every_command(tmp_path, capsys):
     missing = tmp_path / "no" / "such"
     for argv in (
@@ -246,6 +258,8 @@ PIPED = textwrap.dedent(
 )
 
 
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_output_into_a_closed_pipe_is_no_error():
     proc = subprocess.run(
         [sys.executable, "-c", PIPED, "log", "info", str(EXAMPLE), "--json"],
@@ -283,6 +297,23 @@ def test_parse_times_errors(text, message):
         parse_times(text)
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["frame", "missing.rlog", "--time", "abc", "-o", "f.png"], "argument --time: expected"),
+        (["frame", "missing.rlog", "--time", "1:2", "-o", "d/"], "expected START:END:STEP"),
+        (["snapshot", "missing.rlog", "--times", "nan", "--golden", "g"], "argument --times"),
+    ],
+)
+def test_a_bad_time_spec_is_a_usage_error_before_any_file_is_read(args, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and message in err and "missing.rlog" not in err
+
+
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_series_writes_numbered_frames_in_one_process(tmp_path, capsys):
     out = tmp_path / "series"
     assert main(["frame", str(EXAMPLE), "--time", "2:3:0.5,7", "-o", f"{out}/", *VIEW]) == 0
@@ -347,6 +378,24 @@ def test_overlay_options_are_checked_by_the_parser(args, message, tmp_path, caps
     assert exit_.value.code == 2 and message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--trail", "0"], "error: SceneError: --trail: expected a number > 0, got 0.0"),
+        (["--trail", "-2"], "error: SceneError: --trail: expected a number > 0, got -2.0"),
+    ],
+)
+def test_overlay_settings_the_record_refuses_name_the_flag(args, message, tmp_path, capsys):
+    """OverlayOptions' own checks (an OptionError) come back under the flag's name,
+    before the catalog, the animation or GL."""
+    assert main(["frame", str(EXAMPLE), "--time", "3", "-o", str(tmp_path / "f.png"), *args]) == 1
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.gl  # renders, in this process or in the replay it starts
+@pytest.mark.slow
 def test_frame_with_overlays_and_a_highlighted_agent(tmp_path):
     plain, marked = tmp_path / "plain.png", tmp_path / "marked.png"
     assert main(["frame", str(EXAMPLE), "--time", "6", "-o", str(plain), *SMALL]) == 0

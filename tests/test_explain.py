@@ -50,7 +50,7 @@ def test_a_stopped_agent_is_idle_for_the_reason_the_rule_gives(anim):
     log, an = report["log"], report["animator"]
     assert log["action"] == "idle" and log["action_derived"]
     assert log["speed_m_s"] < 0.05
-    assert log["why"].startswith("idle: speed 0.00 m/s below walk_enter 0.3 m/s for ")
+    assert log["why"].startswith("idle: speed 0.00 m/s below walk_enter_m_s = 0.3 for ")
     # Idle from when the window speed fell below walk_exit, about 3 s in: held ~2.5-3 s.
     assert 2.3 <= log["action_held_s"] <= 3.1
     assert log["neighbours"] == [{"agent": 8, "distance_m": 0.5}]
@@ -68,7 +68,7 @@ def test_a_stopped_agent_is_idle_for_the_reason_the_rule_gives(anim):
 def test_a_walking_agent_walks_with_its_gait_weights(anim):
     report = explain(anim, 7, 1.5)
     assert report["log"]["action"] == "walk"
-    assert report["log"]["why"].startswith("walk: speed 1.20 m/s between walk_exit 0.15")
+    assert report["log"]["why"].startswith("walk: speed 1.20 m/s between walk_exit_m_s = 0.15")
     assert report["log"]["nearest_exit_m"] is None and report["log"]["neighbours"] == []
     clips = {c["clip"]: c["weight"] for c in report["animator"]["clips"]}
     assert clips.get("walk", 0) > 0.5 and sum(clips.values()) == pytest.approx(1.0, abs=0.01)
@@ -91,7 +91,7 @@ def test_timeline_covers_the_life_and_plots(anim, tmp_path):
 
 
 def test_unknown_agent_and_time_are_one_line_errors(anim, log, capsys):
-    with pytest.raises(SceneError, match="no agent with id 99 in the log; it has 3 agents"):
+    with pytest.raises(SceneError, match=r"no agent with id 99; the log has 3 agents: 7, 8, 9$"):
         explain(anim, 99, 1.0)
     assert main(["explain", str(log), "--agent", "7", "--time", "99"]) == 1
     err = capsys.readouterr().err

@@ -11,24 +11,27 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_renderer import need_gl
 
+from replay.errors import OptionError
 from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
 from replay.render.overlay import OVERLAYS, OverlayOptions, compose, label_boxes
 from replay.render.snapshot import check
 from replay.scene import load_scene
+
+pytestmark = pytest.mark.gl  # the overlays are drawn on real frames (headless GL)
 
 EXAMPLES = ROOT / "scenes" / "examples"
 GOLDEN = ROOT / "tests" / "golden"
 W, H = 640, 360
 # The grid example's exit cells are in the log; an area and one more exit by hand.
 EXTRA = {
-    "exits": (((0.4, 0.4), (1.2, 0.4), (1.2, 1.2), (0.4, 1.2)),),
-    "areas": (("queue", ((3.0, 1.0), (5.0, 1.0), (5.0, 3.0), (3.0, 3.0))),),
+    "plane_exits_m": (((0.4, 0.4), (1.2, 0.4), (1.2, 1.2), (0.4, 1.2)),),
+    "plane_areas_m": (("queue", ((3.0, 1.0), (5.0, 1.0), (5.0, 3.0), (3.0, 3.0))),),
 }
 
 
 def scene_for(log: str, **camera):
     scene = load_scene(EXAMPLES / log)
-    return with_overrides(scene, width=W, height=H, antialias=1, backend="osmesa", **camera)
+    return with_overrides(scene, width_px=W, height_px=H, antialias=1, backend="osmesa", **camera)
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +73,11 @@ CASES = {  # overlay -> (renderer fixture, time, extra options)
 }
 
 
-@pytest.mark.parametrize("name", OVERLAYS)
+@pytest.mark.parametrize(
+    "name",
+    # The density case imports PedPy and pandas and grids the crowd: seconds.
+    [pytest.param(n, marks=pytest.mark.slow) if n == "density" else n for n in OVERLAYS],
+)
 def test_each_overlay_matches_its_golden_image(name, request):
     """One golden image per overlay (OSMesa, 640x360); REPLAY_UPDATE_GOLDEN=1 rewrites
     them, a mismatch leaves a .diff.png beside the golden file."""
@@ -151,7 +158,7 @@ def test_floor_marks_are_hidden_behind_what_stands_in_front(overview):
     depth = overview.renderer.depth()
     from replay.render.camera import floor_under_pixels
 
-    _, floor_depth = floor_under_pixels(overview.renderer.camera, 0.0, width=W, height=H)
+    _, floor_depth = floor_under_pixels(overview.renderer.camera, 0.0, width_px=W, height_px=H)
     changed = np.abs(grid.astype(int) - plain.astype(int)).max(axis=-1) > 0
     in_front = (depth > 0) & (depth < floor_depth - 0.3)  # walls, avatars, the pillar
     assert in_front.sum() > 1000
@@ -168,7 +175,7 @@ def test_depth_is_the_distance_along_the_view_axis(overview, plan):
     for r in (overview, plan):
         r.frame(r.frame_index(6.0))
         depth = r.renderer.depth()
-        _, floor_depth = floor_under_pixels(r.renderer.camera, 0.0, width=W, height=H)
+        _, floor_depth = floor_under_pixels(r.renderer.camera, 0.0, width_px=W, height_px=H)
         error = np.abs(depth - floor_depth)
         floor = error < 0.3  # the floor, not what stands on it
         assert floor.mean() > 0.1, "the floor should fill a good part of the view"
@@ -201,19 +208,33 @@ def test_trails_are_the_logged_points_of_the_last_seconds(overview):
 @pytest.mark.parametrize(
     ("values", "message"),
     [
-        ({"show": ("idz",)}, "overlay 'idz' unknown; known: time, ids"),
-        ({"trail_seconds": 0}, "trail_seconds must be > 0"),
-        ({"density": "gauss"}, "density must be one of classic, voronoi"),
-        ({"exits": (((0, 0), (1, 0)),)}, "exit must be a polygon of at least 3"),
-        ({"areas": (("a", "nope"),)}, "area 'a' must be a polygon"),
-        ({"font_px": 1.5}, "font_px must be a whole number"),
+        (
+            {"show": ("idz",)},
+            r"^OverlayOptions\.show: expected names from time, ids.*, got 'idz'$",
+        ),
+        ({"agents": (3, "x")}, r"^OverlayOptions\.agents: expected agent ids"),
+        ({"trail_s": 0}, r"^OverlayOptions\.trail_s: expected a number > 0, got 0$"),
+        ({"trail_s": float("inf")}, r"^OverlayOptions\.trail_s: expected a number > 0, got inf$"),
+        ({"density_max_per_m2": -1}, r"^OverlayOptions\.density_max_per_m2: expected a number > 0"),
+        ({"grid_m": -1}, r"^OverlayOptions\.grid_m: expected metres >= 0"),
+        ({"density": "gauss"}, r"^OverlayOptions\.density: expected one of classic, voronoi"),
+        (
+            {"plane_exits_m": (((0, 0), (1, 0)),)},
+            r"^OverlayOptions\.plane_exits_m: exit 0: expected a polygon of at least 3",
+        ),
+        (
+            {"plane_areas_m": (("a", "nope"),)},
+            r"^OverlayOptions\.plane_areas_m: area 'a': expected a polygon",
+        ),
+        ({"font_px": 1.5}, r"^OverlayOptions\.font_px: expected a whole number"),
     ],
 )
 def test_options_are_checked(values, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(OptionError, match=message) as info:
         OverlayOptions(**values)
+    assert info.value.record == "OverlayOptions" and info.value.key == next(iter(values))
 
 
 def test_overlay_options_change_only_the_overlay(overview):
     base = replace(OverlayOptions(), show=("time",))
-    assert base.trail_seconds == 5.0 and base.density == "classic"
+    assert base.trail_s == 5.0 and base.density == "classic"

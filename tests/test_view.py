@@ -36,8 +36,8 @@ def server():
     exits = (((10.0, 2.0), (11.0, 2.0), (11.0, 4.0), (10.0, 4.0)),)
     scene = replace(
         scene,
-        overlay=replace(scene.overlay, exits=exits),
-        render=replace(scene.render, width=480, height=270, antialias=1),
+        overlay=replace(scene.overlay, plane_exits_m=exits),
+        render=replace(scene.render, width_px=480, height_px=270, antialias=1),
     )
     session = Session(scene)
     srv = make_server(session, port=0)
@@ -110,6 +110,8 @@ def test_other_methods_are_refused(server):
         assert status == 405 and b"only GET" in body
 
 
+@pytest.mark.gl  # the frame route renders (the server's GL worker)
+@pytest.mark.slow
 def test_the_data_routes(server):
     status, _, body = get(server, "/api/scene")
     scene = json.loads(body)
@@ -145,6 +147,8 @@ def browser_context(tmp_path):
     return sync_playwright(), str(tmp_path / "profile")
 
 
+@pytest.mark.gl  # the page asks for a 3D frame
+@pytest.mark.slow  # a browser drives the page: seconds
 def test_the_page_steps_explains_and_renders_in_a_browser(server, tmp_path):
     manager, profile = browser_context(tmp_path)
     host, port = server.server_address[:2]

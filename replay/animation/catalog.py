@@ -23,13 +23,14 @@ import os
 import re
 import tomllib
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from replay import limits
-from replay.errors import ReplayError, SceneError, echo
+from replay.errors import MotionError, ReplayError, SceneError, echo
 from replay.motion import clips, kinematics
 from replay.motion.bvh import has_tpose_frame, read_bvh
 from replay.motion.skeleton import Clip, Skeleton
@@ -140,7 +141,7 @@ class Catalog:
 
 
 # ------------------------------------------------------------------------ loading
-def load_catalog(path) -> Catalog:
+def load_catalog(path: str | os.PathLike[str]) -> Catalog:
     """Read a catalog TOML file and prepare all its motions (see docs/catalog.md)."""
     path = Path(path)
     try:
@@ -152,7 +153,7 @@ def load_catalog(path) -> Catalog:
     return build_catalog(spec, source=path)
 
 
-def build_catalog(spec: dict, *, source) -> Catalog:
+def build_catalog(spec: dict, *, source: str | os.PathLike[str]) -> Catalog:
     """Prepare a catalog from its parsed TOML (``source`` locates relative clip paths)."""
     source = Path(source)
     name = source.name
@@ -355,25 +356,18 @@ def _aliases(table, motions, name: str) -> dict[str, str]:
 def _feet(skeleton: Skeleton) -> tuple[int, int]:
     """Lowest rest-pose joint on each side (the toes in a CMU rig)."""
     rest = kinematics.rest_positions(skeleton)[: len(skeleton)]
-    sides = []
+    sides = kinematics.joint_sides(skeleton.names)
+    feet = []
     for side in ("l", "r"):
-        idx = [i for i, n in enumerate(skeleton.names) if _side(n) == side]
+        idx = [i for i, s in enumerate(sides) if s is not None and s[0] == side]
         if not idx:
             raise SceneError(
-                f"catalog skeleton has no joints named Left*/Right* (or L*/R*); "
-                f"cannot find the feet among {', '.join(skeleton.names)}"
+                f"catalog skeleton has no joints named as a left and a right side "
+                f"(LeftFoot, LFoot, L_Foot, foot_l ...); cannot find the feet among "
+                f"{', '.join(skeleton.names)}"
             )
-        sides.append(idx[int(np.argmin(rest[idx, 1]))])
-    return tuple(sides)
-
-
-def _side(name: str) -> str | None:
-    low = name.lower()
-    if low.startswith("left") or re.match(r"^l(?=[A-Z_])", name):
-        return "l"
-    if low.startswith("right") or re.match(r"^r(?=[A-Z_])", name):
-        return "r"
-    return None
+        feet.append(idx[int(np.argmin(rest[idx, 1]))])
+    return feet[0], feet[1]
 
 
 # ------------------------------------------------------------------ preparation
@@ -410,7 +404,10 @@ class _MotionBuilder:
 
     def _prepare(self, key, entry, mode, travel, where, **parts) -> Motion:
         clip, units = _read_entry(entry, self.clip_dir, self.default_units, where)
-        clip = clips.retarget(clip, self.skeleton, units=units, where=where)
+        try:
+            clip = clips.retarget(clip, self.skeleton, units=units)
+        except MotionError as err:
+            raise SceneError(f"{where}: onto the catalog skeleton: {err}") from err
         clip = clips.resample(clip, self.fps, source=where)
         loop_range, loop_error, advance = None, 0.0, None
         if mode == "loop" and entry.get("closed", False):
@@ -422,9 +419,10 @@ class _MotionBuilder:
             loop_range = (0, clip.frames)
         elif mode == "loop":
             min_loop = _number(entry.get("min_loop", 0.6), f"{where}: min_loop")
-            clip, advance, loop_range, loop_error = clips.cut_loop(
-                clip, min_seconds=min_loop, where=where
-            )
+            try:
+                clip, advance, loop_range, loop_error = clips.cut_loop(clip, min_seconds=min_loop)
+            except MotionError as err:
+                raise SceneError(f"{where}: {err}") from err
         rotations, height, sway, speed = clips.split_root(clip, travel=travel, advance=advance)
         facts = measure_clip(
             clip,
@@ -450,7 +448,13 @@ class _MotionBuilder:
 
 
 def measure_clip(
-    clip: Clip, feet, *, speed: float, loop, loop_error: float, looped: bool
+    clip: Clip,
+    feet: Sequence[int],
+    *,
+    speed: float,
+    loop: tuple[int, int] | None,
+    loop_error: float,
+    looped: bool,
 ) -> ClipFacts:
     """Foot contacts, gait cycle, stride and the clip's own foot skating."""
     pos = kinematics.global_positions(clip)[:, list(feet)]  # (F, 2, 3)

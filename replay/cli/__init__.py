@@ -95,21 +95,24 @@ def _unraisable(report) -> None:
 def main(argv: list[str] | None = None, *, early=()) -> int:
     """Run the command line; ``early``: signals noted before it took over
     (:mod:`replay.__main__`)."""
-    sys.unraisablehook = _unraisable
-    with files.handling_signals(early):
-        try:
-            files.check_interrupt()
-            code = _run(argv)
-        except KeyboardInterrupt:  # never a traceback, even with --debug
-            code = None
-        signum = files.interrupt_pending()
-        if code is None and signum is None:
-            signum = signal.SIGINT  # a KeyboardInterrupt no signal of ours raised
-        if signum is not None and not files.committed():
-            name = "interrupted" if signum == signal.SIGINT else "terminated"
-            say(f"{name} ({signal.Signals(signum).name}); no output was written")
-            return 128 + signum
-        return code or 0
+    previous_hook, sys.unraisablehook = sys.unraisablehook, _unraisable
+    try:
+        with files.handling_signals(early):
+            try:
+                files.check_interrupt()
+                code = _run(argv)
+            except KeyboardInterrupt:  # never a traceback, even with --debug
+                code = None
+            signum = files.interrupt_pending()
+            if code is None and signum is None:
+                signum = signal.SIGINT  # a KeyboardInterrupt no signal of ours raised
+            if signum is not None and not files.committed():
+                name = "interrupted" if signum == signal.SIGINT else "terminated"
+                say(f"{name} ({signal.Signals(signum).name}); no output was written")
+                return 128 + signum
+            return code or 0
+    finally:  # in-process callers (the tests) get their own hook back
+        sys.unraisablehook = previous_hook
 
 
 def _run(argv) -> int:

@@ -53,7 +53,7 @@ def _explain(args) -> int:
         tracks, _, anim = scene_animation(scene)
     anim.frame_index(args.time)  # the time and the agent first: one-line errors
     anim.agent_index(args.agent)
-    exits = [*scene.overlay.exits, *exit_polygons(tracks.geometry)]
+    exits = [*scene.overlay.plane_exits_m, *exit_polygons(tracks.geometry)]
     report = explain(anim, args.agent, args.time, exits=exits, thresholds=scene.thresholds)
     if args.output is not None:
         timeline = agent_timeline(anim, args.agent, thresholds=scene.thresholds)

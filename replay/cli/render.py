@@ -18,7 +18,7 @@ from replay import files, limits
 from replay.cli import finite, prepare_output
 from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_line_warnings
 from replay.cli.reading import add_reader_options
-from replay.errors import RenderError, SceneError, echo, place
+from replay.errors import OptionError, RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
 from replay.render.overlay import OVERLAYS
 from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
@@ -129,7 +129,11 @@ def _view_options(p) -> None:
         f"{', '.join(OVERLAYS)}, or none",
     )
     p.add_argument(
-        "--trail", type=finite, metavar="S", help="trails show the last S seconds (default 5)"
+        "--trail",
+        dest="trail_s",
+        type=finite,
+        metavar="S",
+        help="trails show the last S seconds (the scene's [overlay] trail_s; default 5)",
     )
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
@@ -162,6 +166,24 @@ def _names(text: str) -> tuple[str, ...]:
     return names
 
 
+# Command-line spelling of the settings the view options fill, for messages.
+_FLAGS = {
+    "width_px": "--width",
+    "height_px": "--height",
+    "fps": "--fps",
+    "kind": "--camera",
+    "agent": "--agent",
+    "color": "--color",
+    "antialias": "--antialias",
+    "backend": "--backend",
+    "start_s": "--start",
+    "end_s": "--end",
+    "show": "--overlay",
+    "agents": "--agent",
+    "trail_s": "--trail",
+}
+
+
 def _scene(args):
     scene = load_scene_args(args)
     with scene_limits(scene):
@@ -182,24 +204,25 @@ def _overridden(scene, args):
             overlay = replace(overlay, show=args.overlay)
         if args.agent is not None:
             overlay = replace(overlay, agents=args.agent)
-        if args.trail is not None:
-            overlay = replace(overlay, trail_seconds=args.trail)
+        if args.trail_s is not None:
+            overlay = replace(overlay, trail_s=args.trail_s)
         scene = replace(scene, overlay=overlay)
         return with_overrides(
             scene,
-            width=args.width,
-            height=args.height,
+            width_px=args.width,
+            height_px=args.height,
             antialias=args.antialias,
             backend=args.backend,
             color=args.color,
             kind=args.camera,
             agent=None if args.agent is None else args.agent[0],
-            start=getattr(args, "start", None),
-            end=getattr(args, "end", None),
+            start_s=getattr(args, "start", None),
+            end_s=getattr(args, "end", None),
         )
-    except ValueError as err:  # the options' own checks; name the command-line spelling
-        text = str(err).replace("agent = <id>", "--agent ID")
-        raise SceneError(f"{place(args.scene)}: {text}") from err
+    except OptionError as err:  # the options' own checks: name the command-line spelling
+        flag = _FLAGS.get(err.key)
+        where = flag if flag else f"{place(args.scene)}: {err.record}.{err.key}"
+        raise SceneError(f"{where}: {err.detail}") from err
 
 
 def _renderer(args):
@@ -246,7 +269,7 @@ def _render(args) -> int:
         seconds = clock.perf_counter() - start
     print(
         f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
-        f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
+        f"{r.options.width_px}x{r.options.height_px}, in {seconds:.1f} s "
         f"({n / max(seconds, 1e-9):.1f} frames/s)"
     )
     return 0

@@ -47,8 +47,7 @@ def _view(args) -> int:
         server = make_server(session, host=args.host, port=args.port)
     except OSError as err:
         raise SceneError(f"--host {args.host} --port {args.port}: cannot listen ({err})") from err
-    host, port = server.server_address[:2]
-    url = f"http://{host}:{port}/"
+    url = f"http://{args.host}:{server.server_port}/"
     print(f"replay view: {url} (Ctrl-C stops)", flush=True)
     if not args.no_browser:
         webbrowser.open(url)

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import RenderError
 
@@ -32,7 +34,7 @@ class DensityGrid:
     y1: float
     cell: float
 
-    def at(self, xy) -> np.ndarray:
+    def at(self, xy: ArrayLike) -> np.ndarray:
         """Density at plane points (..., 2); 0 outside the grid."""
         xy = np.asarray(xy, dtype=np.float64)
         rows, cols = self.values.shape
@@ -44,7 +46,9 @@ class DensityGrid:
         return np.where(inside, self.values[ii, jj], 0.0)
 
 
-def density_grid(points, walkable, /, *, method: str = "classic", cell_m: float = 1.0):
+def density_grid(
+    points: ArrayLike, walkable: Any, /, *, method: str = "classic", cell_m: float = 1.0
+) -> DensityGrid:
     """The density of agents at ``points`` (n, 2) over ``walkable`` (a shapely polygon).
 
     Returns a :class:`DensityGrid` whose cells of ``cell_m`` metres cover the walkable
@@ -61,7 +65,7 @@ def density_grid(points, walkable, /, *, method: str = "classic", cell_m: float 
     import pedpy
     import shapely
 
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if walkable.geom_type != "Polygon":  # PedPy takes one polygon: rooms apart get a box
         walkable = shapely.box(*walkable.bounds)
     try:
@@ -69,13 +73,11 @@ def density_grid(points, walkable, /, *, method: str = "classic", cell_m: float 
     except Exception as err:  # PedPy's GeometryError and shapely's own
         raise RenderError(f"density: PedPy cannot use the walkable area ({err})") from err
     x0, _, _, y1 = walkable.bounds
-    inside = shapely.contains_xy(walkable, points[:, 0], points[:, 1])
-    points = points[inside]
-    frame = pd.DataFrame(
-        {"id": np.arange(len(points)), "frame": 0, "x": points[:, 0], "y": points[:, 1]}
-    )
+    inside = shapely.contains_xy(walkable, xy[:, 0], xy[:, 1])
+    xy = xy[inside]
+    frame = pd.DataFrame({"id": np.arange(len(xy)), "frame": 0, "x": xy[:, 0], "y": xy[:, 1]})
     empty = pedpy.get_grid_cells(walkable_area=area, grid_size=cell_m)
-    if len(points) == 0:
+    if len(xy) == 0:
         return DensityGrid(np.zeros(empty[1:]), float(x0), float(y1), float(cell_m))
     with warnings.catch_warnings():  # PedPy warns about pandas internals it uses
         warnings.simplefilter("ignore")

@@ -26,10 +26,14 @@ Conventions: world frame Y up, metres; a plane point (x, y) is at world (x, h, -
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any, NoReturn
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from replay.errors import OptionError, echo
 from replay.render.camera import Camera, floor_under_pixels, project
 from replay.render.density import DENSITY_METHODS
 
@@ -51,45 +55,67 @@ class OverlayOptions:
 
     show: tuple = ()
     agents: tuple = ()  # agent ids to highlight
-    trail_seconds: float = 5.0
+    trail_s: float = 5.0  # trails show the last seconds of each path
     density: str = "classic"  # PedPy's method: "classic" or "voronoi"
     density_cell_m: float = 1.0
-    density_max: float = 4.0  # persons / m² at the top of the colour scale
+    density_max_per_m2: float = 4.0  # persons / m² at the top of the colour scale
     grid_m: float = 0.0  # spacing of the grid lines; 0: chosen from the view
-    exits: tuple = ()  # polygons ((x, y), ...) on the plane, metres
-    areas: tuple = ()  # measurement areas: (name, polygon) pairs
+    plane_exits_m: tuple = ()  # polygons ((x, y), ...) on the simulation plane
+    plane_areas_m: tuple = ()  # measurement areas: (name, polygon) pairs, likewise
     font_px: int = 0  # text height; 0: from the image height
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
+        def fail(key: str, detail: str) -> NoReturn:
+            raise OptionError("OverlayOptions", key, detail)
+
         unknown = [n for n in self.show if n not in OVERLAYS]
         if unknown:
-            raise ValueError(
-                f"overlay {', '.join(map(repr, unknown))} unknown; known: {', '.join(OVERLAYS)}"
+            fail(
+                "show",
+                f"expected names from {', '.join(OVERLAYS)}, got {', '.join(map(echo, unknown))}",
             )
-        for key in ("trail_seconds", "density_cell_m", "density_max"):
-            if not (isinstance(getattr(self, key), int | float) and getattr(self, key) > 0):
-                raise ValueError(f"{key} must be > 0, got {getattr(self, key)!r}")
-        if not self.grid_m >= 0:
-            raise ValueError(f"grid_m must be >= 0 (0: automatic), got {self.grid_m!r}")
+        if not all(_whole(a) for a in self.agents):
+            fail("agents", f"expected agent ids (whole numbers), got {echo(self.agents)}")
+        for key in ("trail_s", "density_cell_m", "density_max_per_m2"):
+            value = getattr(self, key)
+            if not (_finite(value) and value > 0):
+                fail(key, f"expected a number > 0, got {echo(value)}")
+        if not (_finite(self.grid_m) and self.grid_m >= 0):
+            fail("grid_m", f"expected metres >= 0 (0: automatic), got {echo(self.grid_m)}")
         if self.density not in DENSITY_METHODS:
-            raise ValueError(
-                f"density must be one of {', '.join(DENSITY_METHODS)}, got {self.density!r}"
+            fail(
+                "density", f"expected one of {', '.join(DENSITY_METHODS)}, got {echo(self.density)}"
             )
-        if not (isinstance(self.font_px, int) and self.font_px >= 0):
-            raise ValueError(f"font_px must be a whole number >= 0, got {self.font_px!r}")
-        for polygon in self.exits:
-            _check_polygon(polygon, "exit")
-        for name, polygon in self.areas:
-            _check_polygon(polygon, f"area {name!r}")
+        if not (_whole(self.font_px) and self.font_px >= 0):
+            fail("font_px", f"expected a whole number of pixels >= 0, got {echo(self.font_px)}")
+        for k, polygon in enumerate(self.plane_exits_m):
+            if not _polygon(polygon):
+                fail("plane_exits_m", f"exit {k}: {_POLYGON}, got {echo(polygon)}")
+        for area in self.plane_areas_m:
+            if not (isinstance(area, tuple | list) and len(area) == 2):
+                fail("plane_areas_m", f"expected (name, polygon) pairs, got {echo(area)}")
+            if not _polygon(area[1]):
+                fail("plane_areas_m", f"area {echo(area[0])}: {_POLYGON}, got {echo(area[1])}")
 
 
-def _check_polygon(polygon, what: str) -> None:
+_POLYGON = "expected a polygon of at least 3 [x, y] points in metres"
+
+
+def _finite(value: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _whole(value: object) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _polygon(polygon: object) -> bool:
     try:
         p = np.asarray(polygon, dtype=np.float64)
     except (TypeError, ValueError):
-        p = np.zeros(0)
-    if p.ndim != 2 or p.shape[0] < 3 or p.shape[1] != 2 or not np.isfinite(p).all():
-        raise ValueError(f"{what} must be a polygon of at least 3 [x, y] points, got {polygon!r}")
+        return False
+    return p.ndim == 2 and p.shape[0] >= 3 and p.shape[1] == 2 and bool(np.isfinite(p).all())
 
 
 @dataclass(frozen=True)
@@ -134,7 +160,7 @@ class FrameMarks:
     extent: np.ndarray | None = None
 
 
-def font(size_px: int):
+def font(size_px: int) -> Any:  # a Pillow FreeType font (Pillow ships no hints)
     """Pillow's built-in scalable font at ``size_px`` pixels."""
     from PIL import ImageFont
 
@@ -147,7 +173,9 @@ def font_size(options: OverlayOptions, image_height: int) -> int:
 
 
 # ------------------------------------------------------------------ compositing
-def compose(image, depth, camera: Camera, marks: FrameMarks, options: OverlayOptions):
+def compose(
+    image: np.ndarray, depth: np.ndarray, camera: Camera, marks: FrameMarks, options: OverlayOptions
+) -> np.ndarray:
     """The frame ``image`` (H, W, 3) uint8 with ``options.show``'s overlays drawn on it,
     ``depth`` (H, W) being the renderer's (:meth:`Renderer.depth`). Returns a new array."""
     show = set(options.show)
@@ -174,16 +202,16 @@ def compose(image, depth, camera: Camera, marks: FrameMarks, options: OverlayOpt
     if "exits" in show:
         for polygon in marks.exits:
             view.polygon(draw, polygon, ground, fill=EXIT_RGBA, outline=EXIT_RGBA[:3] + (230,))
-        for _, polygon in options.areas:
+        for _, polygon in options.plane_areas_m:
             view.polygon(draw, polygon, ground, fill=AREA_RGBA, outline=AREA_RGBA[:3] + (230,))
     if "grid" in show and marks.extent is not None:
         _grid_lines(draw, view, marks.extent, ground, _grid_spacing(options, camera, width))
     if "trails" in show and marks.trail_start is not None:
         _trails(draw, view, marks)
     layer = np.asarray(floor, dtype=np.float64)
-    plane, floor_depth = floor_under_pixels(camera, ground, width=width, height=height)
+    plane, floor_depth = floor_under_pixels(camera, ground, width_px=width, height_px=height)
     if density is not None:
-        layer = _under(layer, _density_rgba(density.at(plane), options.density_max))
+        layer = _under(layer, _density_rgba(density.at(plane), options.density_max_per_m2))
     seen = np.isfinite(floor_depth) & (
         (depth <= 0) | (floor_depth <= depth * 1.004 + 0.03 + FLOOR_LIFT)
     )
@@ -198,7 +226,7 @@ def compose(image, depth, camera: Camera, marks: FrameMarks, options: OverlayOpt
     if "heading" in show:
         _headings(draw, view, marks, size)
     if "exits" in show:
-        for name, polygon in options.areas:
+        for name, polygon in options.plane_areas_m:
             centre = np.asarray(polygon, dtype=np.float64).mean(axis=0)
             px, d = view.plane_points(centre[None], ground)
             if d[0] > 0:
@@ -208,11 +236,13 @@ def compose(image, depth, camera: Camera, marks: FrameMarks, options: OverlayOpt
     if "time" in show:
         text = f"t = {marks.time_s:.2f} s   frame {marks.frame}"
         _text_box(draw, (size // 2, size // 2), text, size)
-    corner = size // 2
+    corner: float = size // 2
     if "legend" in show and marks.legend is not None:
         corner = _legend(draw, marks.legend, size, width, corner)
     if "density" in show and density is not None:
-        bar = Legend("density", bar=(0.0, options.density_max, "persons/m2", DENSITY_STOPS / 255))
+        bar = Legend(
+            "density", bar=(0.0, options.density_max_per_m2, "persons/m2", DENSITY_STOPS / 255)
+        )
         corner = _legend(draw, bar, size, width, corner)
     if "grid" in show and camera.orthographic:
         _scale_bar(draw, camera, width, height, size)
@@ -254,7 +284,7 @@ class _View:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         h = np.broadcast_to(np.asarray(floor, dtype=np.float64), xy.shape[:1]) + FLOOR_LIFT
         world = np.stack([xy[:, 0], h, -xy[:, 1]], axis=-1)
-        return project(self.camera, world, width=self.width, height=self.height)
+        return project(self.camera, world, width_px=self.width, height_px=self.height)
 
     def pieces(self, xy, floor, *, closed: bool = False):
         """Screen polylines of the plane polyline ``xy`` (n, 2): the parts in front."""
@@ -263,7 +293,7 @@ class _View:
             xy = np.concatenate([xy, xy[:1]])
         h = np.broadcast_to(np.asarray(floor, dtype=np.float64), xy.shape[:1]) + FLOOR_LIFT
         world = np.stack([xy[:, 0], h, -xy[:, 1]], axis=-1)
-        _, depth = project(self.camera, world, width=self.width, height=self.height)
+        _, depth = project(self.camera, world, width_px=self.width, height_px=self.height)
         front = depth > self.near
         out, piece = [], []
         for k in range(world.shape[0]):  # a floor outline or one trail: tens of points
@@ -280,7 +310,9 @@ class _View:
         screens = []
         for p in out:
             if len(p) >= 2:
-                px, _ = project(self.camera, np.array(p), width=self.width, height=self.height)
+                px, _ = project(
+                    self.camera, np.array(p), width_px=self.width, height_px=self.height
+                )
                 screens.append([tuple(v) for v in px.tolist()])
         return screens
 
@@ -295,7 +327,7 @@ class _View:
 def _grid_spacing(options: OverlayOptions, camera: Camera, width: int) -> float:
     if options.grid_m > 0:
         return float(options.grid_m)
-    if camera.orthographic:  # about 12 lines across the view
+    if camera.xmag is not None:  # orthographic: about 12 lines across the view
         return _nice(2 * camera.xmag / 12)
     return 1.0
 
@@ -319,6 +351,7 @@ def _grid_lines(draw, view: _View, extent, floor: float, step: float) -> None:
 
 def _trails(draw, view: _View, marks: FrameMarks) -> None:
     start = marks.trail_start
+    assert start is not None  # compose draws trails only where there are some
     for i in range(marks.ids.shape[0]):  # one polyline per agent, drawn by Pillow
         lo, hi = start[i], start[i + 1]
         if hi - lo < 2:
@@ -375,7 +408,9 @@ def _label(draw, centre, text: str, size: int, *, fill) -> None:
     _text_box(draw, (centre[0] - w / 2, centre[1] - h / 2), text, size, fill=fill)
 
 
-def label_boxes(boxes, sizes, width: int, height: int, *, gap: float = 2.0) -> np.ndarray:
+def label_boxes(
+    boxes: ArrayLike, sizes: ArrayLike, width: int, height: int, *, gap: float = 2.0
+) -> np.ndarray:
     """Where each agent's label goes: (a, 4) x0, y0, x1, y1 pixels, NaN for none.
 
     ``boxes`` (a, 4) are the agents' boxes on screen, ``sizes`` (a, 2) the labels' width
@@ -464,6 +499,7 @@ def _legend(draw, legend: Legend, size: int, width: int, top: float) -> float:
 
 
 def _scale_bar(draw, camera: Camera, width: int, height: int, size: int) -> None:
+    assert camera.xmag is not None  # drawn for the orthographic top_down view only
     per_metre = width / (2 * camera.xmag)
     metres = _nice(width / 5 / per_metre)
     length = metres * per_metre

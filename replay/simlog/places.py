@@ -2,14 +2,18 @@
 
 Exits come from a grid's exit cells (each cell a square) and a network's nodes of kind
 ``exit`` (a 1 m square around the node); formats without exits (JuPedSim, jpscore,
-Vadere as read here) have none, and a scene's ``[overlay] exits`` adds its own. The
-walkable area is the log's own polygon, else a grid's open cells, else the box around
+Vadere as read here) have none, and a scene's ``[overlay] plane_exits_m`` adds its own.
+The walkable area is the log's own polygon, else a grid's open cells, else the box around
 where agents went (1 m margin). Plane metres throughout.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.simlog.tracks import Geometry
 
@@ -38,7 +42,7 @@ def exit_polygons(geometry: Geometry | None) -> list[np.ndarray]:
     return out
 
 
-def walkable_polygon(geometry: Geometry | None, points):
+def walkable_polygon(geometry: Geometry | None, points: ArrayLike) -> Any:
     """A shapely polygon of where agents may walk (see the module docstring); ``points``
     (n, 2) are the log's positions, for the fallback box."""
     import shapely
@@ -62,7 +66,7 @@ def walkable_polygon(geometry: Geometry | None, points):
     return shapely.box(lo[0], lo[1], hi[0], hi[1])
 
 
-def distance_to_exits(points, exits) -> np.ndarray:
+def distance_to_exits(points: ArrayLike, exits: Sequence[ArrayLike]) -> np.ndarray:
     """Distance (n,) in metres from each plane point (n, 2) to the nearest exit polygon
     (0 inside one); ``inf`` without exits."""
     import shapely

@@ -10,6 +10,8 @@ option that would change it. Units: metres and seconds (as read).
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +52,7 @@ def _steps(tracks: Tracks) -> tuple[np.ndarray, np.ndarray]:
     return dist, dt
 
 
-def warn_units(tracks: Tracks, *, options=()) -> bool:
+def warn_units(tracks: Tracks, *, options: Iterable[str] = ()) -> bool:
     """Warn when the motion is implausible for the unit it was read in; True when it warned.
 
     Implausible: the median speed of moving agents is above ``MAX_MEDIAN_SPEED``; or,
@@ -117,7 +119,7 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
         return np.zeros(0, dtype=np.int64)
     import shapely  # here: only logs with a walkable area need it, not the CLI's start-up
 
-    area = geo.walkable
+    area: Any = geo.walkable  # a shapely geometry (shapely ships no type hints)
     if geo.obstacles:
         area = area.difference(shapely.union_all(list(geo.obstacles)))
     area = area.buffer(tolerance)
@@ -135,7 +137,9 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
     return np.flatnonzero(suspect & (seen_inside == 0))
 
 
-def warn_outside(tracks: Tracks, *, options=(), path_options=()) -> int:
+def warn_outside(
+    tracks: Tracks, *, options: Iterable[str] = (), path_options: Iterable[str] = ()
+) -> int:
     """Warn about agents outside the walkable area for their whole life; their count.
 
     The hint names the reader's path options (a geometry file) and ``unit`` when the

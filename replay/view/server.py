@@ -27,11 +27,17 @@ from dataclasses import replace
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
+from typing import TYPE_CHECKING
 from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
 from replay.errors import ReplayError
+
+if TYPE_CHECKING:  # imported where used: the viewer starts without the heavy stages
+    from replay.animation.schedule import Animation
+    from replay.scene import Scene
+    from replay.simlog import Tracks
 
 STATIC = {  # URL path -> (file in replay/view/static, content type)
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -44,7 +50,7 @@ class BadRequest(Exception):
     """A request with a missing or malformed parameter (answered 400)."""
 
 
-def rows_buffer(tracks) -> bytes:
+def rows_buffer(tracks: Tracks) -> bytes:
     """The log's rows for the page, little-endian: ``tick_starts`` int32 (T + 1), then
     ``agent`` int32 (N, indices into the agent ids), ``xy`` float32 (N, 2) metres,
     ``action`` int16 (N, -1 none) padded to 4 bytes."""
@@ -62,18 +68,18 @@ def rows_buffer(tracks) -> bytes:
 class Session:
     """One scene being viewed: read once, animated and rendered on demand."""
 
-    def __init__(self, scene):
+    def __init__(self, scene: Scene):
         from replay.scene import load_tracks
 
         self.scene = scene
         self.tracks = load_tracks(scene)
-        self._anim = None
+        self._anim: Animation | None = None
         self._lock = threading.Lock()
         self._jobs: queue.Queue = queue.Queue()
-        self._worker = None
+        self._worker: threading.Thread | None = None
 
     @property
-    def animation(self):
+    def animation(self) -> Animation:
         with self._lock:
             if self._anim is None:
                 from replay.animation.schedule import animate
@@ -100,25 +106,25 @@ class Session:
             "vocabulary": list(tracks.vocabulary),
             "walkable": _rings(walkable),
             "obstacles": [_rings(o) for o in (geo.obstacles if geo is not None else ())],
-            "exits": [np.asarray(e, float).round(3).tolist() for e in scene.overlay.exits]
+            "exits": [np.asarray(e, float).round(3).tolist() for e in scene.overlay.plane_exits_m]
             + [e.round(3).tolist() for e in exit_polygons(geo)],
             "areas": [
                 {"name": n, "polygon": np.asarray(p, float).round(3).tolist()}
-                for n, p in scene.overlay.areas
+                for n, p in scene.overlay.plane_areas_m
             ],
             "bounds": [float(v) for v in (*xy.min(axis=0), *xy.max(axis=0))],
-            "trail_seconds": scene.overlay.trail_seconds,
+            "trail_s": scene.overlay.trail_s,
         }
 
-    def explain(self, agent, t: float) -> dict:
+    def explain(self, agent: int, t: float) -> dict:
         from replay.explain import as_text, explain
         from replay.simlog.places import exit_polygons
 
-        exits = [*self.scene.overlay.exits, *exit_polygons(self.tracks.geometry)]
+        exits = [*self.scene.overlay.plane_exits_m, *exit_polygons(self.tracks.geometry)]
         report = explain(self.animation, agent, t, exits=exits, thresholds=self.scene.thresholds)
         return {**report, "text": as_text(report)}
 
-    def timeline_png(self, agent, t: float) -> bytes:
+    def timeline_png(self, agent: int, t: float) -> bytes:
         import tempfile
         from pathlib import Path
 
@@ -162,8 +168,8 @@ class Session:
                 out = io.BytesIO()
                 Image.fromarray(image).save(out, format="PNG")
                 reply.put((True, out.getvalue()))
-            except Exception as err:  # handed to the request thread, which answers it
-                reply.put((False, err))
+            except BaseException as err:  # handed to the request thread, which answers
+                reply.put((False, err))  # it: nothing may leave a request waiting forever
         if renderer is not None:
             renderer.close()
 
@@ -222,6 +228,7 @@ class Handler(BaseHTTPRequestHandler):
     """Answers the routes of the module docstring; ``server.session`` is the Session."""
 
     server_version = "replay-view"
+    server: ViewServer  # the server that made this handler
 
     def do_GET(self) -> None:
         try:
@@ -249,7 +256,7 @@ class Handler(BaseHTTPRequestHandler):
     do_PUT = do_DELETE = do_PATCH = do_POST
 
     def _route(self, path: str, query: dict) -> None:
-        session: Session = self.server.session
+        session = self.server.session
         if path in STATIC:
             name, kind = STATIC[path]
             body = resources.files("replay.view").joinpath("static", name).read_bytes()
@@ -283,10 +290,17 @@ class Handler(BaseHTTPRequestHandler):
         pass
 
 
-def make_server(session: Session, *, host: str = "127.0.0.1", port: int = 0) -> ThreadingHTTPServer:
+class ViewServer(ThreadingHTTPServer):
+    """The HTTP server of one :class:`Session` (its handlers find it as ``server.session``)."""
+
+    daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], session: Session):
+        self.session = session
+        super().__init__(address, Handler)
+
+
+def make_server(session: Session, *, host: str = "127.0.0.1", port: int = 0) -> ViewServer:
     """A server for ``session`` on ``host``:``port`` (0: a free port); ``serve_forever``
     it, ``shutdown`` and ``server_close`` it after."""
-    server = ThreadingHTTPServer((host, port), Handler)
-    server.daemon_threads = True
-    server.session = session
-    return server
+    return ViewServer((host, port), session)

@@ -29,14 +29,14 @@ version = 1
 log = "stuck.sqlite"
 
 [render]
-width = 640
-height = 360
+width_px = 640
+height_px = 360
 
 [overlay]
 show = ["time", "ids"]
-exits = [[[10.2, 2.4], [10.6, 2.4], [10.6, 3.6], [10.2, 3.6]]]
+plane_exits_m = [[[10.2, 2.4], [10.6, 2.4], [10.6, 3.6], [10.2, 3.6]]]
 
-[overlay.areas]
+[overlay.plane_areas_m]
 slot = [[-0.6, 4.1], [0.2, 4.1], [0.2, 4.9], [-0.6, 4.9]]
 """
 

@@ -69,7 +69,7 @@ class _Header:
 
     name: str
     version: int = 0
-    values: dict = field(default_factory=dict)  # single keys -> (value text, line)
+    values: dict[str, tuple[str, int]] = field(default_factory=dict)  # key -> (text, line)
     repeated: dict = field(default_factory=lambda: {k: [] for k in REPEATED_KEYS})
     extra: dict = field(default_factory=dict)  # x-* keys, kept in Tracks.metadata
     space: str = ""
@@ -193,7 +193,9 @@ class _Header:
     def _cells(self, key: str, shape) -> np.ndarray:
         """Mask (rows, columns) of the cells of 'C R' or 'C0 R0 C1 R1' (inclusive
         rectangle) lines; filled by slices, so a rectangle costs no cell list."""
-        mask = np.zeros((shape[1], shape[0]), dtype=bool) if self.repeated[key] else None
+        if not self.repeated[key]:
+            return np.zeros((0, 0), dtype=bool)
+        mask = np.zeros((shape[1], shape[0]), dtype=bool)
         for text, line in self.repeated[key]:
             where = place(self.name, line)
             v = _numbers(text, (2, 4), key, where, int)
@@ -209,7 +211,7 @@ class _Header:
                     f"expected col 0-{shape[0] - 1}, row 0-{shape[1] - 1}"
                 )
             mask[min(r0, r1) : max(r0, r1) + 1, min(c0, c1) : max(c0, c1) + 1] = True
-        return mask if mask is not None else np.zeros((0, 0), dtype=bool)
+        return mask
 
     def _finish_network(self) -> None:
         nodes, edges = self.repeated["node"], self.repeated["edge"]
@@ -221,7 +223,8 @@ class _Header:
             if edges:
                 raise LogError(f"{place(self.name, edges[0][1])}: edge without any nodes")
             return
-        ids, coords, levels, kinds, seen = [], [], [], [], {}
+        ids, coords, levels, kinds = [], [], [], []
+        seen: dict[str, int] = {}  # node id -> header line
         for text, line in nodes:
             where = place(self.name, line)
             parts = text.split()

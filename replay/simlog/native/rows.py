@@ -203,9 +203,9 @@ def _parse_block(block: str, first, columns, dtype, name, is_last):
             return data, np.arange(first, first + count, dtype=np.int64)
     except ValueError:
         pass
-    block = _lines(block)
-    keep = [i for i, s in enumerate(block) if s.strip() and not s.lstrip().startswith("#")]
-    lines = [block[i] for i in keep]
+    every = _lines(block)
+    keep = [i for i, s in enumerate(every) if s.strip() and not s.lstrip().startswith("#")]
+    lines = [every[i] for i in keep]
     numbers = np.asarray(keep, dtype=np.int64) + first
     if not lines:
         return np.zeros(0, dtype=dtype), numbers
@@ -297,9 +297,9 @@ def _fractions(values, numbers, name):
             f"{place(name, int(numbers[bad]))}: column 'fraction': expected a "
             f"number from 0 to 1, got {echo(str(stripped[bad]))}"
         ) from err
-    bad = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
-    if bad.any():
-        i = int(np.argmax(bad))
+    outside = ~np.isnan(frac) & ~((frac >= 0) & (frac <= 1))
+    if outside.any():
+        i = int(np.argmax(outside))
         raise LogError(
             f"{place(name, int(numbers[i]))}: column 'fraction': expected a number "
             f"from 0 to 1, got {echo(str(stripped[i]))}"

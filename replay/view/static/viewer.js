@@ -103,7 +103,7 @@ function drawDensity(k) { // classic density: agents per 1 m cell / 1 m²
 }
 
 function drawTrails(k, t) {
-  const since = t - scene.trail_seconds, trails = new Map();
+  const since = t - scene.trail_s, trails = new Map();
   let first = k;
   while (first > 0 && scene.times[first - 1] >= since) first--;
   for (let j = first; j <= k; j++) {

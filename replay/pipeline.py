@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import colorsys
 import threading
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from queue import Queue
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from replay.animation.catalog import Catalog
 from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
-from replay.animation.schedule import Animation, animate
+from replay.animation.schedule import Animation, AnimationOptions, _frame_count, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
@@ -40,6 +42,9 @@ from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
 from replay.simlog import Tracks
+
+if TYPE_CHECKING:
+    import trimesh
 
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
@@ -62,19 +67,28 @@ class SceneRenderer:
     slots, so memory and drawing follow the crowd on screen, not the log's count of ids.
     """
 
-    def __init__(self, scene: Scene, *, tracks: Tracks | None = None):
-        """``tracks`` replaces reading the scene's log (benchmarks, tests)."""
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        tracks: Tracks | None = None,
+        catalog: Catalog | None = None,
+        building: trimesh.Trimesh | None = None,
+    ):
+        """``tracks``, ``catalog`` and ``building`` replace reading the scene's log, motion
+        catalog (with the scene's [actions]) and building mesh (benchmarks, tests, and Dask
+        workers that get them from the client: replay.cluster)."""
         with scene_limits(scene):
-            self._set_up(scene, tracks)
+            self._set_up(scene, tracks, catalog, building)
 
-    def _set_up(self, scene: Scene, tracks: Tracks | None) -> None:
+    def _set_up(self, scene: Scene, tracks, catalog, building) -> None:
         self.scene = scene
         self.options = scene.render
         self.camera_options = scene.camera
         self.tracks = load_tracks(scene) if tracks is None else tracks
-        self.catalog = load_scene_catalog(scene)
+        self.catalog = load_scene_catalog(scene) if catalog is None else catalog
         self.animation = anim = animate(self.tracks, self.catalog, scene.animation)
-        self.building = _building(scene, self.tracks)
+        self.building = _building(scene, self.tracks) if building is None else building
         self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
@@ -157,24 +171,9 @@ class SceneRenderer:
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
-        anim = self.animation
         start = self.options.start if start is None else start
         end = self.options.end if end is None else end
-        if (start is not None and start > anim.end_s) or (end is not None and end < anim.start_s):
-            raise SceneError(
-                f"time range {start} .. {end} s lies outside the log "
-                f"({anim.start_s:g} .. {anim.end_s:g} s)"
-            )
-        start = None if start is None else max(start, anim.start_s)
-        end = None if end is None else min(end, anim.end_s)
-        first = 0 if start is None else self.frame_index(start)
-        last = anim.n_frames - 1 if end is None else self.frame_index(end)
-        if last < first:
-            raise SceneError(
-                f"time range {start} .. {end} s holds no frame of the log "
-                f"({anim.start_s:g} .. {anim.end_s:g} s)"
-            )
-        return range(first, last + 1)
+        return frame_range(self.animation, start, end)
 
     def render_to(self, writer, frames, *, progress=None) -> int:
         """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
@@ -215,11 +214,15 @@ class SceneRenderer:
         """(window, world rotations, world positions, row of ``index``) of the chunk of
         frames holding ``index``."""
         if self._chunk is None or not 0 <= index - self._chunk[0] < CHUNK:
-            frames = np.arange(index, min(index + CHUNK, self.animation.n_frames))
+            # Chunks on a fixed grid: a frame is posed in the same window, its agents in
+            # the same slots, whatever range is rendered (replay.parallel renders ranges
+            # apart and needs the same pixels).
+            first = index - index % CHUNK
+            frames = np.arange(first, min(first + CHUNK, self.animation.n_frames))
             win = self.animation.window(frames)
             poses = pose_window(self.animation, win)
             grot, gpos = poses.global_joints()
-            self._chunk = (index, win, grot, gpos)
+            self._chunk = (first, win, grot, gpos)
         first, win, grot, gpos = self._chunk
         return win, grot, gpos, index - first
 
@@ -290,6 +293,46 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@dataclass(frozen=True)
+class FrameGrid:
+    """A log's output frames, known before anything is animated (replay.parallel plans
+    its ranges with it): ``n_frames`` at ``fps`` from ``start_s``, the first tick, to
+    ``end_s``, the last; the same grid, and the same methods, as the ``Animation``'s."""
+
+    start_s: float
+    end_s: float
+    n_frames: int
+    fps: float
+
+    frame_time = Animation.frame_time
+    frame_index = Animation.frame_index
+
+    @classmethod
+    def of(cls, tracks: Tracks, options: AnimationOptions) -> FrameGrid:
+        start, end, fps = float(tracks.times[0]), float(tracks.times[-1]), float(options.fps)
+        return cls(start, end, _frame_count(end - start, fps), fps)
+
+
+def frame_range(grid: FrameGrid | Animation, start: float | None, end: float | None) -> range:
+    """Indices of ``grid``'s frames from ``start`` to ``end`` seconds (None: from its
+    first or to its last frame)."""
+    if (start is not None and start > grid.end_s) or (end is not None and end < grid.start_s):
+        raise SceneError(
+            f"time range {start} .. {end} s lies outside the log "
+            f"({grid.start_s:g} .. {grid.end_s:g} s)"
+        )
+    start = None if start is None else max(start, grid.start_s)
+    end = None if end is None else min(end, grid.end_s)
+    first = 0 if start is None else grid.frame_index(start)
+    last = grid.n_frames - 1 if end is None else grid.frame_index(end)
+    if last < first:
+        raise SceneError(
+            f"time range {start} .. {end} s holds no frame of the log "
+            f"({grid.start_s:g} .. {grid.end_s:g} s)"
+        )
+    return range(first, last + 1)
 
 
 def _building(scene: Scene, tracks):

@@ -90,6 +90,10 @@ class MP4Writer(_Writer):
     overwrite : bool
         Replace a regular file under ``path`` when done; False: fail if one is there by
         then (``OutputError``), even one that appeared while writing.
+    threads : int or None
+        Encoder threads (None: ffmpeg's choice by the machine's cores). x264's output
+        depends on its thread count: pin it where files encoded on different machines
+        must agree (the segments of replay.render.segments).
 
     Notes
     -----
@@ -105,6 +109,7 @@ class MP4Writer(_Writer):
         quality: float = 7.0,
         codec: str = "libx264",
         overwrite: bool = True,
+        threads: int | None = None,
     ):
         super().__init__(path, overwrite)
         if not fps > 0:
@@ -114,6 +119,7 @@ class MP4Writer(_Writer):
         if not self.path.parent.is_dir():
             raise RenderError(f"{place(path)}: output folder {self.path.parent} does not exist")
         self.fps, self.quality, self.codec = float(fps), float(quality), codec
+        self.threads = threads
         # Named, not created: ffmpeg creates it with the user's usual permissions.
         self._tmp = files.temporary_name(self.path, ".partial.mp4")
         self._writer = None
@@ -153,6 +159,7 @@ class MP4Writer(_Writer):
                 macro_block_size=1,
                 pixelformat="yuv420p",
                 ffmpeg_log_level="error",
+                output_params=[] if self.threads is None else ["-threads", str(self.threads)],
             )
         except (ImportError, RuntimeError, ValueError) as err:
             raise RenderError(
@@ -169,35 +176,12 @@ class MP4Writer(_Writer):
 
     def _verify(self) -> None:
         # imageio does not report ffmpeg's exit status (a bad codec, a full disk): count
-        # the packets of the finished file, without decoding, before calling it done.
-        import imageio_ffmpeg
-
-        probe = subprocess.run(
-            [
-                imageio_ffmpeg.get_ffmpeg_exe(),
-                "-hide_banner",
-                "-nostdin",
-                "-i",
-                str(self._tmp),
-                "-map",
-                "0:v:0",
-                "-c",
-                "copy",
-                "-f",
-                "null",
-                "-",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-        counts = re.findall(r"frame=\s*(\d+)", probe.stderr)
-        found = int(counts[-1]) if counts else 0
-        if probe.returncode != 0 or found != self.count:
-            last = (probe.stderr.strip().splitlines() or ["no output"])[-1]
+        # the packets of the finished file before calling it done.
+        found, problem = count_frames(self._tmp)
+        if problem or found != self.count:
             raise RenderError(
                 f"{place(self.path)}: ffmpeg wrote {found} of {self.count} "
-                f"frames ({self.codec}: {last})"
+                f"frames ({self.codec}: {problem or 'frames missing'})"
             )
 
     def _discard(self) -> None:
@@ -247,9 +231,12 @@ class PNGWriter(_Writer):
         files.check_interrupt()
         a = _check_frame(frame, self._size, place(self.path))
         self._size = a.shape[:2]
-        import imageio.v3 as iio
+        self.write_encoded(encode_png(a))
 
-        iio.imwrite(self._tmp / self._name(self.count), a)
+    def write_encoded(self, data: bytes) -> None:
+        """Add one frame already encoded by :func:`encode_png` (e.g. by another process)."""
+        files.check_interrupt()
+        (self._tmp / self._name(self.count)).write_bytes(data)
         self.count += 1
 
     def _name(self, i: int) -> str:
@@ -271,6 +258,44 @@ class PNGWriter(_Writer):
                 self.path.rmdir()  # only if still empty: never remove a user's files
             except OSError:
                 pass
+
+
+def encode_png(frame) -> bytes:
+    """The PNG file of one (H, W, 3) uint8 frame, as :class:`PNGWriter` writes it."""
+    import imageio.v3 as iio
+
+    return iio.imwrite("<bytes>", _check_frame(frame, None, "PNG"), extension=".png")
+
+
+def count_frames(path) -> tuple[int, str]:
+    """Video frames (packets) of the MP4 at ``path``, counted without decoding, and
+    ffmpeg's last complaint ("" when it read the file cleanly)."""
+    import imageio_ffmpeg
+
+    probe = subprocess.run(
+        [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-hide_banner",
+            "-nostdin",
+            "-i",
+            str(path),
+            "-map",
+            "0:v:0",
+            "-c",
+            "copy",
+            "-f",
+            "null",
+            "-",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    counts = re.findall(r"frame=\s*(\d+)", probe.stderr)
+    problem = ""
+    if probe.returncode != 0:
+        problem = (probe.stderr.strip().splitlines() or ["no output"])[-1]
+    return (int(counts[-1]) if counts else 0), problem
 
 
 def is_folder_output(path) -> bool:

@@ -55,10 +55,16 @@ class JoinedMP4(_Writer):
         Final file name (``.mp4``); its folder must exist.
     segments : int
         How many segments the video has; closing with one missing is an error.
+    fps : float
+        The segments' frame rate: each segment lasts exactly its frames / fps (the MP4
+        header rounds a duration to milliseconds, which at 30 fps would shift every seam).
     """
 
-    def __init__(self, path, *, segments: int):
+    def __init__(self, path, *, segments: int, fps: float):
         super().__init__(path)
+        if not fps > 0:
+            raise RenderError(f"{place(path)}: fps must be > 0, got {fps}")
+        self.fps = float(fps)
         if not self.path.parent.is_dir():
             raise RenderError(f"{place(path)}: output folder {self.path.parent} does not exist")
         if segments < 1:
@@ -100,7 +106,10 @@ class JoinedMP4(_Writer):
         listing = self._folder / "segments.txt"
         # Names relative to the list file: no quoting of the user's folder names needed.
         listing.write_text(
-            "".join(f"file '{self.segment_path(i).name}'\n" for i in range(self.n_segments))
+            "".join(
+                f"file '{self.segment_path(i).name}'\nduration {self._frames[i] / self.fps!r}\n"
+                for i in range(self.n_segments)
+            )
         )
         _concat(listing, self._tmp, place(self.path))
         found, problem = count_frames(self._tmp)

@@ -7,6 +7,8 @@ replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
 import time as clock
 from pathlib import Path
@@ -43,6 +45,26 @@ def register(subparsers) -> None:
         "--force",
         action="store_true",
         help="replace an existing OUT (a video, or a folder's frames)",
+    )
+    render.add_argument(
+        "--jobs",
+        type=_positive,
+        metavar="N",
+        help="worker processes, each rendering ranges of frames (default: this machine's "
+        f"cores, {_cores()}); with --dask local, the cluster's workers",
+    )
+    render.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="render on a Dask cluster: the scheduler's address (tcp://HOST:8786), or "
+        "'local' for one on this machine (docs/cluster.md)",
+    )
+    render.add_argument(
+        "--dask-inputs",
+        choices=("ship", "paths"),
+        default="ship",
+        help="how Dask workers get the log, catalog and building: sent from here (ship, "
+        "the default) or read from the same paths (paths: a shared file system)",
     )
     _view_options(render)
     render.set_defaults(func=_render)
@@ -143,7 +165,8 @@ def _renderer(args):
 def _render(args) -> int:
     from tqdm import tqdm
 
-    from replay.render.video import is_folder_output, open_writer
+    from replay.parallel import plan_render, render
+    from replay.render.video import is_folder_output
 
     text = str(args.output)
     folder = is_folder_output(text)
@@ -154,33 +177,64 @@ def _render(args) -> int:
             "for PNG frames (end the name with /)"
         )
     prepare_output(args.output, force=args.force, folder=folder)
-    with _renderer(args) as r:
-        frames = r.frames()
+    with one_line_warnings():
+        plan, tracks, catalog = plan_render(_scene(args), "png" if folder else "mp4")
         start = clock.perf_counter()
-        with (
-            open_writer(
-                args.output,
-                fps=r.animation.options.fps,
-                quality=r.options.quality,
-                overwrite=args.force,
-            ) as writer,
-            tqdm(
-                total=len(frames),
-                unit="frame",
-                file=sys.stderr,
-                desc="rendering",
-                # In a log file (no terminal) a line every 30 s, not every frame.
-                mininterval=0.5 if sys.stderr.isatty() else 30.0,
-            ) as bar,
-        ):
-            n = r.render_to(writer, frames, progress=bar)
+        with tqdm(
+            total=len(plan.frames),
+            unit="frame",
+            file=sys.stderr,
+            desc="rendering",
+            # In a log file (no terminal) a line every 30 s, not every frame.
+            mininterval=0.5 if sys.stderr.isatty() else 30.0,
+        ) as bar:
+            if args.dask:
+                from replay.cluster import render_on_dask, shipped_inputs
+
+                ship = args.dask_inputs == "ship"
+                inputs = shipped_inputs(plan, tracks, catalog) if ship else None
+                n = render_on_dask(
+                    plan,
+                    args.output,
+                    address=args.dask,
+                    inputs=inputs,
+                    workers=args.jobs,
+                    progress=bar,
+                    overwrite=args.force,
+                )
+                where = f"on Dask ({args.dask})"
+            else:
+                jobs = min(args.jobs or _cores(), len(plan.ranges))
+                n = render(
+                    plan,
+                    args.output,
+                    jobs=jobs,
+                    progress=bar,
+                    tracks=tracks,
+                    overwrite=args.force,
+                )
+                where = f"on {jobs} process{'es' if jobs > 1 else ''}"
         seconds = clock.perf_counter() - start
+    o = plan.scene.render
     print(
-        f"wrote {args.output}: {n} frames at {r.animation.options.fps:g} fps, "
-        f"{r.options.width}x{r.options.height}, in {seconds:.1f} s "
-        f"({n / max(seconds, 1e-9):.1f} frames/s)"
+        f"wrote {args.output}: {n} frames at {plan.fps:g} fps, {o.width}x{o.height}, "
+        f"in {seconds:.1f} s ({n / max(seconds, 1e-9):.1f} frames/s) {where}"
     )
     return 0
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0))
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
 
 
 def _frame(args) -> int:

@@ -201,15 +201,16 @@ class Output:
 
 
 # ------------------------------------------------------------------ workers
-_LOCK = threading.Lock()  # one GL context per process: ranges take turns
-_CURRENT: dict = {}  # "token", "renderer": this process's SceneRenderer
+_LOCK = threading.Lock()  # ranges take turns on a process, each thread with its own GL
+_CURRENT = threading.local()  # .token, .renderer: made, used and closed by one thread only
 _PROGRESS: list = []  # the client's progress queue, in a --jobs worker
 
 
 def render_range(plan: Plan, frames: range, inputs: Inputs | None = None) -> RangeResult:
     """Render ``frames`` of ``plan`` and return them encoded (the worker entry point).
 
-    The process keeps its ``SceneRenderer`` for the next range of the same plan.
+    The process keeps its ``SceneRenderer`` for the next range of the same plan, and
+    until a range of another plan comes (or the process ends).
     ``inputs`` replace reading the scene's files (Dask workers on other machines).
     """
     with _LOCK, warnings.catch_warnings(record=True) as caught:
@@ -236,24 +237,19 @@ def render_range(plan: Plan, frames: range, inputs: Inputs | None = None) -> Ran
 
 
 def _renderer(plan: Plan, inputs: Inputs | None) -> SceneRenderer:
-    if _CURRENT.get("token") != plan.token:
-        if "renderer" in _CURRENT:
-            _CURRENT.pop("renderer").close()
-        _CURRENT.clear()
+    """This thread's renderer for ``plan``; the one of an earlier render is closed here
+    (a GL context closed by another thread broke the next one made: the worker died)."""
+    if getattr(_CURRENT, "token", None) != plan.token:
+        previous = getattr(_CURRENT, "renderer", None)
+        _CURRENT.token = _CURRENT.renderer = None
+        if previous is not None:
+            previous.close()
         kwargs = {}
         if inputs is not None:
             kwargs = dict(tracks=inputs.tracks, catalog=inputs.catalog, building=inputs.building)
-        _CURRENT["renderer"] = SceneRenderer(plan.scene, **kwargs)
-        _CURRENT["token"] = plan.token
-    return _CURRENT["renderer"]
-
-
-def release(token: str) -> None:
-    """Close this process's renderer if it belongs to render ``token`` (its end)."""
-    with _LOCK:
-        if _CURRENT.get("token") == token:
-            _CURRENT.pop("renderer").close()
-            _CURRENT.clear()
+        _CURRENT.renderer = SceneRenderer(plan.scene, **kwargs)
+        _CURRENT.token = plan.token
+    return _CURRENT.renderer
 
 
 class _EncodedPNGs:

@@ -72,17 +72,20 @@ def register(subparsers) -> None:
 @contextlib.contextmanager
 def one_line_warnings():
     """Print log and catalog warnings raised inside the block as one line each."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", LogWarning)
-        warnings.simplefilter("always", CatalogWarning)
-        try:
+    caught: list = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", LogWarning)
+            warnings.simplefilter("always", CatalogWarning)
             yield
-        finally:
-            for w in caught:
-                if issubclass(w.category, LogWarning | CatalogWarning):
-                    print(f"replay: warning: {w.message}", file=sys.stderr)
-                else:
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    finally:
+        # Outside the recording: a warning passed on while recording was recorded again,
+        # and this loop never ended (a library's warning inside `replay render --dask`).
+        for w in caught:
+            if issubclass(w.category, LogWarning | CatalogWarning):
+                print(f"replay: warning: {w.message}", file=sys.stderr)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def load_scene_args(args):

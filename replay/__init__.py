@@ -7,8 +7,9 @@ tests/test_layers.py checks it):
 * ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``)
 * ``animation/``: catalog -> schedule (poses), footlock, metrics, export
 * ``render/``: building, avatar, skinning, camera, glcompat -> renderer, video, snapshot
-* then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
-  per command group); ``errors``, ``limits`` and ``files`` serve every stage.
+* then ``scene`` (settings), ``pipeline`` (a scene to frames), ``parallel`` and
+  ``cluster`` (one render over worker processes or a Dask cluster) and ``cli/`` (one
+  module per command group); ``errors``, ``limits`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.
 """

@@ -80,9 +80,7 @@ def main() -> None:
                 if args.dask:
                     runs["dask"].append(timed_render(scene, tmp / "out.mp4", dask=True))
             one, two = min(runs["1"]), min(runs["2"])
-            line = (
-                f"{n:6d} {setup_seconds(scene):9.2f} {one:9.2f} {two:9.2f} {one / two:8.2f}x"
-            )
+            line = f"{n:6d} {setup_seconds(scene):9.2f} {one:9.2f} {two:9.2f} {one / two:8.2f}x"
             if args.dask:
                 line += f" {min(runs['dask']):9.2f} {one / min(runs['dask']):8.2f}x"
             print(line, flush=True)

@@ -62,7 +62,7 @@ def render_on_dask(
                     n_workers=n,
                     threads_per_worker=1,
                     processes=True,
-                    dashboard_address=None,
+                    dashboard_address=":0",
                     silence_logs=logging.ERROR,
                     env={name: "1" for name in THREAD_VARIABLES},
                 )

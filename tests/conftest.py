@@ -7,9 +7,11 @@ fails with a clear message in CI and is skipped elsewhere when they are missing.
 """
 
 import os
+import signal
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,3 +78,18 @@ def synthetic(actions, speeds, *, dt=0.1, vocabulary=("idle", "walk", "run", "cr
         vocabulary,
         source="synthetic",
     )
+
+
+def default_sigint() -> None:
+    """For a child started as a terminal would: a shell job that ignores SIGINT passes
+    SIG_IGN on, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def running_in_group(process, group: int) -> bool:
+    """Whether ``process`` runs in process group ``group`` (an exited one that nobody
+    reaped yet, a zombie, does not count: a container's init may never reap orphans)."""
+    try:
+        return os.getpgid(process.pid) == group and process.status() != psutil.STATUS_ZOMBIE
+    except (OSError, psutil.Error):
+        return False

@@ -2,10 +2,14 @@
 
 import os
 import signal
+import subprocess
+import sys
+import time
 from dataclasses import replace
 
+import psutil
 import pytest
-from conftest import ROOT
+from conftest import ROOT, default_sigint, running_in_group
 from distributed import Client, LocalCluster
 
 from replay import cluster as cluster_module
@@ -135,3 +139,37 @@ def test_no_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     assert len(errors) == 1, errors  # one line, after the progress bar
     assert errors[0].startswith("replay: error: RenderError: --dask tcp://127.0.0.1:9: cannot")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_with_dask_local(tmp_path):
+    """Ctrl-C in a terminal reaches the client and the LocalCluster's processes alike."""
+    out = tmp_path / "v.mp4"
+    args = [sys.executable, "-m", "replay", "render", str(EXAMPLE), "-o", str(out), "--dask"]
+    args += ["local", "--jobs", "2", "--width", "160", "--height", "90", "--antialias", "1"]
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        start_new_session=True,
+        preexec_fn=default_sigint,
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while not any(tmp_path.glob(".v.mp4.*.segments/0*.mp4")):  # segments arriving
+            assert proc.poll() is None and time.monotonic() < deadline, "the render never began"
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    text = err.decode()
+    lines = text.replace("\r", "\n").strip().splitlines()
+    assert proc.returncode == 130 and lines[-1] == "replay: interrupted", text
+    assert "Traceback" not in text
+    assert list(tmp_path.iterdir()) == []
+    deadline = time.monotonic() + 20
+    while left := [p.pid for p in psutil.process_iter() if running_in_group(p, proc.pid)]:
+        assert time.monotonic() < deadline, f"left behind: {left}"
+        time.sleep(0.2)

@@ -15,7 +15,7 @@ import imageio.v2 as imageio
 import numpy as np
 import psutil
 import pytest
-from conftest import ROOT
+from conftest import ROOT, default_sigint, running_in_group
 
 from replay.cli import main
 from replay.errors import RenderError
@@ -179,10 +179,6 @@ def test_ctrl_c_ends_the_workers_and_leaves_nothing(tmp_path):
     _no_workers_left()
 
 
-def default_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def test_ctrl_c_in_a_terminal(tmp_path):
     """Ctrl-C signals the whole process group: client, workers and their ffmpeg."""
     out = tmp_path / "v.mp4"
@@ -211,18 +207,9 @@ def test_ctrl_c_in_a_terminal(tmp_path):
     assert "Traceback" not in err.decode()
     assert list(tmp_path.iterdir()) == []
     deadline = time.monotonic() + 10
-    while left := [p.pid for p in psutil.process_iter() if _running_in(p, proc.pid)]:
+    while left := [p.pid for p in psutil.process_iter() if running_in_group(p, proc.pid)]:
         assert time.monotonic() < deadline, f"left behind: {left}"
         time.sleep(0.1)
-
-
-def _running_in(process, group: int) -> bool:
-    """Whether ``process`` runs in process group ``group`` (an exited one that nobody
-    reaped yet, a zombie, does not count: a container's init may never reap orphans)."""
-    try:
-        return os.getpgid(process.pid) == group and process.status() != psutil.STATUS_ZOMBIE
-    except (OSError, psutil.Error):
-        return False
 
 
 def _no_workers_left():

@@ -79,6 +79,8 @@ def main() -> None:
                 runs["2"].append(timed_render(scene, tmp / "out.mp4", jobs=2))
                 if args.dask:
                     runs["dask"].append(timed_render(scene, tmp / "out.mp4", dask=True))
+                done = ", ".join(f"{k}: {v[-1]:.2f} s" for k, v in runs.items() if v)
+                print(f"  ({n} agents, a run each: {done}; load {os.getloadavg()[0]:.2f})")
             one, two = min(runs["1"]), min(runs["2"])
             line = f"{n:6d} {setup_seconds(scene):9.2f} {one:9.2f} {two:9.2f} {one / two:8.2f}x"
             if args.dask:

@@ -29,11 +29,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
-
 from replay.animation.catalog import Catalog, CatalogWarning
 from replay.errors import RenderError
-from replay.pipeline import SceneRenderer, frame_range, frame_times
+from replay.pipeline import FrameGrid, SceneRenderer, frame_range
 from replay.render.segments import JoinedMP4, segment_frames, segment_writer
 from replay.render.video import PNGWriter, encode_png
 from replay.scene import Scene, load_scene_catalog, load_tracks
@@ -47,13 +45,13 @@ KINDS = ("mp4", "png")
 class Plan:
     """What one render makes, decided before any frame is drawn.
 
-    ``scene`` has its file paths made absolute (workers may run elsewhere); ``times`` is
-    the frame grid (F,) in seconds; ``frames`` the indices rendered; ``kind`` "mp4" or
-    "png"; ``segment`` frames per range; ``token`` tells this render's workers apart.
+    ``scene`` has its file paths made absolute (workers may run elsewhere); ``grid`` is
+    the log's frame grid; ``frames`` the indices rendered; ``kind`` "mp4" or "png";
+    ``segment`` frames per range; ``token`` tells this render's workers apart.
     """
 
     scene: Scene
-    times: np.ndarray
+    grid: FrameGrid
     frames: range
     kind: str
     segment: int
@@ -76,10 +74,8 @@ class Plan:
 
     def describe(self, frames: range) -> str:
         """``'frames 60-89 (2.00-2.97 s)'``: a range as error messages name it."""
-        return (
-            f"frames {frames[0]}-{frames[-1]} "
-            f"({self.times[frames[0]]:.2f}-{self.times[frames[-1]]:.2f} s)"
-        )
+        t0, t1 = self.grid.frame_time([frames[0], frames[-1]])
+        return f"frames {frames[0]}-{frames[-1]} ({t0:.2f}-{t1:.2f} s)"
 
 
 @dataclass(frozen=True)
@@ -111,11 +107,11 @@ def plan_render(
     scene = _absolute(scene)
     tracks = load_tracks(scene)
     catalog = load_scene_catalog(scene)
-    times = frame_times(tracks, scene.animation)
-    frames = frame_range(times, scene.animation.fps, scene.render.start, scene.render.end)
+    grid = FrameGrid.of(tracks, scene.animation)
+    frames = frame_range(grid, scene.render.start, scene.render.end)
     fps = scene.animation.fps
     length = segment_frames(fps) if seconds is None else segment_frames(fps, seconds=seconds)
-    return Plan(scene, times, frames, kind, length), tracks, catalog
+    return Plan(scene, grid, frames, kind, length), tracks, catalog
 
 
 def render(

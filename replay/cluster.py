@@ -22,6 +22,8 @@ import contextlib
 import logging
 import os
 
+from distributed import WorkerPlugin
+
 from replay.errors import RenderError
 from replay.parallel import (
     THREAD_VARIABLES,
@@ -55,6 +57,7 @@ def render_on_dask(
 
     ranges = plan.ranges
     with contextlib.ExitStack() as stack:
+        stack.enter_context(_quiet("tornado.application"))
         if address == "local":
             n = workers or len(os.sched_getaffinity(0))
             cluster = stack.enter_context(
@@ -68,6 +71,8 @@ def render_on_dask(
                 )
             )
             client = stack.enter_context(Client(cluster))
+            # Ctrl-C reaches these workers too (one process group): the client handles it.
+            client.register_plugin(_IgnoreCtrlC(), name="replay-ignore-ctrl-c")
         else:
             client = stack.enter_context(_connect(Client, address))
         _wait_for_workers(client, address)
@@ -106,6 +111,34 @@ def shipped_inputs(plan: Plan, tracks, catalog) -> Inputs:
 
         building = load_building(b.mesh, units=b.units, up=b.up)
     return Inputs(tracks, catalog, building)
+
+
+class _IgnoreCtrlC(WorkerPlugin):
+    """Worker plugin: SIGINT ignored in a LocalCluster's worker processes, new ones too
+    (each printed a KeyboardInterrupt traceback; the client ends them itself)."""
+
+    def setup(self, worker) -> None:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        else:
+            worker.loop.add_callback(signal.signal, signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def _quiet(name: str):
+    """Logger ``name`` silent in the block. distributed 2026.11's ``sync`` logs a
+    NameError traceback from its event loop when Ctrl-C interrupts a wait; the failures
+    that matter reach the client through the futures."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 def _connect(client_class, address: str):

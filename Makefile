@@ -40,7 +40,7 @@ fuzz: venv
 
 # Every benchmark, one after the other (about 15 minutes; results: docs/benchmarks.md).
 BENCHES := bench_quat bench_bvh bench_bvh_depth bench_fk bench_logs bench_animate bench_skinning bench_building_size \
-	bench_render bench_end_to_end
+	bench_render bench_end_to_end bench_parallel
 bench: sysdeps venv
 	@for b in $(BENCHES); do echo "== benchmarks/$$b.py"; $(BIN)/python benchmarks/$$b.py || exit 1; done
 

@@ -46,12 +46,14 @@ def render_on_dask(
     inputs: Inputs | None = None,
     workers: int | None = None,
     progress=None,
+    overwrite: bool = True,
 ) -> int:
     """Render ``plan`` into ``path`` on the Dask cluster at ``address`` ("local": a
     ``LocalCluster`` of ``workers`` processes, default one per core).
 
     ``inputs`` are shipped to the workers; None: they read the scene's paths. Returns the
-    frames written; a failing range raises ``RenderError`` naming it.
+    frames written; a failing range raises ``RenderError`` naming it. ``overwrite``: as
+    the video writers'.
     """
     from distributed import Client, LocalCluster, as_completed
 
@@ -76,7 +78,7 @@ def render_on_dask(
         else:
             client = stack.enter_context(_connect(Client, address))
         _wait_for_workers(client, address)
-        out = stack.enter_context(Output(plan, path))
+        out = stack.enter_context(Output(plan, path, overwrite=overwrite))
         shipped = None
         if inputs is not None:  # a key of its own: equal inputs of another render may be
             shipped = client.scatter(inputs, broadcast=True, hash=False)  # released meanwhile

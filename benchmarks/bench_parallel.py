@@ -70,9 +70,9 @@ def main() -> None:
         for n in args.agents:
             log = write_native(tmp / f"crowd{n}.rlog", wandering(n, seconds=args.seconds + 1))
             scene = with_overrides(
-                load_scene(log), width=width, height=height, antialias=args.antialias
+                load_scene(log), width_px=width, height_px=height, antialias=args.antialias
             )
-            scene = with_overrides(scene, end=args.seconds - 1 / 30)
+            scene = with_overrides(scene, end_s=args.seconds - 1 / 30)
             runs = {"1": [], "2": [], "dask": []}
             for _ in range(args.repeat):
                 runs["1"].append(timed_render(scene, tmp / "out.mp4", jobs=1))

@@ -111,7 +111,7 @@ def shipped_inputs(plan: Plan, tracks, catalog) -> Inputs:
     if b.mesh is not None:
         from replay.render.building import load_building
 
-        building = load_building(b.mesh, units=b.units, up=b.up)
+        building = load_building(b.mesh, units=b.unit_m, up=b.up)
     return Inputs(tracks, catalog, building)
 
 

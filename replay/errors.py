@@ -42,6 +42,23 @@ class RenderError(ReplayError):
     """Rendering or video output failed."""
 
 
+class OptionError(ReplayError):
+    """A setting is out of range: a field of an options record (``RenderOptions``,
+    ``SpeedThresholds``, ...), which a scene-file key or a command-line option fills.
+
+    ``record`` and ``key`` name the field (``"RenderOptions"``, ``"quality"``) and
+    ``detail`` says what was expected and what was found, so that whoever read the value
+    can name its place instead: ``demo.toml: [render] quality: expected ...``.
+    """
+
+    def __init__(self, record: str, key: str, detail: str):
+        self.record, self.key, self.detail = record, key, detail
+        super().__init__(f"{record}.{key}: {detail}")
+
+    def __reduce__(self):  # pickling (multiprocessing) rebuilds from the three parts
+        return (type(self), (self.record, self.key, self.detail))
+
+
 class LimitError(ReplayError):
     """A size the input implies is over a limit (see :mod:`replay.limits`)."""
 
@@ -61,7 +78,7 @@ def _cut(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[:limit] + "…"
 
 
-def echo(value, limit: int = ECHO_LIMIT) -> str:
+def echo(value: object, limit: int = ECHO_LIMIT) -> str:
     """How a message shows a piece of input: quoted, one line, at most ``limit`` characters.
 
     >>> echo("0.0 1.5")
@@ -77,7 +94,7 @@ def echo(value, limit: int = ECHO_LIMIT) -> str:
     return _cut(one_line(repr(value)), limit)
 
 
-def place(path, line=None) -> str:
+def place(path: str | os.PathLike[str] | None, line: int | None = None) -> str:
     """``'walk.bvh:14'`` style prefix for messages (file name only, not the full path).
 
     The name is shown on one line (control characters escaped) and cut to

@@ -28,6 +28,7 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from replay.animation.catalog import Catalog, CatalogWarning
 from replay.errors import RenderError
@@ -37,6 +38,9 @@ from replay.render.video import PNGWriter, encode_png
 from replay.scene import Scene, load_scene_catalog, load_tracks
 from replay.simlog import Tracks
 from replay.simlog.validate import LogWarning
+
+if TYPE_CHECKING:
+    import trimesh
 
 KINDS = ("mp4", "png")
 
@@ -84,7 +88,7 @@ class Inputs:
 
     tracks: Tracks
     catalog: Catalog
-    building: object | None = None  # a trimesh.Trimesh when the scene names a mesh
+    building: trimesh.Trimesh | None = None  # when the scene names a mesh
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ def plan_render(
     tracks = load_tracks(scene)
     catalog = load_scene_catalog(scene)
     grid = FrameGrid.of(tracks, scene.animation)
-    frames = frame_range(grid, scene.render.start, scene.render.end)
+    frames = frame_range(grid, scene.render.start_s, scene.render.end_s)
     fps = scene.animation.fps
     length = segment_frames(fps) if seconds is None else segment_frames(fps, seconds=seconds)
     return Plan(scene, grid, frames, kind, length), tracks, catalog
@@ -149,6 +153,7 @@ class Output:
     def __init__(self, plan: Plan, path, *, overwrite: bool = True):
         self.plan = plan
         n = len(plan.ranges)
+        self.writer: JoinedMP4 | PNGWriter
         if plan.kind == "mp4":
             self.writer = JoinedMP4(path, segments=n, fps=plan.fps, overwrite=overwrite)
         else:
@@ -163,7 +168,7 @@ class Output:
 
     def render_here(self, index: int, renderer: SceneRenderer, frames: range, progress) -> None:
         """Render range ``index`` on this process, straight into the output."""
-        if self.plan.kind == "png":
+        if isinstance(self.writer, PNGWriter):
             renderer.render_to(self.writer, frames, progress=progress)
             self._next += 1
             return
@@ -180,12 +185,15 @@ class Output:
             if message not in self._warned:
                 self._warned.add(message)
                 warnings.warn(message, category, stacklevel=2)
-        if self.plan.kind == "mp4":
+        if isinstance(self.writer, JoinedMP4):
+            assert isinstance(result.data, bytes)  # one segment
             self.writer.add(index, result.frames, result.data)
             return
         self._pending[index] = result
         while self._next in self._pending:  # PNG files are numbered in frame order
-            for data in self._pending.pop(self._next).data:
+            pngs = self._pending.pop(self._next).data
+            assert isinstance(pngs, list)  # one PNG file's bytes per frame
+            for data in pngs:
                 self.writer.write_encoded(data)
             self._next += 1
 
@@ -214,6 +222,7 @@ def render_range(plan: Plan, frames: range, inputs: Inputs | None = None) -> Ran
         warnings.simplefilter("always", CatalogWarning)
         renderer = _renderer(plan, inputs)
         progress = _QueueProgress(_PROGRESS[0]) if _PROGRESS else None
+        data: bytes | list[bytes]
         if plan.kind == "png":
             sink = _EncodedPNGs()
             n = renderer.render_to(sink, frames, progress=progress)
@@ -240,10 +249,12 @@ def _renderer(plan: Plan, inputs: Inputs | None) -> SceneRenderer:
         _CURRENT.token = _CURRENT.renderer = None
         if previous is not None:
             previous.close()
-        kwargs = {}
-        if inputs is not None:
-            kwargs = dict(tracks=inputs.tracks, catalog=inputs.catalog, building=inputs.building)
-        _CURRENT.renderer = SceneRenderer(plan.scene, **kwargs)
+        if inputs is None:
+            _CURRENT.renderer = SceneRenderer(plan.scene)
+        else:
+            _CURRENT.renderer = SceneRenderer(
+                plan.scene, tracks=inputs.tracks, catalog=inputs.catalog, building=inputs.building
+            )
         _CURRENT.token = plan.token
     return _CURRENT.renderer
 
@@ -262,7 +273,7 @@ class _QueueProgress:
     def __init__(self, q):
         self.queue = q
 
-    def update(self, n: int) -> None:
+    def update(self, n: int = 1) -> None:
         self.queue.put(n)
 
 
@@ -304,7 +315,7 @@ def _render_on_processes(plan: Plan, ranges: list[range], out: Output, jobs: int
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_EXCEPTION)
-            for future in sorted(done, key=futures.get):
+            for future in sorted(done, key=futures.__getitem__):
                 i = futures[future]
                 out.put(i, _outcome(future, plan, ranges[i]))
         finished = True
@@ -313,7 +324,7 @@ def _render_on_processes(plan: Plan, ranges: list[range], out: Output, jobs: int
             _terminate(pool)
         pool.shutdown(wait=True, cancel_futures=True)
         stop.set()
-        if reader is not None:
+        if reader is not None and updates is not None:
             reader.join()
             if finished:  # the workers have exited, their last updates are in the pipe
                 _forward(updates, progress, None)

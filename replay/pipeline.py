@@ -15,16 +15,24 @@ from __future__ import annotations
 
 import colorsys
 import threading
-from dataclasses import dataclass, replace
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields, replace
 from queue import Queue
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from replay.animation.catalog import Catalog
 from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
-from replay.animation.schedule import Animation, AnimationOptions, _frame_count, animate
+from replay.animation.schedule import (
+    Animation,
+    AnimationOptions,
+    FrameClock,
+    Window,
+    _frame_count,
+    animate,
+)
 from replay.errors import SceneError
 from replay.motion import kinematics
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
@@ -57,6 +65,18 @@ ACTION_PALETTE = {
     "crawl": (0.6, 0.25, 0.7),
     "jump": (0.2, 0.7, 0.35),
 }
+
+
+class FrameSink(Protocol):
+    """Where rendered frames go: a video or PNG writer, or anything with ``write``."""
+
+    def write(self, frame: np.ndarray) -> object: ...
+
+
+class Progress(Protocol):
+    """A progress bar (``tqdm``): told of each frame written."""
+
+    def update(self, n: int = 1) -> object: ...
 
 
 class SceneRenderer:
@@ -107,23 +127,25 @@ class SceneRenderer:
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        self._subject = None  # the agent a follow / first-person camera rides with
+        # (agent index, head joint, rest forward axis) of a follow / first-person camera
+        self._subject: tuple[int, int, np.ndarray] | None = None
         if opt.kind in AGENT_KINDS:
             self._subject = (
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
                 head_joint(self.catalog.skeleton),
                 kinematics.rest_forward(self.catalog.skeleton),
             )
-        self._chunk = None  # (first frame, window, world rotations, world positions)
-        self._slots = None  # agents in the mesh slots the colours were last set for
-        self._static_camera = None
+        # (first frame, window, world rotations, world positions) of the posed chunk
+        self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
+        self._slots: np.ndarray | None = None  # agents in the mesh slots last coloured
+        self._static_camera: Camera | None = None
         o = self.options
         self.renderer = Renderer(
             self.building,
             vertex_major_faces(self.avatar.faces, self.capacity),
             self._colors_for(np.zeros(0, np.int64), None, 0),
-            width=o.width,
-            height=o.height,
+            width=o.width_px,
+            height=o.height_px,
             backend=o.backend,
             antialias=o.antialias,
             shadows=o.shadows,
@@ -147,6 +169,7 @@ class SceneRenderer:
         positions = np.zeros((self.capacity,) + gpos.shape[2:])
         rotations[:a], positions[:a] = grot[k], gpos[k]
         vertices, normals = self.skinner(rotations, positions)
+        assert normals is not None  # the skinner returns them unless told not to
         shown = np.zeros(self.capacity, dtype=bool)
         shown[:a] = win.valid[k]
         if self.camera_options.kind == "first_person":
@@ -171,11 +194,13 @@ class SceneRenderer:
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
-        start = self.options.start if start is None else start
-        end = self.options.end if end is None else end
+        start = self.options.start_s if start is None else start
+        end = self.options.end_s if end is None else end
         return frame_range(self.animation, start, end)
 
-    def render_to(self, writer, frames, *, progress=None) -> int:
+    def render_to(
+        self, writer: FrameSink, frames: Iterable[int], *, progress: Progress | None = None
+    ) -> int:
         """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
 
         Encoding runs in a second thread, overlapping the next frame's posing, skinning
@@ -251,14 +276,14 @@ class SceneRenderer:
         camera = view(
             opt.kind,
             bounds=self.bounds,
-            aspect=self.options.width / self.options.height,
-            yfov_deg=opt.yfov,
+            aspect=self.options.width_px / self.options.height_px,
+            yfov_deg=opt.yfov_deg,
             time_s=float(self.animation.frame_time(index)),
-            eye=opt.eye,
-            target=opt.target,
-            orbit_seconds=opt.orbit_seconds,
-            distance=opt.distance,
-            height=opt.height,
+            world_eye_m=opt.world_eye_m,
+            world_target_m=opt.world_target_m,
+            orbit_period_s=opt.orbit_period_s,
+            distance_m=opt.distance_m,
+            height_m=opt.height_m,
             subject=subject,
         )
         self._static_camera = camera if static else None
@@ -266,6 +291,7 @@ class SceneRenderer:
 
     def _subject_at(self, index: int) -> Subject:
         """The camera's agent at frame ``index``, or at its nearest frame of presence."""
+        assert self._subject is not None  # only follow / first-person cameras ask
         agent, head, forward = self._subject
         win, grot, gpos, k = self._pose(index)
         slot = win.agent_slot(agent)
@@ -296,7 +322,7 @@ class SceneRenderer:
 
 
 @dataclass(frozen=True)
-class FrameGrid:
+class FrameGrid(FrameClock):
     """A log's output frames, known before anything is animated (replay.parallel plans
     its ranges with it): ``n_frames`` at ``fps`` from ``start_s``, the first tick, to
     ``end_s``, the last; the same grid, and the same methods, as the ``Animation``'s."""
@@ -305,9 +331,6 @@ class FrameGrid:
     end_s: float
     n_frames: int
     fps: float
-
-    frame_time = Animation.frame_time
-    frame_index = Animation.frame_index
 
     @classmethod
     def of(cls, tracks: Tracks, options: AnimationOptions) -> FrameGrid:
@@ -338,12 +361,12 @@ def frame_range(grid: FrameGrid | Animation, start: float | None, end: float | N
 def _building(scene: Scene, tracks):
     b = scene.building
     if b.mesh is not None:
-        return load_building(b.mesh, units=b.units, up=b.up)
+        return load_building(b.mesh, units=b.unit_m, up=b.up)
     if tracks.geometry is not None:
         return building_from_geometry(
             tracks.geometry,
-            wall_height=b.wall_height,
-            obstacle_height=b.obstacle_height,
+            wall_height=b.wall_height_m,
+            obstacle_height=b.obstacle_height_m,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void
@@ -364,7 +387,7 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
 
 
-def action_palette(vocabulary, catalog) -> np.ndarray:
+def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
     """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
     word's own colour if it has one, else that of the motion it plays."""
     grey = (0.5, 0.5, 0.5)
@@ -378,14 +401,20 @@ def action_palette(vocabulary, catalog) -> np.ndarray:
     return np.array(rows + [grey], dtype=np.float64)
 
 
-def with_overrides(scene: Scene, **values) -> Scene:
-    """The scene with render/camera settings replaced where a value is not None."""
-    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {
-        k: v
-        for k, v in values.items()
-        if v is not None and hasattr(scene.camera, k) and k not in render
-    }
+def with_overrides(scene: Scene, **values: Any) -> Scene:
+    """The scene with render/camera settings replaced where a value is not None.
+
+    Names are the fields of ``RenderOptions`` and ``CameraOptions``; another name is a
+    ``TypeError`` (a typo must not be ignored).
+    """
+    known_render = {f.name for f in fields(scene.render)}
+    known_camera = {f.name for f in fields(scene.camera)}
+    unknown = sorted(set(values) - known_render - known_camera)
+    if unknown:
+        raise TypeError(f"with_overrides: unknown setting(s) {', '.join(unknown)}")
+    given = {k: v for k, v in values.items() if v is not None}
+    render = {k: v for k, v in given.items() if k in known_render}
+    camera = {k: v for k, v in given.items() if k in known_camera and k not in render}
     return replace(
         scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )

@@ -21,7 +21,9 @@ from replay.pipeline import with_overrides
 from replay.scene import load_scene
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
-SMALL = dict(width=160, height=90, antialias=1, backend="osmesa")
+# Dask clusters of worker processes that render: every test is gl and slow.
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+SMALL = dict(width_px=160, height_px=90, antialias=1, backend="osmesa")
 
 
 def scene(**values):
@@ -43,9 +45,9 @@ def dask():
 def reference(tmp_path_factory):
     """One process's render of 3 s (ranges of 0.25 s) and of its first second as PNGs."""
     out = tmp_path_factory.mktemp("reference")
-    plan, tracks, _ = plan_render(scene(end=3.0), "mp4", seconds=0.25)
+    plan, tracks, _ = plan_render(scene(end_s=3.0), "mp4", seconds=0.25)
     render(plan, out / "one.mp4", jobs=1, tracks=tracks)
-    plan, tracks, _ = plan_render(scene(end=1.0), "png", seconds=0.25)
+    plan, tracks, _ = plan_render(scene(end_s=1.0), "png", seconds=0.25)
     render(plan, out / "one", jobs=1, tracks=tracks)
     return out
 
@@ -63,7 +65,7 @@ def test_dask_writes_what_one_process_writes(dask, reference, tmp_path, ship):
         def update(self, n):
             counted.append(n)
 
-    plan, tracks, catalog = plan_render(scene(end=3.0), "mp4", seconds=0.25)
+    plan, tracks, catalog = plan_render(scene(end_s=3.0), "mp4", seconds=0.25)
     inputs = shipped_inputs(plan, tracks, catalog) if ship else None
     n = render_on_dask(
         plan, tmp_path / "v.mp4", address=cluster.scheduler_address, inputs=inputs, progress=Bar()
@@ -71,7 +73,7 @@ def test_dask_writes_what_one_process_writes(dask, reference, tmp_path, ship):
     assert n == 91 and sum(counted) == 91 and len(counted) == len(plan.ranges)
     assert (tmp_path / "v.mp4").read_bytes() == (reference / "one.mp4").read_bytes()
 
-    plan, tracks, catalog = plan_render(scene(end=1.0), "png", seconds=0.25)
+    plan, tracks, catalog = plan_render(scene(end_s=1.0), "png", seconds=0.25)
     inputs = shipped_inputs(plan, tracks, catalog) if ship else None
     render_on_dask(plan, tmp_path / "f", address=cluster.scheduler_address, inputs=inputs)
     assert folder_bytes(tmp_path / "f") == folder_bytes(reference / "one")
@@ -80,7 +82,7 @@ def test_dask_writes_what_one_process_writes(dask, reference, tmp_path, ship):
 
 def test_a_killed_worker_has_its_range_run_again(dask, reference, tmp_path):
     cluster, client = dask
-    plan, tracks, catalog = plan_render(scene(end=3.0), "mp4", seconds=0.25)
+    plan, tracks, catalog = plan_render(scene(end_s=3.0), "mp4", seconds=0.25)
     pids = client.run(os.getpid)
     killed = []
 
@@ -110,7 +112,7 @@ def test_a_worker_error_is_one_line_naming_the_range(dask, tmp_path):
     cluster, _ = dask
     broken = tmp_path / "building.obj"
     broken.write_text("v 0 0 0\nf 1 2 3\n")  # a face on vertices that do not exist
-    s = scene(end=1.0)
+    s = scene(end_s=1.0)
     plan, _, _ = plan_render(replace(s, building=replace(s.building, mesh=broken)), "mp4")
     out = tmp_path / "out"
     out.mkdir()
@@ -166,7 +168,10 @@ def test_ctrl_c_with_dask_local(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     text = err.decode()
     lines = text.replace("\r", "\n").strip().splitlines()
-    assert proc.returncode == 130 and lines[-1] == "replay: interrupted", text
+    assert (
+        proc.returncode == 130
+        and lines[-1] == "replay: interrupted (SIGINT); no output was written"
+    ), text
     assert "Traceback" not in text
     assert list(tmp_path.iterdir()) == []
     deadline = time.monotonic() + 20

@@ -25,7 +25,8 @@ from replay.render.segments import MIN_FRAMES
 from replay.scene import load_scene
 
 EXAMPLE = ROOT / "scenes" / "examples" / "continuous.rlog"
-SMALL = dict(width=160, height=90, antialias=1, backend="osmesa")
+# Every test but the first renders (GL); those that start processes of their own are slow.
+SMALL = dict(width_px=160, height_px=90, antialias=1, backend="osmesa")
 
 
 def scene(**values):
@@ -53,7 +54,9 @@ class Frames:
 
 @pytest.mark.parametrize(("n", "segment"), [(1, 15), (2, 15), (14, 15), (15, 15), (29, 15)])
 def test_ranges_cover_the_frames_in_whole_segments(n, segment):
-    plan, _, _ = plan_render(scene(start=1.0, end=1.0 + (n - 1) / 30), "png", seconds=segment / 30)
+    plan, _, _ = plan_render(
+        scene(start_s=1.0, end_s=1.0 + (n - 1) / 30), "png", seconds=segment / 30
+    )
     ranges = plan.ranges
     assert [f for r in ranges for f in r] == list(plan.frames) and len(plan.frames) == n
     assert all(len(r) == segment for r in ranges[:-1])
@@ -62,8 +65,9 @@ def test_ranges_cover_the_frames_in_whole_segments(n, segment):
     assert len(ranges[-1]) >= min(n, MIN_FRAMES)
 
 
+@pytest.mark.gl
 def test_a_frame_is_the_same_whatever_range_renders_it():
-    s = scene(end=3.0)
+    s = scene(end_s=3.0)
     with SceneRenderer(s) as whole:
         reference = Frames()
         whole.render_to(reference, range(0, 60))
@@ -79,15 +83,17 @@ def test_a_frame_is_the_same_whatever_range_renders_it():
 def single(tmp_path_factory):
     """The single-process renders: an MP4 and a PNG folder of 2.5 s, ranges of 0.5 s."""
     out = tmp_path_factory.mktemp("single")
-    s = scene(start=2.0, end=4.5)
+    s = scene(start_s=2.0, end_s=4.5)
     for kind, path in [("mp4", out / "one.mp4"), ("png", out / "one")]:
         plan, tracks, _ = plan_render(s, kind, seconds=0.5)
         assert render(plan, path, jobs=1, tracks=tracks) == 76
     return out
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_two_jobs_write_what_one_job_writes(single, tmp_path):
-    s = scene(start=2.0, end=4.5)
+    s = scene(start_s=2.0, end_s=4.5)
     plan, _, _ = plan_render(s, "mp4", seconds=0.5)
     assert len(plan.ranges) == 5
     assert render(plan, tmp_path / "two.mp4", jobs=2) == 76
@@ -103,6 +109,8 @@ def test_two_jobs_write_what_one_job_writes(single, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["two", "two.mp4"]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_the_video_holds_the_rendered_frames_in_order(single):
     """Lossy, so not equal: each decoded frame is nearest to its own rendered frame."""
     video, _ = read_mp4(single / "one.mp4")
@@ -113,8 +121,10 @@ def test_the_video_holds_the_rendered_frames_in_order(single):
         assert int(np.argmin(error)) == i and error[i] < 3.0, f"frame {i}"
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_progress_counts_every_frame(tmp_path):
-    plan, _, _ = plan_render(scene(end=1.0), "png", seconds=0.2)
+    plan, _, _ = plan_render(scene(end_s=1.0), "png", seconds=0.2)
     counted = []
 
     class Bar:
@@ -125,10 +135,12 @@ def test_progress_counts_every_frame(tmp_path):
     assert sum(counted) == 31 and len(counted) > 5, "frame by frame, not range by range"
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_worker_error_is_one_line_naming_the_range(tmp_path):
     broken = tmp_path / "building.obj"
     broken.write_text("v 0 0 0\nf 1 2 3\n")  # faces on vertices that do not exist
-    s = scene(end=1.0)
+    s = scene(end_s=1.0)
     s = replace(s, building=replace(s.building, mesh=broken))
     out = tmp_path / "out"
     out.mkdir()
@@ -144,8 +156,10 @@ def _workers():
     return [p for p in psutil.Process().children() if "spawn_main" in " ".join(p.cmdline())]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_killed_worker_stops_the_render_cleanly(tmp_path):
-    plan, _, _ = plan_render(scene(end=4.0), "mp4", seconds=0.2)
+    plan, _, _ = plan_render(scene(end_s=4.0), "mp4", seconds=0.2)
     killed = []
 
     class KillOne:
@@ -161,8 +175,10 @@ def test_a_killed_worker_stops_the_render_cleanly(tmp_path):
     _no_workers_left()
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_ctrl_c_ends_the_workers_and_leaves_nothing(tmp_path):
-    plan, _, _ = plan_render(scene(end=4.0), "png", seconds=0.2)
+    plan, _, _ = plan_render(scene(end_s=4.0), "png", seconds=0.2)
     sent = []
 
     class CtrlC:  # the signal reaches the main thread, wherever it waits
@@ -179,6 +195,8 @@ def test_ctrl_c_ends_the_workers_and_leaves_nothing(tmp_path):
     _no_workers_left()
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_ctrl_c_in_a_terminal(tmp_path):
     """Ctrl-C signals the whole process group: client, workers and their ffmpeg."""
     out = tmp_path / "v.mp4"
@@ -203,7 +221,10 @@ def test_ctrl_c_in_a_terminal(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     lines = err.decode().replace("\r", "\n").strip().splitlines()
-    assert proc.returncode == 130 and lines[-1] == "replay: interrupted", err.decode()
+    assert (
+        proc.returncode == 130
+        and lines[-1] == "replay: interrupted (SIGINT); no output was written"
+    ), err.decode()
     assert "Traceback" not in err.decode()
     assert list(tmp_path.iterdir()) == []
     deadline = time.monotonic() + 10
@@ -219,6 +240,8 @@ def _no_workers_left():
         time.sleep(0.1)
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_cli_jobs(tmp_path, capsys):
     out = tmp_path / "clip.mp4"
     args = ["render", str(EXAMPLE), "-o", str(out), "--end", "2.5", "--width", "160"]
@@ -231,9 +254,11 @@ def test_cli_jobs(tmp_path, capsys):
     assert "--jobs: expected a whole number >= 1, got '0'" in capsys.readouterr().err
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_the_progress_thread_does_not_outlive_the_render(tmp_path):
     before = threading.active_count()
-    plan, _, _ = plan_render(scene(end=0.5), "png", seconds=0.2)
+    plan, _, _ = plan_render(scene(end_s=0.5), "png", seconds=0.2)
 
     class Bar:
         def update(self, n):

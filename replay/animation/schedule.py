@@ -35,9 +35,10 @@ from scipy.ndimage import gaussian_filter1d
 from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
+from replay.animation.export import agent_index
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import Timeline, build_timeline
-from replay.errors import SceneError, place
+from replay.errors import OptionError, SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
 from replay.simlog.tracks import Tracks
@@ -77,9 +78,11 @@ class AnimationOptions:
             value = getattr(self, f.name)
             if isinstance(value, float | int) and not isinstance(value, bool):
                 if not np.isfinite(value):
-                    raise SceneError(f"{f.name} must be finite, got {value!r}")
+                    raise OptionError(
+                        "AnimationOptions", f.name, f"expected a finite number, got {value!r}"
+                    )
         if not self.fps > 0:
-            raise SceneError(f"fps must be > 0, got {self.fps!r}")
+            raise OptionError("AnimationOptions", "fps", f"expected a number > 0, got {self.fps!r}")
         limits.check("fps", self.fps, where="fps")
         for name in (
             "smoothing_s",
@@ -95,7 +98,9 @@ class AnimationOptions:
             "level_height_m",
         ):
             if not getattr(self, name) >= 0:
-                raise SceneError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+                raise OptionError(
+                    "AnimationOptions", name, f"expected a number >= 0, got {getattr(self, name)!r}"
+                )
         for name in ("smoothing_s", "heading_smoothing_s", "blend_smoothing_s"):
             # scipy's Gaussian kernel spans 4 sigma either side: 8 sigma + 1 frames, and
             # a window computes that much beyond its frames.
@@ -109,12 +114,16 @@ class AnimationOptions:
             )
         limits.check("extent", self.level_height_m, where="level_height_m")
         if not self.walk_above_m_s > self.idle_below_m_s:
-            raise SceneError(
-                f"walk_above_m_s ({self.walk_above_m_s}) must exceed "
-                f"idle_below_m_s ({self.idle_below_m_s})"
+            raise OptionError(
+                "AnimationOptions",
+                "walk_above_m_s",
+                f"expected more than idle_below_m_s ({self.idle_below_m_s}), "
+                f"got {self.walk_above_m_s!r}",
             )
         if not 0 <= self.variety < 1:
-            raise SceneError(f"variety must be in [0, 1), got {self.variety!r}")
+            raise OptionError(
+                "AnimationOptions", "variety", f"expected a number in [0, 1), got {self.variety!r}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,7 +166,32 @@ class Window:
         return int(hit) if hit < self.agents.shape[0] and self.agents[hit] == agent else -1
 
 
-class Animation:
+class FrameClock:
+    """Output frames: ``n_frames`` at ``fps`` from ``start_s`` to ``end_s`` (seconds on the
+    log's clock). An :class:`Animation` and a render's plan share it, so they agree on
+    every frame."""
+
+    start_s: float
+    end_s: float
+    fps: float
+    n_frames: int
+
+    def frame_time(self, frames) -> np.ndarray:
+        return self.start_s + np.asarray(frames) / self.fps
+
+    def frame_index(self, time: float) -> int:
+        """The frame nearest ``time`` (seconds on the log's clock); every time from the
+        first to the last tick has one."""
+        slack = 0.5 / self.fps
+        if not (np.isfinite(time) and self.start_s - slack <= time <= self.end_s + slack):
+            raise SceneError(
+                f"time {time:g} s is outside the log, which runs from "
+                f"{self.start_s:g} to {self.end_s:g} s"
+            )
+        return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
+
+
+class Animation(FrameClock):
     """A log's tracks on a catalog, ready to pose any window of frames.
 
     Build with :func:`animate`. ``n_frames`` frames at ``options.fps`` from the log's
@@ -205,30 +239,9 @@ class Animation:
         """(F,) seconds of every frame on the log's clock."""
         return self.frame_time(np.arange(self.n_frames))
 
-    def frame_time(self, frames) -> np.ndarray:
-        return self.start_s + np.asarray(frames) / self.fps
-
-    def frame_index(self, time: float) -> int:
-        """The frame nearest ``time`` (seconds on the log's clock); every time from the
-        first to the last tick has one."""
-        slack = 0.5 / self.fps
-        if not (np.isfinite(time) and self.start_s - slack <= time <= self.end_s + slack):
-            raise SceneError(
-                f"time {time:g} s is outside the log, which runs from "
-                f"{self.start_s:g} to {self.end_s:g} s"
-            )
-        return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
-
     def agent_index(self, agent_id) -> int:
         """Position of ``agent_id`` in ``agent_ids``; a SceneError listing ids if absent."""
-        hits = np.flatnonzero(self.agent_ids == agent_id)
-        if agent_id is None or len(hits) == 0:
-            ids = self.agent_ids
-            shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
-            raise SceneError(
-                f"no agent with id {agent_id} in the log; it has {len(ids)} agents: {shown}"
-            )
-        return int(hits[0])
+        return agent_index(self.agent_ids, agent_id)
 
     def present(self, first: int, last: int) -> np.ndarray:
         """Sorted indices of the agents present at any frame from ``first`` to ``last``."""

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import MotionError
 from replay.motion import quat
@@ -45,7 +47,9 @@ def _levels(parents: tuple[int, ...]) -> tuple[tuple[np.ndarray, np.ndarray], ..
     return tuple((order[a:b], par[order[a:b]]) for a, b in itertools.pairwise(bounds) if b > a)
 
 
-def forward_kinematics(parents, rotations, positions) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics(
+    parents: ArrayLike, rotations: ArrayLike, positions: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Global joint rotations and positions from local ones.
 
     Parameters
@@ -98,22 +102,68 @@ def global_positions(clip: Clip) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- heading, height
-_SIDE = re.compile(r"^(?:(left|right)|([lr])(?=[A-Z_]|$))(.*)$", re.IGNORECASE)
+# Left/right markers in joint names. Words and separated letters always count; a
+# capital-led letter (LFoot, lFoot) counts before another capital; a bare lowercase
+# letter (lhand) only where the mirrored name exists, so lowerback is not a left joint.
+_SEP = r"[\s_.\-]"
+_SIDE_FORMS = (
+    re.compile(rf"^(?P<side>left|right){_SEP}*(?P<rest>.+)$", re.IGNORECASE),
+    re.compile(rf"^(?P<rest>.+?)(?:{_SEP}+(?P<side>(?i:left|right))|(?P<camel>Left|Right))$"),
+    re.compile(rf"^(?P<side>[lr]){_SEP}+(?P<rest>.+)$", re.IGNORECASE),
+    re.compile(rf"^(?P<rest>.+?){_SEP}+(?P<side>[lr])$", re.IGNORECASE),
+    re.compile(r"^(?P<side>[LlRr])(?P<rest>[A-Z].*)$"),
+)
+_BARE_SIDE = re.compile(r"^(?P<side>[lr])(?P<rest>[a-z].*)$", re.IGNORECASE)
+
+
+def _side_key(name: str) -> tuple[str, str] | None:
+    base = re.split(r"[:|]", name)[-1]  # namespaces: mixamorig:LeftFoot, rig|L_foot
+    for form in _SIDE_FORMS:
+        m = form.match(base)
+        if m:
+            word = m.group("side") or m.groupdict().get("camel") or ""
+            rest = re.sub(_SEP, "", m.group("rest")).lower()
+            if word and rest:
+                return word[0].lower(), rest
+    return None
+
+
+def joint_sides(names: Sequence[str]) -> list[tuple[str, str] | None]:
+    """Body side of each joint from its name: ``("l" or "r", key)`` or None.
+
+    ``key`` is the name without its side marker, lower case and without separators,
+    so that the two sides of one joint share it (``LeftArm`` and ``RightArm`` give
+    ``("l", "arm")`` and ``("r", "arm")``). Recognised: ``LeftFoot`` / ``left_foot`` /
+    ``Left Foot``, ``FootLeft`` / ``foot_left``, ``L_Foot`` / ``l.foot``, ``Foot_L`` /
+    ``foot.l``, ``LFoot`` / ``lFoot`` (a side letter before a capital), and ``lfoot`` /
+    ``rfoot`` (a bare side letter) where the mirrored name is also a joint; a namespace
+    (``mixamorig:``) is ignored.
+
+    >>> joint_sides(["Hips", "LFoot", "RFoot", "foot_l", "lowerback", "lhand", "rhand"])
+    [None, ('l', 'foot'), ('r', 'foot'), ('l', 'foot'), None, ('l', 'hand'), ('r', 'hand')]
+    """
+    names = list(names)
+    out = [_side_key(n) for n in names]
+    bare = {}
+    for i, name in enumerate(names):
+        m = _BARE_SIDE.match(re.split(r"[:|]", name)[-1])
+        if out[i] is None and m:
+            bare[i] = (m.group("side").lower(), m.group("rest").lower())
+    keys = set(bare.values())
+    for i, (side, rest) in bare.items():
+        if ({"l": "r", "r": "l"}[side], rest) in keys:
+            out[i] = (side, re.sub(_SEP, "", rest))
+    return out
 
 
 def rest_forward(skeleton: Skeleton) -> np.ndarray:
     """Forward axis of the rest pose in the root's frame, unit, horizontal, shape (3,).
 
-    Found from left/right joint pairs (``LeftArm``/``RightArm``, ``LHipJoint``/
-    ``RHipJoint``): forward = (left - right) x up. Falls back to +Z (the BVH and CMU
-    convention) when the names give no usable pair.
+    Found from left/right joint pairs (:func:`joint_sides`: ``LeftArm``/``RightArm``,
+    ``LHipJoint``/``RHipJoint``): forward = (left - right) x up. Falls back to +Z (the
+    BVH and CMU convention) when the names give no usable pair.
     """
-    keys = {}
-    for i, name in enumerate(skeleton.names):
-        m = _SIDE.match(name)
-        if m:
-            side = (m.group(1) or m.group(2)).lower()[0]
-            keys[(side, m.group(3).lower())] = i
+    keys = {side: i for i, side in enumerate(joint_sides(skeleton.names)) if side}
     rest = rest_positions(skeleton)
     pairs = [(keys[k], keys[("r", k[1])]) for k in keys if k[0] == "l" and ("r", k[1]) in keys]
     left = sum((rest[li] - rest[ri] for li, ri in pairs), np.zeros(3))
@@ -123,7 +173,7 @@ def rest_forward(skeleton: Skeleton) -> np.ndarray:
     return forward / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
 
 
-def heading(clip: Clip, *, forward=None) -> np.ndarray:
+def heading(clip: Clip, *, forward: ArrayLike | None = None) -> np.ndarray:
     """Yaw of the root's forward axis on the ground plane per frame, radians, shape (F,).
 
     ``forward`` (3,) overrides :func:`rest_forward`. Values are unwrapped along time.
@@ -133,7 +183,7 @@ def heading(clip: Clip, *, forward=None) -> np.ndarray:
     return np.unwrap(np.arctan2(f[:, 0], f[:, 2]))
 
 
-def yaw_rotation(angle) -> np.ndarray:
+def yaw_rotation(angle: ArrayLike) -> np.ndarray:
     """Rotation about +Y by ``angle`` radians, shape (..., 4)."""
     half = 0.5 * np.asarray(angle, dtype=np.float64)
     zero = np.zeros_like(half)
@@ -150,7 +200,7 @@ def rest_height(skeleton: Skeleton) -> float:
     return float(extent[1] if extent[1] >= 0.5 * extent.max() else extent.max())
 
 
-def detect_units(height) -> tuple[str, float] | None:
+def detect_units(height: float) -> tuple[str, float] | None:
     """``(unit name, metres per unit)`` making ``height`` a plausible human, or None.
 
     Tries the scales in ``UNIT_SCALES``; of those putting the height within
@@ -165,7 +215,7 @@ def detect_units(height) -> tuple[str, float] | None:
 
 
 # ------------------------------------------------------------------ angular velocity
-def angular_velocity(local_rotations, /, *, fps: float) -> np.ndarray:
+def angular_velocity(local_rotations: ArrayLike, /, *, fps: float) -> np.ndarray:
     """Local angular velocity into each frame, rad/s in each joint's own frame.
 
     ``w(i) = 2 log(q(i-1)⁻¹ q(i)) fps`` after making the series sign-continuous.

@@ -16,13 +16,14 @@ verified video is moved to the final name; an error or Ctrl-C removes all of it.
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
 
 from replay import files
 from replay.errors import RenderError, place
-from replay.render.video import MP4Writer, _Writer, count_frames
+from replay.render.video import FrameWriter, MP4Writer, count_frames
 
 SEGMENT_SECONDS = 1.0  # of video per segment (one key frame each)
 ENCODER_THREADS = 1  # fixed, so a segment's bytes do not depend on the machine
@@ -46,7 +47,7 @@ def segment_writer(path, *, fps: float, quality: float) -> MP4Writer:
     return MP4Writer(path, fps=fps, quality=quality, threads=ENCODER_THREADS)
 
 
-class JoinedMP4(_Writer):
+class JoinedMP4(FrameWriter):
     """Collect ``segments`` MP4 segments (any order), then join them into ``path``.
 
     Parameters
@@ -58,10 +59,14 @@ class JoinedMP4(_Writer):
     fps : float
         The segments' frame rate: each segment lasts exactly its frames / fps (the MP4
         header rounds a duration to milliseconds, which at 30 fps would shift every seam).
+    overwrite : bool
+        Whether an existing file at ``path`` may be replaced (replay.files' rules).
     """
 
-    def __init__(self, path, *, segments: int, fps: float):
-        super().__init__(path)
+    def __init__(
+        self, path: str | os.PathLike[str], *, segments: int, fps: float, overwrite: bool = True
+    ):
+        super().__init__(path, overwrite)
         if not fps > 0:
             raise RenderError(f"{place(path)}: fps must be > 0, got {fps}")
         self.fps = float(fps)

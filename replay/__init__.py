@@ -9,9 +9,10 @@ tests/test_layers.py checks it):
   the text table scanner, derived actions, places: exits and walkable areas)
 * ``animation/``: catalog -> schedule (poses), footlock, metrics, export
 * ``render/``: building, ``avatar/``, skinning, normals, camera, glcompat -> renderer, video,
-  snapshot, overlay (with density)
-* then ``scene`` (settings), ``pipeline`` (a scene to frames), ``explain`` (one agent
-  explained), ``view/`` (the viewer's server) and ``cli/`` (one module per command
+  segments, snapshot, overlay (with density)
+* then ``scene`` (settings), ``pipeline`` (a scene to frames), ``parallel`` and
+  ``cluster`` (one render over worker processes or a Dask cluster), ``explain`` (one
+  agent explained), ``view/`` (the viewer's server) and ``cli/`` (one module per command
   group); ``errors``, ``limits`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.

@@ -23,6 +23,8 @@ STAGES = {
     "render": 4,
     "scene": 5,
     "pipeline": 5,
+    "parallel": 5,  # one render over worker processes (pipeline below it)
+    "cluster": 5,  # the same over Dask
     "explain": 5,  # reads an animation and the log; no GL
     "view": 5,  # the viewer's server: scenes, pipelines and explain
     "cli": 6,

@@ -165,7 +165,27 @@ class Window:
         return int(hit) if hit < self.agents.shape[0] and self.agents[hit] == agent else -1
 
 
-class Animation:
+class FrameClock:
+    """Output frames: ``n_frames`` at ``fps`` from ``start_s`` to ``end_s`` (seconds on the
+    log's clock). An :class:`Animation` and a render's plan share it, so they agree on
+    every frame."""
+
+    start_s: float
+    end_s: float
+    fps: float
+    n_frames: int
+
+    def frame_time(self, frames) -> np.ndarray:
+        return self.start_s + np.asarray(frames) / self.fps
+
+    def frame_index(self, time: float) -> int:
+        """The frame nearest ``time`` (seconds on the log's clock); every time from the
+        first to the last tick has one."""
+        check_time(time, start_s=self.start_s, end_s=self.end_s, fps=self.fps)
+        return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
+
+
+class Animation(FrameClock):
     """A log's tracks on a catalog, ready to pose any window of frames.
 
     Build with :func:`animate`. ``n_frames`` frames at ``options.fps`` from the log's
@@ -212,15 +232,6 @@ class Animation:
     def times(self) -> np.ndarray:
         """(F,) seconds of every frame on the log's clock."""
         return self.frame_time(np.arange(self.n_frames))
-
-    def frame_time(self, frames) -> np.ndarray:
-        return self.start_s + np.asarray(frames) / self.fps
-
-    def frame_index(self, time: float) -> int:
-        """The frame nearest ``time`` (seconds on the log's clock); every time from the
-        first to the last tick has one."""
-        check_time(time, start_s=self.start_s, end_s=self.end_s, fps=self.fps)
-        return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
 
     def agent_index(self, agent_id) -> int:
         """Position of ``agent_id`` in ``agent_ids``; a SceneError listing ids if absent."""

@@ -80,7 +80,7 @@ lock:
 # upstream break shows here before users see it. Result: docs/dependencies.md.
 test-latest: sysdeps
 	$(MAKE) --no-print-directory _suite-in ENV=.venv-latest \
-		INSTALL="--upgrade --upgrade-strategy eager -e .[test,bench]"
+		INSTALL="--upgrade --upgrade-strategy eager -e .[test,bench,zstd]"
 
 # The locked suite with some packages swapped, e.g. make test-with PINS='PyOpenGL==3.1.10'.
 test-with: sysdeps

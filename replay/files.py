@@ -112,6 +112,22 @@ def check_interrupt() -> None:
 
 
 @contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """A step that must not be cut in half (starting a worker process: a signal raised
+    while its start-up data is being written orphans it, and it prints a traceback):
+    signals arriving within the block are noted and raised when it ends."""
+    if not _Signals.installed or _Signals.hold:
+        yield
+        return
+    _Signals.hold = True
+    try:
+        yield
+    finally:
+        _Signals.hold = False
+    check_interrupt()
+
+
+@contextlib.contextmanager
 def commit_section() -> Iterator[None]:
     """The point of no return: a pending interrupt stops here, later ones are held.
 

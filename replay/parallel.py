@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from replay import files
 from replay.animation.catalog import Catalog, CatalogWarning
 from replay.errors import RenderError
 from replay.pipeline import FrameGrid, SceneRenderer, frame_range
@@ -311,7 +312,11 @@ def _render_on_processes(plan: Plan, ranges: list[range], out: Output, jobs: int
         reader.start()
     finished = False
     try:
-        futures = {pool.submit(render_range, plan, frames): i for i, frames in enumerate(ranges)}
+        # submit() starts the worker processes: a signal waits until they are started.
+        with files.signals_deferred():
+            futures = {
+                pool.submit(render_range, plan, frames): i for i, frames in enumerate(ranges)
+            }
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_EXCEPTION)

@@ -160,6 +160,19 @@ def test_signals_before_the_commit_interrupt_and_after_it_are_held(tmp_path):
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
+def test_signals_in_a_deferred_step_are_raised_when_it_ends():
+    with files.handling_signals():
+        steps = []
+        with pytest.raises(files.Interrupted) as err:
+            with files.signals_deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                steps.append("finished")  # the step runs to its end
+        assert steps == ["finished"] and err.value.signum == signal.SIGTERM
+        with files.commit_section(), files.signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)  # within a commit: held, not raised after
+        assert files.committed()
+
+
 def test_an_interrupt_a_library_swallowed_stops_the_commit(tmp_path):
     with files.handling_signals():
         try:

@@ -168,6 +168,7 @@ def test_signals_in_a_deferred_step_are_raised_when_it_ends():
                 os.kill(os.getpid(), signal.SIGTERM)
                 steps.append("finished")  # the step runs to its end
         assert steps == ["finished"] and err.value.signum == signal.SIGTERM
+    with files.handling_signals():
         with files.commit_section(), files.signals_deferred():
             os.kill(os.getpid(), signal.SIGINT)  # within a commit: held, not raised after
         assert files.committed()

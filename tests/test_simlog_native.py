@@ -736,3 +736,32 @@ def test_characters_that_crash_numpys_integer_parser_are_refused_first(tmp_path)
     assert refused(
         result, r"LogError: odd\.rlog:6: column 'tick': expected an integer, got '\\U000daed1'"
     )
+def test_exit_areas_in_any_space_and_exit_cells_in_a_grid(tmp_path):
+    head = "# replay-log 1\n# space: continuous\n# tick: 1\n"
+    path = _write(
+        tmp_path,
+        head + "# exit: LINESTRING (8 2, 8 3)\n# exit: POLYGON ((0 0, 1 0, 1 1, 0 1, 0 0))\n"
+        "tick,agent,x,y\n0,7,1,1\n",
+    )
+    tracks = _read_quiet(path)
+    assert [g.geom_type for g in tracks.geometry.exits] == ["LineString", "Polygon"]
+    again = _read_quiet(write_native(tmp_path / "copy.rlog", tracks))
+    assert all(
+        a.equals(b) for a, b in zip(again.geometry.exits, tracks.geometry.exits, strict=True)
+    )
+    # Cells still need a grid; areas do not.
+    bad = _write(tmp_path, head + "# exit: 3 1\ntick,agent,x,y\n0,7,1,1\n", "c.rlog")
+    with pytest.raises(LogError, match=r"c\.rlog: header key 'exit' needs a grid"):
+        read_log(bad)
+    bad = _write(tmp_path, head + "# exit: LINESTRING (8 2\ntick,agent,x,y\n0,7,1,1\n", "w.rlog")
+    with pytest.raises(LogError, match=r"w\.rlog:4: expected WKT geometry"):
+        read_log(bad)
+    grid = "# replay-log 1\n# space: grid\n# tick: 1\n# cell: 1\n# grid: 4 3\n"
+    path = _write(
+        tmp_path,
+        grid
+        + "# exit: 3 1\n# exit: POLYGON ((3 1, 4 1, 4 2, 3 2, 3 1))\ntick,agent,col,row\n0,7,1,1\n",
+        "g.rlog",
+    )
+    geometry = _read_quiet(path).geometry
+    assert geometry.grid.exits == ((3, 1),) and len(geometry.exits) == 1

@@ -29,10 +29,10 @@ frame::
   multi-storey log); the ellipse (A, B, ANGLE) and COLOR are not read.
 - Geometry: the jpscore geometry XML the header names (``#geometry: geometry.xml``,
   looked up as given, then beside the trajectory file; ``geometry=`` overrides) gives
-  the walkable area (walls, crossings and transitions polygonized) and the obstacles.
-  A named file that is not found is a ``LogWarning``. The name is kept in
-  ``metadata["geometry_file"]``, the file read (None when it is not found) in
-  ``metadata["geometry_read"]``.
+  the walkable area (walls, crossings and transitions polygonized), the obstacles, and
+  the crossings and transitions as exits (doors left open). A named file that is not
+  found is a ``LogWarning``. The name is kept in ``metadata["geometry_file"]``, the file
+  read (None when it is not found) in ``metadata["geometry_read"]``.
 - Two header lines glued into one (``#geometry: geometry.xml#ID: the agent ID``, seen in
   real jpscore output) are read as two, with a ``LogWarning``.
 - Split output: jpscore splits big runs into several files of consecutive frames, each
@@ -271,7 +271,9 @@ def read_geometry(path) -> Geometry:
     """Walkable area and obstacles of a jpscore geometry XML file (metres).
 
     Walls (subroom ``polygon`` elements), crossings and transitions are polygonized into
-    the walkable area; each ``obstacle``'s polygons into one obstacle polygon.
+    the walkable area; each ``obstacle``'s polygons into one obstacle polygon. Crossings
+    and transitions are also the geometry's ``exits`` (line segments): the doors a
+    building drawn from it leaves open.
     """
     path = Path(path)
     try:
@@ -308,6 +310,7 @@ def read_geometry(path) -> Geometry:
     return Geometry(
         walkable=None if walkable.is_empty else transform(walkable),
         obstacles=tuple(transform(o) for o in obstacles),
+        exits=tuple(transform(d) for d in doors),
     )
 
 

@@ -52,12 +52,20 @@ class Network:
 
 @dataclass(frozen=True, eq=False)
 class Geometry:
-    """Scene geometry a log carries; any part may be missing."""
+    """Scene geometry a log carries; any part may be missing.
+
+    ``exits`` are the places the log says agents leave or enter by (shapely geometries,
+    metres): the native format's exit areas, jpscore's transitions and crossings,
+    Vadere's targets. A grid's exit cells stay in ``grid.exits``;
+    :func:`replay.simlog.exits.openings` gathers both (or infers openings where a log
+    records none).
+    """
 
     walkable: object | None = None  # shapely (Multi)Polygon, metres
     obstacles: tuple = ()  # shapely geometries, metres
     grid: Grid | None = None
     network: Network | None = None
+    exits: tuple = ()  # shapely geometries, metres
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,8 +29,9 @@ header line uses it (Vadere's output files may set ``"separator": ";"``).
 Geometry comes from the scenario file (``scenario=`` option, or the only ``*.scenario``
 beside the trajectory file, as Vadere's output folders hold): ``topography.obstacles``
 (POLYGON, RECTANGLE, CIRCLE shapes) become ``Geometry.obstacles``, the topography
-``bounds`` the walkable area, and the targets ``metadata["targets"]``. Without one (none
-beside the file, or several) the log is drawn without walls, with a ``LogWarning``.
+``bounds`` the walkable area, and the targets ``Geometry.exits`` (also in
+``metadata["targets"]``). Without one (none beside the file, or several) the log is
+drawn without walls, with a ``LogWarning``.
 """
 
 from __future__ import annotations
@@ -178,7 +179,7 @@ def read_scenario(path: Path) -> tuple[Geometry, list]:
     if bounds:
         x, y = bounds["x"], bounds["y"]
         walkable = shapely.box(x, y, x + bounds["width"], y + bounds["height"])
-    return Geometry(walkable=walkable, obstacles=obstacles), targets
+    return Geometry(walkable=walkable, obstacles=obstacles, exits=tuple(targets)), targets
 
 
 def _find_scenario(path: Path, scenario) -> Path | None:

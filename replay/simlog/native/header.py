@@ -83,6 +83,7 @@ class _Header:
     # Sorted keys a * N + b of the network's edges, both directions: a sparse lookup
     # (a dense N x N table would be 37 GiB for 200,000 nodes).
     edge_keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    exits: tuple = ()
 
     def add(self, key: str, value: str, line: int) -> None:
         if key.startswith("x-"):
@@ -147,8 +148,13 @@ class _Header:
                     f"{self.name}: a grid log needs '# cell: SIZE' and "
                     "'# grid: COLUMNS ROWS' header lines"
                 )
-            for key in ("origin", "blocked", "exit"):
-                if self.values.get(key) or self.repeated.get(key):
+            cells = [(t, n) for t, n in self.repeated["exit"] if not _is_wkt(t)]
+            for key, given in (
+                ("origin", self.values.get("origin")),
+                ("blocked", self.repeated["blocked"]),
+                ("exit", cells),
+            ):
+                if given:
                     raise LogError(
                         f"{self.name}: header key {key!r} needs a grid ('# cell:' and '# grid:')"
                     )
@@ -184,17 +190,20 @@ class _Header:
             "extent", far, where=self._where("grid"), what="m from the origin", asked="grid corner"
         )
         blocked = self._cells("blocked", shape)
-        exits = self._cells("exit", shape)
+        exits = self._cells("exit", shape, skip_wkt=True)
         # (col, row) pairs sorted by column, then row.
         exit_cells = tuple((int(c), int(r)) for c, r in zip(*np.nonzero(exits.T), strict=True))
         mask = blocked if blocked.any() else None
         self.grid = Grid(float(size), origin, (shape[0], shape[1]), mask, exit_cells)
 
-    def _cells(self, key: str, shape) -> np.ndarray:
+    def _cells(self, key: str, shape, *, skip_wkt: bool = False) -> np.ndarray:
         """Mask (rows, columns) of the cells of 'C R' or 'C0 R0 C1 R1' (inclusive
-        rectangle) lines; filled by slices, so a rectangle costs no cell list."""
+        rectangle) lines (exit areas given as WKT skipped with ``skip_wkt``); filled by
+        slices, so a rectangle costs no cell list."""
         mask = np.zeros((shape[1], shape[0]), dtype=bool) if self.repeated[key] else None
         for text, line in self.repeated[key]:
+            if skip_wkt and _is_wkt(text):
+                continue
             where = place(self.name, line)
             v = _numbers(text, (2, 4), key, where, int)
             c0, r0, c1, r1 = v if len(v) == 4 else v + v
@@ -272,6 +281,9 @@ class _Header:
         self.obstacles = tuple(
             _wkt(text, line, self.name) for text, line in self.repeated["obstacle"]
         )
+        self.exits = tuple(
+            _wkt(text, line, self.name) for text, line in self.repeated["exit"] if _is_wkt(text)
+        )
 
     def geometry(self) -> Geometry | None:
         if (
@@ -279,11 +291,21 @@ class _Header:
             and self.network is None
             and self.walkable is None
             and not self.obstacles
+            and not self.exits
         ):
             return None
         return Geometry(
-            walkable=self.walkable, obstacles=self.obstacles, grid=self.grid, network=self.network
+            walkable=self.walkable,
+            obstacles=self.obstacles,
+            grid=self.grid,
+            network=self.network,
+            exits=self.exits,
         )
+
+
+def _is_wkt(text: str) -> bool:
+    """An ``exit`` value that is an area (WKT, in any space), not grid cells."""
+    return text.lstrip()[:1].isalpha()
 
 
 def _wkt(text: str, line: int, name: str):

@@ -99,6 +99,7 @@ def _geometry_lines(geometry: Geometry | None) -> list[str]:
     if geometry.walkable is not None:
         out.append(f"# walkable: {shapely.to_wkt(geometry.walkable, rounding_precision=-1)}\n")
     out += [f"# obstacle: {shapely.to_wkt(g, rounding_precision=-1)}\n" for g in geometry.obstacles]
+    out += [f"# exit: {shapely.to_wkt(g, rounding_precision=-1)}\n" for g in geometry.exits]
     return out
 
 

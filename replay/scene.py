@@ -21,6 +21,7 @@ from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import LimitError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
+from replay.simlog.exits import OPENING_SOURCES, Openings, openings
 from replay.simlog.options import resolve_paths
 
 SCENE_VERSION = 1
@@ -59,8 +60,18 @@ class BuildingOptions:
     up: str = "y"  # the mesh's up axis: "y" or "z"
     wall_height: float = 2.5  # metres, for walls built from the log
     obstacle_height: float | None = None  # metres (None: as tall as the walls)
+    # Where agents leave and enter: the log's exits, inferred where it records none
+    # ("auto"), only the log's ("log"), always inferred ("infer"), or none ("none") ...
+    openings_from: str = "auto"
+    # ... plus the scene's own ([[building.openings]]), shapely geometries, plane metres.
+    openings: tuple = ()
 
     def __post_init__(self):
+        if self.openings_from not in OPENING_SOURCES:
+            raise ValueError(
+                f"openings_from must be one of {', '.join(OPENING_SOURCES)}, "
+                f"got {echo(self.openings_from)}"
+            )
         if self.up not in ("y", "z"):
             raise ValueError(f'up must be "y" or "z", got {echo(self.up)}')
         if not (_number(self.units) and self.units > 0):
@@ -85,7 +96,8 @@ class RenderOptions:
     start: float | None = None  # seconds on the log's clock (default: its first tick)
     end: float | None = None  # (default: its last tick)
     backend: str | None = None  # "osmesa" (default) or "egl"; PYOPENGL_PLATFORM wins
-    shadows: bool = False
+    shadows: bool = False  # directional shadow maps (costly on a CPU rasteriser)
+    contact_shadows: bool = True  # a soft dark disc under every avatar (cheap)
     background: tuple = (1.0, 1.0, 1.0)
     color: str = "id"  # agent shirts: "id", "action" or "speed"
     skinning: str = "linear"  # or "dual_quaternion"
@@ -279,8 +291,55 @@ def _building(values: dict, base: Path, name: str) -> BuildingOptions:
     mesh = values.pop("mesh", None)
     if mesh is not None and not isinstance(mesh, str):
         raise SceneError(f"{name}: [building] mesh must be a file path, got {echo(mesh)}")
+    declared = values.pop("openings", [])
+    if not isinstance(declared, list) or not all(isinstance(d, dict) for d in declared):
+        raise SceneError(
+            f"{name}: [[building.openings]] must be tables (line, polygon or wkt), "
+            f"got {echo(declared)}"
+        )
+    shapes = tuple(
+        _opening(d, f"{name}: [[building.openings]] {i + 1}") for i, d in enumerate(declared)
+    )
     options = _options(BuildingOptions, values, name, "building")
+    options = replace(options, openings=shapes)
     return options if mesh is None else replace(options, mesh=base / mesh)
+
+
+def _opening(spec: dict, where: str):
+    """A scene's opening: ``line = [[x, y], ...]`` (a door along a wall), ``polygon =
+    [[x, y], ...]`` (an exit area) or ``wkt = "..."``; plane metres."""
+    import shapely
+
+    keys = set(spec)
+    if len(keys) != 1 or not keys <= {"line", "polygon", "wkt"}:
+        raise SceneError(
+            f"{where}: expected exactly one of line, polygon or wkt, got "
+            f"{', '.join(sorted(keys)) or 'nothing'}"
+        )
+    ((key, value),) = spec.items()
+    if key == "wkt":
+        if not isinstance(value, str):
+            raise SceneError(f"{where}: wkt must be a string, got {echo(value)}")
+        try:
+            shape = shapely.from_wkt(value)
+        except Exception as err:  # shapely raises its own GEOSException type
+            raise SceneError(
+                f"{where}: expected WKT such as 'LINESTRING (0 0, 1 0)', got {echo(value)}"
+            ) from err
+        return shape
+    least = 2 if key == "line" else 3
+    if not (
+        isinstance(value, list)
+        and len(value) >= least
+        and all(
+            isinstance(p, list)
+            and len(p) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+            for p in value
+        )
+    ):
+        raise SceneError(f"{where}: {key} must be {least} or more [x, y] points, got {echo(value)}")
+    return shapely.LineString(value) if key == "line" else shapely.Polygon(value)
 
 
 def _table(spec: dict, key: str, name: str) -> dict:
@@ -391,9 +450,16 @@ def load_scene_catalog(scene: Scene) -> Catalog:
     return replace(catalog, aliases={**catalog.aliases, **scene.actions}, _warned=set())
 
 
+def scene_openings(scene: Scene, tracks: Tracks) -> Openings:
+    """Where agents leave and enter in ``scene`` (its [building] openings settings)."""
+    b = scene.building
+    return openings(tracks, source=b.openings_from, extra=b.openings)
+
+
 def scene_animation(scene: Scene) -> tuple[Tracks, Catalog, Animation]:
     """Read the log and the catalog and schedule every agent."""
     with scene_limits(scene):
         tracks = load_tracks(scene)
         catalog = load_scene_catalog(scene)
-        return tracks, catalog, animate(tracks, catalog, scene.animation)
+        opened = scene_openings(scene, tracks)
+        return tracks, catalog, animate(tracks, catalog, scene.animation, openings=opened)

@@ -64,6 +64,21 @@ hurry = "run"
         ("log = 'a'\n[render]\nbackground = 'white'", "background must be 3 numbers"),
         ("log = 'a'\n[render]\nquality = 11", "quality must be in 1..10"),
         ("log = 'a'\n[building]\nup = 'x'", 'up must be "y" or "z"'),
+        ("log = 'a'\n[building]\nopenings_from = 'all'", "openings_from must be one of auto"),
+        (
+            "log = 'a'\n[[building.openings]]\nline = [[0, 0]]",
+            "openings\\]\\] 1: line must be 2 or more \\[x, y\\] points, got \\[\\[0, 0\\]\\]",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nline = [[0, 0], [1, 0]]\n"
+            "[[building.openings]]\nline = [[0, 0], [1, 0]]\nwkt = 'POINT (0 0)'",
+            "openings\\]\\] 2: expected exactly one of line, polygon or wkt, got line, wkt",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nwkt = 'LINE (0 0'",
+            "openings\\]\\] 1: expected WKT such as",
+        ),
+        ("log = 'a'\n[building]\nopenings = 3", "building.openings\\]\\] must be tables"),
         ("log = 5", 'expected log = "path/to/log", found 5'),
         # Numbers are refused where they are read, naming the key.
         (
@@ -143,6 +158,27 @@ def test_building_mesh_path(tmp_path):
     path = write(tmp_path, f'log = "{EXAMPLE}"\n[building]\nmesh = "office.glb"\nunits = 0.01\n')
     scene = load_scene(path)
     assert scene.building.mesh == tmp_path / "office.glb" and scene.building.units == 0.01
+
+
+def test_scene_openings_add_to_or_replace_the_logs(tmp_path):
+    import shapely
+
+    text = f'''log = "{EXAMPLE}"
+[building]
+openings_from = "OPENINGS_FROM"
+[[building.openings]]
+line = [[0, 2], [0, 3]]
+[[building.openings]]
+polygon = [[4, 0], [5, 0], [5, 1]]
+'''
+    scene = load_scene(write(tmp_path, text.replace("OPENINGS_FROM", "none")))
+    assert [g.geom_type for g in scene.building.openings] == ["LineString", "Polygon"]
+    _tracks, _catalog, anim = scene_animation(scene)
+    assert anim.openings.origin == ("scene", "scene")
+    assert anim.openings.shapes[0].equals(shapely.LineString([(0, 2), (0, 3)]))
+    scene = load_scene(write(tmp_path, text.replace("OPENINGS_FROM", "auto")))
+    # The example records no exits: the door its agents leave by is inferred.
+    assert scene_animation(scene)[2].openings.origin == ("inferred", "scene", "scene")
 
 
 def test_unknown_motion_in_actions(tmp_path):

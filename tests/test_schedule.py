@@ -64,8 +64,6 @@ KNOWN_MISSES = {
     ("cmu", "grid"): {
         "heading_p95": "heading p95 34 vs 15 deg (34 before windows): a staircase of cell "
         "hops has no walking direction of its own for 0.3 s at a time",
-        "heading_mean": "mean heading error 10.5 vs 10 deg on the grid staircase: the facing "
-        "follows the diagonal the cells approximate, the measure each cell's hop",
     },
 }
 
@@ -281,9 +279,15 @@ def test_nobody_is_drawn_where_the_log_records_nobody(catalog):
     )
     anim = animate(tracks, catalog)
     win = anim.window()
-    gap = (win.times > 2.9 + 0.5 / anim.fps) & (win.times < 23 - 0.5 / anim.fps)
+    # Ends in the open fade out (and beginnings fade in) over fade_s, no longer.
+    fade = anim.options.fade_s + 0.5 / anim.fps
+    gap = (win.times > 2.9 + fade) & (win.times < 23 - fade)
     assert not win.valid[gap].any(), "someone drawn inside the gap"
-    assert win.valid[(win.times > 23.1), 0].all() and not win.valid[(win.times > 3.0), 1].any()
+    assert (
+        win.valid[(win.times > 23.1), 0].all() and not win.valid[(win.times > 3.0 + fade), 1].any()
+    )
+    fading = win.valid & (win.alpha < 1)
+    assert np.all((win.times[fading.any(axis=1)] > 2.9) & (win.times[fading.any(axis=1)] < 23))
     # An agent exists only between its first and last row (to the nearest frame).
     first = win.times[np.argmax(win.valid[:, 1])]
     assert abs(first - 0.0) <= 0.5 / anim.fps
@@ -324,7 +328,8 @@ def test_memory_follows_the_agents_present_not_the_log(catalog):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert poses.agents.size <= 2
+    # The agent of the nearest tick, and those fading in or out around it.
+    assert poses.agents.size <= 2 + 2 * int(np.ceil(anim.options.fade_s / 0.1))
     assert peak < 64 * 2**20, f"peak {peak / 2**20:.0f} MiB"
 
 

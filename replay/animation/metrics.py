@@ -22,7 +22,14 @@ All measures are over valid agent-frames at the animation's frame rate:
   travel into the window's middle against that out of it: each the displacement over
   half the window, stretched outward until it is 10 cm long, or no direction, 0 deg,
   where the agent did not move that far); the largest turning rate of the facing (deg/s);
-* colour flips: an agent's action colour going A -> B -> A with B held under 0.5 s.
+* colour flips: an agent's action colour going A -> B -> A with B held under 0.5 s;
+* disappearances (appearances) away from an opening: an agent's drawn presence ending
+  (beginning) before the log's last (after its first) frame farther than
+  ``EXIT_REACH_M`` + ``walk_on_m`` from every opening of the animation
+  (:mod:`replay.simlog.exits`: a track that ends up to ``EXIT_REACH_M`` inside an opening
+  walks on up to ``walk_on_m`` beyond it);
+  pops: such ends and beginnings where the agent is drawn at more than half opacity (it
+  vanishes or appears in one frame instead of walking out or fading).
 
 Poses are evaluated in chunks of frames, so memory stays bounded for long logs.
 """
@@ -38,6 +45,7 @@ from replay.animation.catalog import CONTACT_HEIGHT_M, CONTACT_SPEED_M_S
 from replay.animation.poses import layers, pose_window
 from replay.animation.schedule import Animation
 from replay.motion import kinematics, quat
+from replay.simlog.exits import EXIT_REACH_M
 
 HEADING_MIN_SPEED = 0.5
 HEADING_WINDOW_S = 0.25
@@ -67,6 +75,9 @@ class MotionMetrics:
     spins: int
     turn_rate_max_deg_s: float
     color_flips: int
+    disappearances_away: int
+    appearances_away: int
+    pops: int
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -99,6 +110,9 @@ def measure_motion(anim: Animation, /, *, chunk: int = 96) -> MotionMetrics:
         "spinners": set(),
         "turn": 0.0,
         "flips": 0,
+        "gone": 0,
+        "came": 0,
+        "pops": 0,
     }
     for begin in range(0, anim.n_frames, chunk):
         end = min(begin + chunk, anim.n_frames)
@@ -136,6 +150,7 @@ def measure_motion(anim: Animation, /, *, chunk: int = 96) -> MotionMetrics:
         acc["jump"] = max(acc["jump"], float(jump.max(initial=0.0)))
         _facing(win, anim.agent_ids, fps, spin, acc, first, end - lo)
         acc["flips"] += _color_flips(win.color, valid, round(FLIP_S * fps), first, end - lo)
+        _presence_edges(anim, win, acc, first, end - lo)
     err = np.concatenate(acc["err"]) if acc["err"] else np.zeros(0)
     heading = np.degrees(np.concatenate(acc["heading"])) if acc["heading"] else np.zeros(0)
     return MotionMetrics(
@@ -155,7 +170,32 @@ def measure_motion(anim: Animation, /, *, chunk: int = 96) -> MotionMetrics:
         spins=len(acc["spinners"]),
         turn_rate_max_deg_s=acc["turn"],
         color_flips=acc["flips"],
+        disappearances_away=acc["gone"],
+        appearances_away=acc["came"],
+        pops=acc["pops"],
     )
+
+
+def _presence_edges(anim: Animation, win, acc, first: int, stop: int) -> None:
+    """Presence ends and beginnings in frames ``first..stop-1`` of ``win``: counted away
+    from openings, and as pops where drawn at over half opacity (module docstring)."""
+    valid = win.valid
+    n = valid.shape[0]
+    before = np.zeros_like(valid)
+    after = np.zeros_like(valid)
+    before[1:], after[:-1] = valid[:-1], valid[1:]
+    rows = np.zeros(n, bool)
+    rows[first:stop] = True
+    g = win.frames
+    ends = valid & ~after & (rows & (np.arange(n) < n - 1) & (g < anim.n_frames - 1))[:, None]
+    begins = valid & ~before & (rows & (np.arange(n) > 0) & (g > 0))[:, None]
+    for mask, key in ((ends, "gone"), (begins, "came")):
+        f, a = np.nonzero(mask)
+        if f.size == 0:
+            continue
+        _, dist, _ = anim.openings.nearest(win.plane[f, a])
+        acc[key] += int(np.sum(dist > EXIT_REACH_M + anim.options.walk_on_m))
+        acc["pops"] += int(np.sum(win.alpha[f, a] > 0.5))
 
 
 def _facing(win, agent_ids, fps, k: int, acc, first: int, stop: int) -> None:

@@ -36,10 +36,19 @@ from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
-from replay.animation.timeline import Timeline, build_timeline
+from replay.animation.timeline import (
+    MAX_EXTENSION_S,
+    NONE,
+    TURN_S,
+    WALK,
+    Timeline,
+    build_timeline,
+)
 from replay.errors import SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
+from replay.simlog import exits
+from replay.simlog.exits import Openings
 from replay.simlog.tracks import Tracks
 
 LOCOMOTION = "locomotion"
@@ -69,6 +78,8 @@ class AnimationOptions:
     part_fade_s: float = 0.15  # cross-fade between a motion's enter, hold and exit parts
     presence_gap_s: float = 0.0  # rows further apart start a new presence; 0: 3 ticks
     level_height_m: float = 3.0
+    fade_s: float = 0.5  # an agent fades in or out over this where its track begins or ends
+    walk_on_m: float = 1.0  # ... after walking on this far beyond the opening it leaves by
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
     foot_lock: bool = True  # hold planted toes with leg IK (see replay.animation.footlock)
 
@@ -93,6 +104,8 @@ class AnimationOptions:
             "part_fade_s",
             "presence_gap_s",
             "level_height_m",
+            "fade_s",
+            "walk_on_m",
         ):
             if not getattr(self, name) >= 0:
                 raise SceneError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -113,6 +126,8 @@ class AnimationOptions:
                 f"walk_above_m_s ({self.walk_above_m_s}) must exceed "
                 f"idle_below_m_s ({self.idle_below_m_s})"
             )
+        if not self.fade_s <= 1.0:
+            raise SceneError(f"fade_s must be at most 1 s, got {self.fade_s!r}")
         if not 0 <= self.variety < 1:
             raise SceneError(f"variety must be in [0, 1), got {self.variety!r}")
 
@@ -128,7 +143,8 @@ class Window:
     ``heading`` (radians, 0 faces world +Z); ``speed`` and ``blend_speed`` (m/s, the
     latter smoothed over ``blend_smoothing_s``: it picks the gait); ``phase`` (gait
     cycles); ``distance`` (m along the span); ``run`` (state run id, -1 absent);
-    ``color`` (the log's action code, held at least half a second); ``foot_lock``
+    ``color`` (the log's action code, held at least half a second); ``alpha`` (opacity,
+    0..1: below 1 while the agent fades in or out); ``foot_lock``
     (n, a, feet, 2) horizontal toe offsets (world x, z) and ``foot_planted``
     (n, a, feet), or None without foot locking.
     """
@@ -148,6 +164,7 @@ class Window:
     distance: np.ndarray
     run: np.ndarray
     color: np.ndarray
+    alpha: np.ndarray
     foot_lock: np.ndarray | None = None
     foot_planted: np.ndarray | None = None
 
@@ -164,10 +181,17 @@ class Animation:
     first tick cover every tick (the last frame is at or just after the last tick).
     """
 
-    def __init__(self, tracks: Tracks, catalog: Catalog, options: AnimationOptions):
+    def __init__(
+        self,
+        tracks: Tracks,
+        catalog: Catalog,
+        options: AnimationOptions,
+        openings: Openings | None = None,
+    ):
         if tracks.n_ticks < 1 or tracks.n_agents < 1 or tracks.n_rows < 1:
             raise SceneError(f"{tracks.source}: the log has no agents or no ticks to animate")
         self.tracks, self.catalog, self.options = tracks, catalog, options
+        self.openings = exits.openings(tracks) if openings is None else openings
         self.fps = float(options.fps)
         self.start_s = float(tracks.times[0])
         self.end_s = float(tracks.times[-1])
@@ -192,6 +216,9 @@ class Animation:
             smoothing_s=options.smoothing_s,
             agent_angles=2 * np.pi * _agent_uniform(options.seed, ids, 3),
             agent_phases=_agent_uniform(options.seed, ids, 0),
+            openings=self.openings,
+            fade_s=options.fade_s,
+            walk_on_m=options.walk_on_m,
         )
         # A row step of up to gap_s spans that many frames: the phase of a frame looks at
         # the step's ends. No step is longer than the log (a one-tick log's gap_s is inf).
@@ -281,11 +308,15 @@ class Animation:
         frames = np.arange(f0, f1)
         times = self.frame_time(frames)
         agents = self._candidates(times, agents)
-        rows = _rows_around(tracks, tl, times, agents, reach=tl.gap_s + 0.5 / self.fps)
-        valid, r0, r1, w = _bracket(tl, rows, times, 0.5 / self.fps)
+        reach = max(tl.gap_s, MAX_EXTENSION_S) + 0.5 / self.fps
+        rows = _rows_around(tracks, tl, times, agents, reach=reach)
+        valid, r0, r1, w, beyond = _bracket(tl, rows, times, 0.5 / self.fps)
         sim_plane = _lerp2(tl.xy(r0), tl.xy(r1), w)
         sim_height = _lerp2(tl.floor(r0), tl.floor(r1), w)
         target = tl.heading[r0].astype(np.float64)  # the step from the row before the frame
+        ext = _extend(tl, r0, beyond, valid, self.options.fade_s)
+        sim_plane = np.where(ext.inside[..., None], ext.plane, sim_plane)
+        target = np.where(ext.inside, ext.heading, target)
         nearest = np.where(w < 0.5, r0, r1)
         run = np.where(valid, tl.run[nearest], -1)
         color = np.where(valid, tl.color[nearest], -1).astype(np.int16)
@@ -298,8 +329,8 @@ class Animation:
         velocity = _velocity(plane, valid, self.fps)
         speed = np.linalg.norm(velocity, axis=-1)
         along = _along_steps(plane, valid, times, tl.time(r0), tl.time(r1), w)
-        phase = _lerp(tl.phase, r0, r1, along)
-        distance = _lerp(tl.distance, r0, r1, along)
+        phase = np.where(ext.inside, ext.phase, _lerp(tl.phase, r0, r1, along))
+        distance = np.where(ext.inside, ext.distance, _lerp(tl.distance, r0, r1, along))
         # Stop-and-go queues change speed every tick; weights that followed it would
         # flick the legs between idle and stride poses.
         blend_speed = _smooth(
@@ -330,6 +361,7 @@ class Animation:
             distance=distance[pick],
             run=run[pick],
             color=color[pick],
+            alpha=ext.alpha[pick],
         )
 
     def _candidates(self, times, agents) -> np.ndarray:
@@ -405,10 +437,17 @@ class Animation:
         return block
 
 
-def animate(tracks: Tracks, catalog: Catalog, options: AnimationOptions | None = None) -> Animation:
+def animate(
+    tracks: Tracks,
+    catalog: Catalog,
+    options: AnimationOptions | None = None,
+    *,
+    openings: Openings | None = None,
+) -> Animation:
     """The animation of every agent of ``tracks`` on ``catalog`` motions (see the module
-    docstring); O(rows) now, the rest per window."""
-    return Animation(tracks, catalog, options or AnimationOptions())
+    docstring); O(rows) now, the rest per window. ``openings``: where agents leave and
+    arrive (default: the log's exits, inferred where it records none)."""
+    return Animation(tracks, catalog, options or AnimationOptions(), openings)
 
 
 # ------------------------------------------------------------------ the frame grid
@@ -475,12 +514,13 @@ def _rows_around(tracks: Tracks, tl: Timeline, times, agents, *, reach: float):
 
 
 def _bracket(tl: Timeline, rows, times, half_frame: float):
-    """Which rows each frame interpolates: (valid, r0, r1, w), all (n, a); the value at a
-    frame is ``v[r0] + w * (v[r1] - v[r0])``.
+    """Which rows each frame interpolates: (valid, r0, r1, w, beyond), all (n, a); the
+    value at a frame is ``v[r0] + w * (v[r1] - v[r0])``.
 
     Between two rows of one span the frame interpolates them; within half a frame of a
     row beyond which the span has none (before its first, after its last) it takes that
-    row; elsewhere the agent is absent.
+    row; within a span's extensions it takes the span's last (first) row and ``beyond``
+    is the time since it (minus the time until it); elsewhere the agent is absent.
     """
     tick_times, table = rows
     tw = table.shape[0]
@@ -497,8 +537,13 @@ def _bracket(tl: Timeline, rows, times, half_frame: float):
     t = times[:, None]
     same = has_b & has_a & (tl.span[rb] == tl.span[ra])
     t_b, t_a = tl.time(rb), tl.time(ra)
-    end_b = has_b & (t - t_b <= half_frame + 1e-9)
-    start_a = has_a & (t_a - t <= half_frame + 1e-9)
+    # A row beyond which its span has no row reaches as far as the span's extension.
+    sb, sa = tl.span[rb], tl.span[ra]
+    out_reach = np.where(tl.span_last[sb] == rb, tl.out_s[sb], 0.0)
+    in_reach = np.where(tl.span_first[sa] == ra, tl.in_s[sa], 0.0)
+    after_b, before_a = t - t_b, t_a - t
+    end_b = ~same & has_b & (after_b <= half_frame + out_reach + 1e-9)
+    start_a = ~same & ~end_b & has_a & (before_a <= half_frame + in_reach + 1e-9)
     valid = same | end_b | start_a
     r0 = np.where(same | end_b, rb, ra)
     r1 = np.where(same, ra, r0)
@@ -506,7 +551,62 @@ def _bracket(tl: Timeline, rows, times, half_frame: float):
     span_t = np.where(same, t_a, t0) - t0
     with np.errstate(invalid="ignore", divide="ignore"):
         w = np.where(same & (span_t > 0), (t - t0) / np.where(span_t > 0, span_t, 1), 0.0)
-    return valid, r0, r1, np.clip(w, 0.0, 1.0)
+    beyond = np.where(end_b, after_b, np.where(start_a, -before_a, 0.0))
+    return valid, r0, r1, np.clip(w, 0.0, 1.0), beyond
+
+
+@dataclass(frozen=True, eq=False)
+class _Extended:
+    """Values of the frames in a span's extensions (``inside``), all (n, a) but
+    ``plane`` (n, a, 2); ``alpha`` holds for every frame (1 outside the fades, 0 where
+    absent)."""
+
+    inside: np.ndarray
+    plane: np.ndarray
+    heading: np.ndarray
+    phase: np.ndarray
+    distance: np.ndarray
+    alpha: np.ndarray
+
+
+def _extend(tl: Timeline, r0, beyond, valid, fade_s: float) -> _Extended:
+    """The path, heading, gait clock and opacity of frames ``beyond`` seconds past the
+    last row (before the first, when negative) of their span (timeline module docstring):
+    a walk whose velocity turns from the track's into the walk's, fading over its last
+    ``fade_s``, or a fade while slowing to a stop."""
+    span = tl.span[r0]
+    out = beyond > 0
+    kind = np.where(out, tl.out_kind[span], tl.in_kind[span])
+    length = np.where(out, tl.out_s[span], tl.in_s[span])
+    inside = valid & (beyond != 0) & (kind != NONE)
+    tau = np.minimum(np.abs(beyond), length)
+    walk_v = np.where(out[..., None], tl.out_velocity[span], tl.in_velocity[span])
+    start_v = np.where(out[..., None], tl.out_start[span], tl.in_start[span])
+    walk = kind == WALK
+    # Displacement = walk_v * a + start_v * b: a walk's velocity turns exponentially from
+    # start_v into walk_v; a fade's slows linearly from start_v to 0.
+    turned = TURN_S * (1.0 - np.exp(-tau / TURN_S))
+    a = np.where(walk, tau - turned, 0.0)
+    b = np.where(walk, turned, tau - tau * tau / (2.0 * np.maximum(length, 1e-9)))
+    sign = np.where(out, 1.0, -1.0)
+    plane = tl.xy(r0) + sign[..., None] * (walk_v * a[..., None] + start_v * b[..., None])
+    metres = np.hypot(*np.moveaxis(walk_v, -1, 0)) * a + np.hypot(*np.moveaxis(start_v, -1, 0)) * b
+    cycles = np.where(out, tl.out_cycles[span], tl.in_cycles[span])
+    fade = np.where(walk, np.minimum(fade_s, length), length)
+    fading = smoothstep((tau - (length - fade)) / np.maximum(fade, 1e-9))
+    alpha = np.where(inside, 1.0 - fading, np.where(valid, 1.0, 0.0))
+    # The facing turns with the velocity: from the row's heading to the walk's.
+    row = tl.heading[r0].astype(np.float64)
+    goal = np.where(out, tl.out_heading[span], tl.in_heading[span])
+    heading = np.where(walk, row + (goal - row) * (1.0 - np.exp(-tau / TURN_S)), row)
+    return _Extended(
+        inside=inside,
+        plane=plane,
+        heading=heading,
+        phase=tl.phase[r0] + sign * metres * cycles,
+        distance=tl.distance[r0] + sign * metres,
+        alpha=alpha.astype(np.float32),
+    )
 
 
 def _along_steps(plane, valid, times, t0, t1, w):

@@ -13,7 +13,18 @@ Rules (times in seconds, positions in metres on the simulation plane):
 * **Presence.** An agent exists from its first row to its last, in *spans*: consecutive
   rows more than ``gap_s`` apart (a log that records nobody for a while, a tracker that
   lost a person) end one span and start the next. A frame belongs to a span when it lies
-  between the span's first and last row, or within half a frame of either.
+  between the span's first and last row, or within half a frame of either -- or within
+  the span's *extensions*:
+* **Leaving and arriving.** A span that ends before the log's last tick is extended:
+  where its last row is within ``EXIT_REACH_M`` of an opening with an outward direction
+  (:mod:`replay.simlog.exits`), the agent walks on through it -- toward a point
+  ``walk_on_m`` beyond the door, at its last speed (at least ``WALK_OUT_MIN_M_S``) --
+  and fades out over the last ``fade_s`` (its velocity turns from the track's last one
+  into the walk's with a time constant of ``TURN_S``, so the path has no kink); elsewhere
+  it slows to a stop over ``fade_s`` while it fades. A span that begins after the log's
+  first tick mirrors this: it walks in through the opening it starts next to, or fades
+  in. Between two spans of one agent the extensions take at most half the gap each (then
+  both only fade). Extensions last at most ``MAX_EXTENSION_S``.
 * **State runs.** Consecutive rows of one span whose actions map to the same schedule
   state form a run; a run begins halfway between its first row and the row before it
   (or half a frame before a span's first row) and ends likewise.
@@ -39,12 +50,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from replay.simlog.actions import absorb_short
+from replay.simlog.exits import EXIT_REACH_M, Openings
 from replay.simlog.tracks import Tracks
 
 #: The heading's window never shrinks below this (seconds).
 HEADING_MIN_WINDOW_S = 0.4
 #: A log's colour-by-action holds each action at least this long (seconds).
 COLOR_HOLD_S = 0.5
+#: An agent walks out (or in) through an opening at least this fast (m/s) ...
+WALK_OUT_MIN_M_S = 0.8
+#: ... and for at most this long (seconds; a window's margin covers it).
+MAX_EXTENSION_S = 3.0
+#: Time constant (s) of the turn from a track's last velocity into a walk out.
+TURN_S = 0.3
+#: Extension kinds of a span end: none (the log's end), a walk through an opening, a fade.
+NONE, WALK, FADE = 0, 1, 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,7 +80,13 @@ class Timeline:
     seconds, plane position and floor height (m) from the log itself.
 
     Span table (S,): ``span_agent``, ``span_begin``/``span_end`` (s; half a frame beyond
-    the first and last row). Run table (R,): ``run_state`` (schedule state code),
+    the first and last row and the extensions), ``span_first``/``span_last`` (series
+    rows). Extensions (see the module docstring), per span, ``out_`` after its last row
+    and ``in_`` before its first: ``*_kind`` (NONE, WALK or FADE), ``*_s`` (seconds),
+    ``*_start`` (S, 2) the velocity at the row (plane m/s, along the motion), which a
+    walk turns into ``*_velocity`` (S, 2) and a fade slows to 0, ``*_heading`` the walk's
+    (radians, unwrapped against the row's), ``*_cycles`` (gait cycles per metre).
+    Run table (R,): ``run_state`` (schedule state code),
     ``run_begin``/``run_end`` (s), ``run_previous`` (the run before it in the same span,
     or -1), ``run_has_next``, ``run_begin_distance`` (m).
 
@@ -79,6 +105,20 @@ class Timeline:
     span_agent: np.ndarray
     span_begin: np.ndarray
     span_end: np.ndarray
+    span_first: np.ndarray
+    span_last: np.ndarray
+    out_kind: np.ndarray
+    out_s: np.ndarray
+    out_velocity: np.ndarray
+    out_start: np.ndarray
+    out_heading: np.ndarray
+    out_cycles: np.ndarray
+    in_kind: np.ndarray
+    in_s: np.ndarray
+    in_velocity: np.ndarray
+    in_start: np.ndarray
+    in_heading: np.ndarray
+    in_cycles: np.ndarray
     run_state: np.ndarray
     run_begin: np.ndarray
     run_end: np.ndarray
@@ -127,6 +167,9 @@ def build_timeline(
     level_height_m: float,
     agent_angles: np.ndarray,
     agent_phases: np.ndarray,
+    openings: Openings | None = None,
+    fade_s: float = 0.5,
+    walk_on_m: float = 1.0,
 ) -> Timeline:
     """The timeline of ``tracks`` (see the module docstring).
 
@@ -148,6 +191,10 @@ def build_timeline(
         See :class:`replay.animation.schedule.AnimationOptions`.
     agent_angles, agent_phases : ndarray, shape (A,)
         Per-agent fallback heading (radians) and gait phase offset (cycles).
+    openings : replay.simlog.exits.Openings or None
+        Where agents leave and arrive (None: nowhere, every end fades).
+    fade_s, walk_on_m : float
+        Seconds a fade lasts; metres an agent walks on beyond an opening.
     """
     if gap_s is None:
         steps = np.diff(tracks.times)
@@ -175,6 +222,9 @@ def build_timeline(
         smoothing_s=smoothing_s,
         agent_angles=agent_angles,
         agent_phases=agent_phases,
+        openings=openings,
+        fade_s=fade_s,
+        walk_on_m=walk_on_m,
     )
     starts = tracks.agent_starts
     bounds = np.searchsorted(starts, np.arange(0, m, _CHUNK_ROWS), side="right") - 1
@@ -186,6 +236,8 @@ def build_timeline(
         for key, value in part["tables"].items():
             if key == "run_previous":
                 value = np.where(value >= 0, value + offsets["run"], -1)
+            if key in ("span_first", "span_last"):
+                value = value + lo  # series positions
             tables.setdefault(key, []).append(value)
         offsets["span"] += part["n_spans"]
         offsets["run"] += part["n_runs"]
@@ -217,9 +269,12 @@ def _build_part(
     smoothing_s,
     agent_angles,
     agent_phases,
+    openings,
+    fade_s,
+    walk_on_m,
 ) -> dict:
     """The timeline of the rows ``order`` (whole agents, in series order); span and run
-    ids start at 0 here."""
+    ids, and series positions, start at 0 here."""
     rows = tracks.rows
     agent = rows.agent[order].astype(np.int64)
     time = tracks.times[rows.tick[order]]
@@ -284,6 +339,22 @@ def _build_part(
         distance[run_first],
         0.5 * (distance[np.maximum(run_first - 1, 0)] + distance[run_first]),
     )
+    ends = _extensions(
+        tracks,
+        time,
+        xy,
+        heading,
+        first,
+        last,
+        agent,
+        stride=stride,
+        openings=openings,
+        fade_s=fade_s,
+        walk_on_m=walk_on_m,
+    )
+    # The first and last runs of a span last as long as its extensions.
+    run_begin = np.where(begins_span, run_begin - ends["in_s"][span[run_first]], run_begin)
+    run_end = np.where(ends_span, run_end + ends["out_s"][span[run_last]], run_end)
     color = absorb_short(
         codes,
         time,
@@ -302,8 +373,11 @@ def _build_part(
         "n_runs": run_first.shape[0],
         "tables": {
             "span_agent": agent[first],
-            "span_begin": time[first] - half_frame_s,
-            "span_end": time[last] + half_frame_s,
+            "span_begin": time[first] - half_frame_s - ends["in_s"],
+            "span_end": time[last] + half_frame_s + ends["out_s"],
+            "span_first": first,
+            "span_last": last,
+            **ends,
             "run_state": state[run_first].astype(np.int16),
             "run_begin": run_begin,
             "run_end": run_end,
@@ -317,6 +391,94 @@ def _build_part(
 #: The speed that sets the heading's window is measured over this long (seconds, at
 #: least a row either side): long enough to net out jitter, short enough for a stop.
 SPEED_WINDOW_S = 0.4
+
+
+def _extensions(
+    tracks, time, xy, heading, first, last, agent, *, stride, openings, fade_s, walk_on_m
+) -> dict:
+    """The ``out_*`` and ``in_*`` span arrays of :class:`Timeline` (module docstring)."""
+    # Room between two spans of one agent: each side takes at most half the gap.
+    same_next = np.r_[agent[first[1:]] == agent[first[:-1]], False]
+    gap = np.r_[time[first[1:]], np.inf] - time[last]
+    room_out = np.where(same_next, 0.5 * gap, np.inf)
+    room_in = np.r_[np.inf, room_out[:-1]]
+    common = dict(stride=stride, openings=openings, fade_s=fade_s, walk_on_m=walk_on_m)
+    out = _extension(
+        xy[last],
+        _end_velocity(time, xy, last, first),
+        heading[last].astype(np.float64),
+        time[last] < tracks.times[-1] - 1e-9,
+        room_out,
+        sign=1.0,
+        **common,
+    )
+    inn = _extension(
+        xy[first],
+        _end_velocity(time, xy, first, last),
+        heading[first].astype(np.float64),
+        time[first] > tracks.times[0] + 1e-9,
+        room_in,
+        sign=-1.0,
+        **common,
+    )
+    return {f"out_{k}": v for k, v in out.items()} | {f"in_{k}": v for k, v in inn.items()}
+
+
+def _end_velocity(time, xy, end, other) -> np.ndarray:
+    """(S, 2) velocity at the rows ``end`` of S spans (whose other ends are ``other``):
+    the displacement over the ``SPEED_WINDOW_S`` (at least a row) within the span
+    before a last row, or after a first one, per second."""
+    toward = np.sign(other - end)  # -1 back from a last row, +1 on from a first
+    step = np.abs(time[np.clip(end + toward, 0, time.size - 1)] - time[end])
+    rows = np.maximum(SPEED_WINDOW_S / np.where(step > 0, step, np.inf), 1.0)
+    lo, hi = np.minimum(end, other), np.maximum(end, other)
+    p, t = _along(xy, time, end + toward * rows, lo, hi)
+    dt = (time[end] - t) * np.where(toward < 0, 1.0, -1.0)  # seconds along the motion
+    d = (xy[end] - p) * np.where(toward < 0, 1.0, -1.0)[:, None]
+    ok = dt > 1e-9
+    return np.where(ok[:, None], d / np.where(ok, dt, 1.0)[:, None], 0.0)
+
+
+def _extension(p, u, heading, wanted, room, *, stride, openings, fade_s, walk_on_m, sign):
+    """One side's extension of S span ends: at plane points ``p`` (S, 2), velocity ``u``
+    (S, 2) and heading there; ``wanted`` (S,) where the log does not simply end;
+    ``room`` (S,) seconds before another span of the agent. ``sign`` +1 after the span's
+    last row, -1 before its first (then velocities point along the arrival)."""
+    n = p.shape[0]
+    kind = np.where(wanted & (fade_s > 0), FADE, NONE).astype(np.int8)
+    seconds = np.where(kind == FADE, np.minimum(fade_s, room), 0.0)
+    velocity = np.zeros_like(u)
+    target = heading.copy()
+    speed = np.hypot(u[:, 0], u[:, 1])
+    if openings is not None and len(openings) and n:
+        which, dist, q = openings.nearest(p)
+        normal = openings.outward[np.maximum(which, 0)]
+        usable = wanted & (which >= 0) & (dist <= EXIT_REACH_M) & np.isfinite(normal).all(axis=1)
+        # Out through the door: toward a point walk_on_m beyond it; in: from there.
+        aim = q + normal * walk_on_m
+        way = sign * (aim - p)
+        length = np.hypot(way[:, 0], way[:, 1])
+        # At least its own speed and a walk's; faster where the way is long.
+        v = np.maximum.reduce([speed, np.full(n, WALK_OUT_MIN_M_S), length / MAX_EXTENSION_S])
+        walk_s = np.maximum(length / v, fade_s)  # gone (faded) at the point
+        walk = usable & (length > 1e-6) & (walk_s <= np.minimum(room, MAX_EXTENSION_S))
+        direction = way / np.maximum(length, 1e-9)[:, None]
+        kind = np.where(walk, WALK, kind).astype(np.int8)
+        seconds = np.where(walk, walk_s, seconds)
+        velocity = np.where(walk[:, None], direction * v[:, None], velocity)
+        yaw = np.arctan2(direction[:, 0], -direction[:, 1])
+        turned = heading + np.angle(np.exp(1j * (yaw - heading)))
+        target = np.where(walk, turned, target)
+    speed = np.hypot(*np.where((kind == WALK)[:, None], velocity, u).T)
+    cycles = np.where(speed > 1e-6, 1.0 / stride(speed), 0.0)
+    return {
+        "kind": kind,
+        "s": np.where(kind == NONE, 0.0, np.minimum(seconds, MAX_EXTENSION_S)),
+        "velocity": velocity,
+        "start": u.copy(),
+        "heading": target,
+        "cycles": cycles,
+    }
 
 
 def _heading_targets(

@@ -8,7 +8,9 @@ frame on demand: :meth:`SceneRenderer.frame` for one (``replay frame``, snapshot
 render``). Poses are evaluated in windows of ``CHUNK`` frames for the agents present in
 them (a frame costs what it draws, not what the log holds); skinning is one matrix
 product per frame for the agents present. Slots of absent agents are collapsed to a
-point below the floor.
+point below the floor. Agents fading in or out (where their track begins or ends) get
+their opacity as the alpha of their vertex colours; a contact shadow under each is part
+of the same mesh (:mod:`replay.render.shadows`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from replay.animation.poses import pose_window
 from replay.animation.schedule import Animation, animate
 from replay.errors import SceneError
 from replay.motion import kinematics
+from replay.render import shadows
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
 from replay.render.building import building_from_geometry, load_building
 from replay.render.camera import (
@@ -38,7 +41,7 @@ from replay.render.camera import (
 )
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
-from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
+from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
 from replay.simlog import Tracks
 
 CHUNK = 32  # frames of poses evaluated together
@@ -73,8 +76,11 @@ class SceneRenderer:
         self.camera_options = scene.camera
         self.tracks = load_tracks(scene) if tracks is None else tracks
         self.catalog = load_scene_catalog(scene)
-        self.animation = anim = animate(self.tracks, self.catalog, scene.animation)
-        self.building = _building(scene, self.tracks)
+        self.openings = scene_openings(scene, self.tracks)
+        self.animation = anim = animate(
+            self.tracks, self.catalog, scene.animation, openings=self.openings
+        )
+        self.building = _building(scene, self.tracks, self.openings)
         self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
@@ -102,12 +108,17 @@ class SceneRenderer:
             )
         self._chunk = None  # (first frame, window, world rotations, world positions)
         self._slots = None  # agents in the mesh slots the colours were last set for
+        self._alpha = None  # the opacities the colours were last set for
         self._static_camera = None
         o = self.options
+        n_body = self.avatar.n_vertices * self.capacity
+        faces = vertex_major_faces(self.avatar.faces, self.capacity)
+        if o.contact_shadows:  # drawn first: bodies blend over their own shadow
+            faces = np.concatenate([shadows.disc_faces(self.capacity, first=n_body), faces])
         self.renderer = Renderer(
             self.building,
-            vertex_major_faces(self.avatar.faces, self.capacity),
-            self._colors_for(np.zeros(0, np.int64), None, 0),
+            faces,
+            self._colors_for(np.zeros(0, np.int64), None, 0, np.zeros(self.capacity, np.float32)),
             width=o.width,
             height=o.height,
             backend=o.backend,
@@ -142,18 +153,41 @@ class SceneRenderer:
         slots[:a] = win.agents
         return vertices, normals, slots
 
+    def opacity(self, index: int) -> np.ndarray:
+        """(capacity,) opacity of each mesh slot at frame ``index`` (0: not drawn)."""
+        win, _, _, k = self._pose(index)
+        a = win.agents.shape[0]
+        alpha = np.zeros(self.capacity, np.float32)
+        alpha[:a] = np.where(win.valid[k], win.alpha[k], 0.0)
+        if self.camera_options.kind == "first_person":
+            alpha[:a] *= self.animation.agent_ids[win.agents] != self.camera_options.agent
+        return alpha
+
     def frame(self, index: int) -> np.ndarray:
         """The image (H, W, 3) uint8 of frame ``index``."""
         vertices, normals, _ = self.skinned(index)
-        win, _, _, k = self._pose(index)
-        if self.options.color in ("action", "speed") or self._slots is not win:
-            self.renderer.set_colors(self._colors_for(win.agents, win, k))
-            self._slots = win
+        win, _, gpos, k = self._pose(index)
+        alpha = self.opacity(index)
+        fading = self._alpha is None or np.any(alpha != self._alpha)
+        if self.options.color in ("action", "speed") or self._slots is not win or fading:
+            self.renderer.set_colors(self._colors_for(win.agents, win, k, alpha))
+            self._slots, self._alpha = win, alpha
         self.renderer.camera = self._camera(index)
         # (capacity, V, 3) views of the vertex-major buffer the merged mesh draws.
-        return self.renderer.render(
-            vertices.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3)
-        )
+        positions = vertices.swapaxes(0, 1).reshape(-1, 3)
+        normals = normals.swapaxes(0, 1).reshape(-1, 3)
+        if self.options.contact_shadows:
+            a = win.agents.shape[0]
+            joints = np.zeros((self.capacity,) + gpos.shape[2:])
+            joints[:a] = gpos[k]
+            heading = np.zeros(self.capacity)
+            heading[:a] = win.heading[k]
+            floor = np.full(self.capacity, HIDDEN[1])
+            floor[:a] = win.height[k]
+            discs = shadows.disc_positions(joints, heading, floor, alpha > 0)
+            positions = np.concatenate([positions, discs])
+            normals = np.concatenate([normals, shadows.disc_normals(self.capacity)])
+        return self.renderer.render(positions, normals)
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
@@ -224,18 +258,22 @@ class SceneRenderer:
         return win, grot, gpos, index - first
 
     # ------------------------------------------------------------------ looks
-    def _colors_for(self, agents, win, k: int) -> np.ndarray:
-        """Per-vertex colours of the merged mesh, vertex-major (V * capacity, 3), the
-        slots holding ``agents`` in order."""
-        colors = np.broadcast_to(
-            self._part_colors[:, None, :], (self._part_colors.shape[0], self.capacity, 3)
-        ).copy()
+    def _colors_for(self, agents, win, k: int, alpha) -> np.ndarray:
+        """Per-vertex RGBA of the merged mesh, vertex-major (V * capacity, 4), the slots
+        holding ``agents`` in order, each slot at opacity ``alpha`` (capacity,); then
+        the contact shadows' vertices, when they are drawn."""
+        colors = np.ones((self._part_colors.shape[0], self.capacity, 4), np.float32)
+        colors[..., :3] = self._part_colors[:, None, :]
+        colors[..., 3] = alpha[None, :]
         if len(agents):
             shirt = _agent_colors(self.animation, self.options.color, agents, win, k)
-            sub = colors[:, : len(agents)]
+            sub = colors[:, : len(agents), :3]
             sub[self._shirt] = shirt
-            colors[:, : len(agents)] = sub
-        return colors.reshape(-1, 3)
+            colors[:, : len(agents), :3] = sub
+        colors = colors.reshape(-1, 4)
+        if not self.options.contact_shadows:
+            return colors
+        return np.concatenate([colors, shadows.disc_colors(shadows.OPACITY * alpha)])
 
     def _camera(self, index: int) -> Camera:
         opt = self.camera_options
@@ -292,7 +330,7 @@ class SceneRenderer:
         self.close()
 
 
-def _building(scene: Scene, tracks):
+def _building(scene: Scene, tracks, openings):
     b = scene.building
     if b.mesh is not None:
         return load_building(b.mesh, units=b.units, up=b.up)
@@ -301,6 +339,7 @@ def _building(scene: Scene, tracks):
             tracks.geometry,
             wall_height=b.wall_height,
             obstacle_height=b.obstacle_height,
+            openings=[d for d in openings.doors if d is not None],
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void

@@ -3,10 +3,12 @@
 replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
 replay frame SCENE --time T -o frame.png [options]
 replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
+    [--max-region SHARE]
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time as clock
 from pathlib import Path
@@ -17,7 +19,14 @@ from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_
 from replay.cli.reading import add_reader_options
 from replay.errors import RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
-from replay.render.snapshot import PIXEL_THRESHOLD, TOLERANCE, check, golden_name, write_png
+from replay.render.snapshot import (
+    MAX_REGION,
+    PIXEL_THRESHOLD,
+    TOLERANCE,
+    check,
+    golden_name,
+    write_png,
+)
 from replay.scene import COLORS, scene_limits
 
 
@@ -84,6 +93,14 @@ def register(subparsers) -> None:
         metavar="N",
         help=f"channel difference (0-255) above which a pixel differs (default {PIXEL_THRESHOLD})",
     )
+    snap.add_argument(
+        "--max-region",
+        type=finite,
+        default=MAX_REGION,
+        metavar="SHARE",
+        help="largest connected region of differing pixels allowed, as a share of the "
+        f"image's pixels (default {MAX_REGION}: 23 pixels at 640x360)",
+    )
     _view_options(snap)
     snap.set_defaults(func=_snapshot)
 
@@ -96,6 +113,12 @@ def _view_options(p) -> None:
     p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
+    p.add_argument(
+        "--shadows",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="directional shadows cast by the sun (slow without a GPU; default: the scene's)",
+    )
     p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     add_reader_options(p)
@@ -121,6 +144,7 @@ def _overridden(scene, args):
             width=args.width,
             height=args.height,
             antialias=args.antialias,
+            shadows=args.shadows,
             backend=args.backend,
             color=args.color,
             kind=args.camera,
@@ -208,6 +232,8 @@ def _snapshot(args) -> int:
         raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got {args.tolerance}")
     if not 0 <= args.pixel_threshold <= 255:
         raise SceneError(f"--pixel-threshold: expected 0..255, got {args.pixel_threshold}")
+    if not 0 <= args.max_region <= 1:
+        raise SceneError(f"--max-region: expected a share of pixels in 0..1, got {args.max_region}")
     if args.golden.exists() and not args.golden.is_dir():
         raise SceneError(f"--golden {place(args.golden)}: is a file; expected a folder")
     if args.update:
@@ -228,6 +254,7 @@ def _snapshot(args) -> int:
             update=args.update,
             pixel_threshold=args.pixel_threshold,
             tolerance=args.tolerance,
+            max_region=args.max_region,
         )
         print(verdict.message)
         failed += not verdict.ok

@@ -237,8 +237,10 @@ class Renderer:
             normals=self._stream[1],
             color_0=self._colors,
             indices=self._faces,
+            # Blended: colours' alpha fades agents in and out and softens contact
+            # shadows; opaque vertices (alpha 1) draw as without blending.
             material=self._pyrender.MetallicRoughnessMaterial(
-                metallicFactor=0.0, roughnessFactor=0.8
+                metallicFactor=0.0, roughnessFactor=0.8, alphaMode="BLEND"
             ),
         )
         self._avatar_node = self._scene.add(self._pyrender.Mesh([self._avatar]), name="avatars")

@@ -1,10 +1,14 @@
 """Image regression: compare rendered frames with stored golden images.
 
-A pixel differs when any channel differs by more than ``pixel_threshold`` (0-255); a
-frame mismatches when more than ``tolerance`` of its pixels differ (a share, 0-1). The
-defaults absorb anti-aliasing and backend noise at edges but catch an agent a body
-width out of place. A mismatch writes a diff image: the golden frame dimmed, with the
-differing pixels in red.
+A pixel differs when any channel differs by more than ``pixel_threshold`` (0-255). A
+frame mismatches when the largest *connected region* of differing pixels (8-connected,
+:func:`scipy.ndimage.label`) exceeds ``max_region`` of the image's pixels (a share,
+0-1, at least ``MIN_REGION_PX`` pixels), or when more than ``tolerance`` of all its
+pixels differ. Backends and anti-aliasing differ in scattered single pixels along edges
+(EGL against OSMesa: regions of 1-2 pixels); one agent missing or a metre out of place
+is one solid region of a hundred pixels and more at 640x360 (docs/rendering.md has the
+figures). The verdict line reports both measures. A mismatch writes a diff image: the
+golden frame dimmed, the differing pixels in red, the largest region in yellow.
 """
 
 from __future__ import annotations
@@ -13,12 +17,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from replay.errors import RenderError, place
 from replay.files import atomic_output
 
 PIXEL_THRESHOLD = 40
 TOLERANCE = 0.001
+MAX_REGION = 0.0001
+MIN_REGION_PX = 6  # a region this small always passes (tiny images)
+_EIGHT = np.ones((3, 3), dtype=bool)
 
 
 @dataclass(frozen=True)
@@ -28,6 +36,18 @@ class Verdict:
     share: float  # of pixels that differ
     message: str
     diff: Path | None = None
+    region: int = 0  # pixels in the largest connected region of differing pixels
+
+
+@dataclass(frozen=True, eq=False)
+class Difference:
+    """How two images differ: ``share`` of pixels, ``mask`` (H, W) of them, ``region``
+    the pixel count of the largest 8-connected region and ``largest`` (H, W) its mask."""
+
+    share: float
+    mask: np.ndarray
+    region: int
+    largest: np.ndarray
 
 
 def golden_name(time: float) -> str:
@@ -61,10 +81,13 @@ def write_png(path, image, *, overwrite: bool = True) -> None:
         raise RenderError(f"{place(path)}: cannot write ({err.strerror or err})") from err
 
 
-def compare(
-    image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD, tolerance: float = TOLERANCE
-) -> tuple[float, np.ndarray]:
-    """Share of differing pixels and the (H, W) mask of them."""
+def region_limit(pixels: int, max_region: float = MAX_REGION) -> int:
+    """The largest region, in pixels, an image of ``pixels`` pixels may differ in."""
+    return max(MIN_REGION_PX, round(max_region * pixels))
+
+
+def compare(image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD) -> Difference:
+    """How ``image`` differs from ``golden`` (both (H, W, 3) uint8)."""
     image, golden = np.asarray(image), np.asarray(golden)
     if image.shape != golden.shape:
         raise RenderError(
@@ -73,7 +96,13 @@ def compare(
         )
     differ = np.abs(image.astype(np.int16) - golden.astype(np.int16)).max(axis=-1)
     mask = differ > pixel_threshold
-    return float(mask.mean()), mask
+    labels, count = ndimage.label(mask, structure=_EIGHT)
+    if count == 0:
+        return Difference(0.0, mask, 0, np.zeros_like(mask))
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    biggest = int(np.argmax(sizes))
+    return Difference(float(mask.mean()), mask, int(sizes[biggest]), labels == biggest)
 
 
 def check(
@@ -83,6 +112,7 @@ def check(
     update: bool = False,
     pixel_threshold: int = PIXEL_THRESHOLD,
     tolerance: float = TOLERANCE,
+    max_region: float = MAX_REGION,
 ) -> Verdict:
     """Compare ``image`` with the golden file (or (re)write it when ``update``)."""
     name = golden_path.name
@@ -95,21 +125,24 @@ def check(
         return Verdict(name, True, 0.0, f"{name}: written")
     golden = read_png(golden_path)
     try:
-        share, mask = compare(image, golden, pixel_threshold=pixel_threshold)
+        d = compare(image, golden, pixel_threshold=pixel_threshold)
     except RenderError as err:
         return Verdict(name, False, 1.0, f"{name}: {err}")
+    limit = region_limit(d.mask.size, max_region)
+    measures = f"{d.share:.4%} of pixels differ, largest region {d.region} px"
     diff = diff_name(golden_path)
-    if share <= tolerance:
+    if d.share <= tolerance and d.region <= limit:
         diff.unlink(missing_ok=True)  # a diff left by an earlier mismatch is stale now
-        return Verdict(name, True, share, f"{name}: ok ({share:.4%} of pixels differ)")
+        return Verdict(name, True, d.share, f"{name}: ok ({measures})", region=d.region)
     overlay = (golden * 0.4).astype(np.uint8)
-    overlay[mask] = (255, 0, 0)
+    overlay[d.mask] = (255, 0, 0)
+    overlay[d.largest] = (255, 255, 0)
     write_png(diff, overlay)
     return Verdict(
         name,
         False,
-        share,
-        f"{name}: MISMATCH, {share:.3%} of pixels differ "
-        f"(tolerance {tolerance:.3%}); diff in {diff}",
+        d.share,
+        f"{name}: MISMATCH, {measures} (allowed {tolerance:.3%}, {limit} px); diff in {diff}",
         diff,
+        d.region,
     )

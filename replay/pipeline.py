@@ -39,6 +39,7 @@ from replay.render.camera import (
     scene_bounds,
     view,
 )
+from replay.render.ground_contact import avatar_body
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
@@ -77,11 +78,15 @@ class SceneRenderer:
         self.tracks = load_tracks(scene) if tracks is None else tracks
         self.catalog = load_scene_catalog(scene)
         self.openings = scene_openings(scene, self.tracks)
+        self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
         self.animation = anim = animate(
-            self.tracks, self.catalog, scene.animation, openings=self.openings
+            self.tracks,
+            self.catalog,
+            scene.animation,
+            openings=self.openings,
+            body=avatar_body(self.avatar),
         )
         self.building = _building(scene, self.tracks, self.openings)
-        self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.capacity = max(anim.max_present(), 1)

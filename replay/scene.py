@@ -20,6 +20,7 @@ from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import LimitError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
+from replay.render.ground_contact import default_body
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
 from replay.simlog.exits import OPENING_SOURCES, Openings, openings
 from replay.simlog.options import resolve_paths
@@ -462,4 +463,9 @@ def scene_animation(scene: Scene) -> tuple[Tracks, Catalog, Animation]:
         tracks = load_tracks(scene)
         catalog = load_scene_catalog(scene)
         opened = scene_openings(scene, tracks)
-        return tracks, catalog, animate(tracks, catalog, scene.animation, openings=opened)
+        body = default_body(catalog.skeleton)
+        return (
+            tracks,
+            catalog,
+            animate(tracks, catalog, scene.animation, openings=opened, body=body),
+        )

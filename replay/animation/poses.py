@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from replay.animation import footlock
+from replay.animation import footlock, ground
 from replay.animation.catalog import Catalog
 from replay.motion import kinematics, quat
 from replay.motion.curves import smoothstep
@@ -33,7 +33,8 @@ class Poses:
 
     ``frames`` (n,) and ``agents`` (a,) are indices (frames of the animation, agents of
     its log); ``root_positions`` (n, a, 3) world metres; ``rotations`` (n, a, J, 4)
-    local, the root's in the world frame; ``valid`` (n, a).
+    local, the root's in the world frame; ``valid`` (n, a). ``world``: the world joint
+    rotations and positions when they were computed already (ground contact needs them).
     """
 
     frames: np.ndarray
@@ -43,6 +44,7 @@ class Poses:
     valid: np.ndarray
     parents: np.ndarray
     offsets: np.ndarray
+    world: tuple | None = None
 
     def local_positions(self) -> np.ndarray:
         """Local joint translations (n, a, J, 3): offsets, with the root's world position."""
@@ -52,6 +54,8 @@ class Poses:
 
     def global_joints(self) -> tuple[np.ndarray, np.ndarray]:
         """World joint rotations (n, a, J, 4) and positions (n, a, J, 3) by FK."""
+        if self.world is not None:
+            return self.world
         return kinematics.forward_kinematics(self.parents, self.rotations, self.local_positions())
 
 
@@ -249,7 +253,8 @@ def _parts(bank: ClipBank, m, tau, length, local, edges, fade):
 
 # ------------------------------------------------------------------ poses
 def pose_window(anim: Animation, win: Window) -> Poses:
-    """The poses of ``win``, foot locking applied where the window has it."""
+    """The poses of ``win``, foot locking applied where the window has it, raised where
+    the animation's body would go below the floor (:mod:`.ground`)."""
     root, blended = raw_poses(anim, win)
     sk = anim.catalog.skeleton
     if win.foot_lock is not None:
@@ -263,7 +268,16 @@ def pose_window(anim: Animation, win: Window) -> Poses:
             win.foot_lock.astype(np.float64),
             forward,
         )
-    return Poses(win.frames, win.agents, root, blended, win.valid, sk.parents, sk.offsets)
+    poses = Poses(win.frames, win.agents, root, blended, win.valid, sk.parents, sk.offsets)
+    if anim.body is None or not anim.options.ground_contact:
+        return poses
+    grot, gpos = poses.global_joints()
+    up = np.where(win.valid, ground.lift(anim.body, grot, gpos, win.height), 0.0)
+    root[..., 1] += up
+    gpos[..., 1] += up[..., None]  # the root carries every joint
+    return Poses(
+        win.frames, win.agents, root, blended, win.valid, sk.parents, sk.offsets, (grot, gpos)
+    )
 
 
 def leg_poses(anim: Animation, win: Window) -> np.ndarray:

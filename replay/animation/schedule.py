@@ -35,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
+from replay.animation.ground import Body
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import (
     MAX_EXTENSION_S,
@@ -82,6 +83,7 @@ class AnimationOptions:
     walk_on_m: float = 1.0  # ... after walking on this far beyond the opening it leaves by
     variety: float = 0.08  # relative spread of per-agent rates (in-place loops)
     foot_lock: bool = True  # hold planted toes with leg IK (see replay.animation.footlock)
+    ground_contact: bool = True  # raise bodies that would go below the floor (.ground)
 
     def __post_init__(self):
         for f in fields(self):
@@ -187,11 +189,13 @@ class Animation:
         catalog: Catalog,
         options: AnimationOptions,
         openings: Openings | None = None,
+        body: Body | None = None,
     ):
         if tracks.n_ticks < 1 or tracks.n_agents < 1 or tracks.n_rows < 1:
             raise SceneError(f"{tracks.source}: the log has no agents or no ticks to animate")
         self.tracks, self.catalog, self.options = tracks, catalog, options
         self.openings = exits.openings(tracks) if openings is None else openings
+        self.body = body
         self.fps = float(options.fps)
         self.start_s = float(tracks.times[0])
         self.end_s = float(tracks.times[-1])
@@ -443,11 +447,13 @@ def animate(
     options: AnimationOptions | None = None,
     *,
     openings: Openings | None = None,
+    body: Body | None = None,
 ) -> Animation:
     """The animation of every agent of ``tracks`` on ``catalog`` motions (see the module
     docstring); O(rows) now, the rest per window. ``openings``: where agents leave and
-    arrive (default: the log's exits, inferred where it records none)."""
-    return Animation(tracks, catalog, options or AnimationOptions(), openings)
+    arrive (default: the log's exits, inferred where it records none); ``body``: the
+    probes of the surface kept above the floor (:mod:`.ground`; None: none, no raise)."""
+    return Animation(tracks, catalog, options or AnimationOptions(), openings, body)
 
 
 # ------------------------------------------------------------------ the frame grid

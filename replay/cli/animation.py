@@ -60,7 +60,8 @@ def register(subparsers) -> None:
         description="Animate a scene and report, over all agents: root path-tracking "
         "error, heading error while moving, foot skating against the source motions, "
         "angular-velocity steps at action switches against inside the motions, root "
-        "jumps (docs/animation.md defines each).",
+        "jumps, spins and turning rate, colour flips, disappearances away from an opening, "
+        "and ground penetration of the avatar's surface (docs/animation.md defines each).",
     )
     metrics.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
@@ -123,8 +124,18 @@ def _export(args) -> int:
 
 
 def _metrics(args) -> int:
+    from replay.render.ground_contact import ground_penetration
+
     _, _, anim = _animation(args)
     report = measure_motion(anim).as_dict()
+    ground = ground_penetration(anim)
+    report.update(
+        ground_penetration_cm=100.0 * ground.depth_m,
+        ground_part=ground.part,
+        ground_agent=ground.agent,
+        ground_time_s=ground.time_s,
+        ground_frames_below=ground.frames_below,
+    )
     if args.json:
         print(json.dumps(report, indent=2))
         return 0

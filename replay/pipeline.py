@@ -26,20 +26,25 @@ from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
 from replay.animation.schedule import Animation, animate
 from replay.errors import SceneError
-from replay.motion import kinematics
 from replay.render import shadows
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
 from replay.render.building import building_from_geometry, load_building
 from replay.render.camera import (
     AGENT_KINDS,
     STATIC_KINDS,
+    TARGET_HEIGHT_M,
     Camera,
-    Subject,
+    follow_eyes,
+    gaze_directions,
     head_joint,
+    look_at,
+    rig_margin_s,
     scene_bounds,
     view,
+    yaw_of,
 )
 from replay.render.ground_contact import avatar_body
+from replay.render.occlusion import Occluders
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
@@ -86,7 +91,7 @@ class SceneRenderer:
             openings=self.openings,
             body=avatar_body(self.avatar),
         )
-        self.building = _building(scene, self.tracks, self.openings)
+        self.building = scene_building(scene, self.tracks, self.openings)
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.capacity = max(anim.max_present(), 1)
@@ -104,12 +109,16 @@ class SceneRenderer:
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        self._subject = None  # the agent a follow / first-person camera rides with
+        self._rider = None  # the agent a follow / first-person camera rides with
         if opt.kind in AGENT_KINDS:
-            self._subject = (
+            self._rider = Rider(
+                anim,
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
-                head_joint(self.catalog.skeleton),
-                kinematics.rest_forward(self.catalog.skeleton),
+                kind=opt.kind,
+                yfov=np.radians(opt.yfov),
+                distance=opt.distance,
+                height=opt.height,
+                occluders=Occluders.of_building(self.building),
             )
         self._chunk = None  # (first frame, window, world rotations, world positions)
         self._slots = None  # agents in the mesh slots the colours were last set for
@@ -282,12 +291,11 @@ class SceneRenderer:
 
     def _camera(self, index: int) -> Camera:
         opt = self.camera_options
+        if self._rider is not None:
+            return self._rider.camera(index)
         static = opt.kind in STATIC_KINDS
         if static and self._static_camera is not None:
             return self._static_camera  # fitting the overview is a 30-step search
-        subject = None
-        if self._subject is not None:
-            subject = self._subject_at(index)
         camera = view(
             opt.kind,
             bounds=self.bounds,
@@ -299,31 +307,9 @@ class SceneRenderer:
             orbit_seconds=opt.orbit_seconds,
             distance=opt.distance,
             height=opt.height,
-            subject=subject,
         )
         self._static_camera = camera if static else None
         return camera
-
-    def _subject_at(self, index: int) -> Subject:
-        """The camera's agent at frame ``index``, or at its nearest frame of presence."""
-        agent, head, forward = self._subject
-        win, grot, gpos, k = self._pose(index)
-        slot = win.agent_slot(agent)
-        if slot < 0 or not win.valid[k, slot]:
-            anim = self.animation
-            tl = anim.timeline
-            mine = tl.span_agent == agent
-            begins = np.rint((tl.span_begin[mine] - anim.start_s) * anim.fps + 0.5)
-            ends = np.rint((tl.span_end[mine] - anim.start_s) * anim.fps - 0.5)
-            lo = np.clip(begins, 0, anim.n_frames - 1).astype(int)
-            hi = np.clip(ends, 0, anim.n_frames - 1).astype(int)
-            nearest = np.clip(index, lo, hi)
-            frame = int(nearest[np.argmin(np.abs(nearest - index))])
-            poses = anim.poses([frame], [agent])
-            r, p = poses.global_joints()
-            heading = float(anim.window([frame], [agent]).heading[0, 0])
-            return Subject(r[0, 0], p[0, 0], heading, head, forward)
-        return Subject(grot[k, slot], gpos[k, slot], float(win.heading[k, slot]), head, forward)
 
     def close(self) -> None:
         self.renderer.close()
@@ -335,7 +321,120 @@ class SceneRenderer:
         self.close()
 
 
-def _building(scene: Scene, tracks, openings):
+class Rider:
+    """The cameras of a ``follow`` or ``first_person`` view riding with agent index
+    ``agent`` of ``anim``, frame by frame; each frame's camera is computed from the
+    agent's track over ``rig_margin_s`` either side (replay.render.camera), so it is the
+    same whatever range is rendered. Where the agent is absent its nearest frame of
+    presence stands in."""
+
+    def __init__(self, anim: Animation, agent: int, *, kind, yfov, distance, height, occluders):
+        self.anim, self.agent, self.kind = anim, agent, kind
+        self.yfov, self.distance, self.height = yfov, distance, height
+        self.occluders = occluders
+        self.head = head_joint(anim.catalog.skeleton)
+        tl = anim.timeline
+        mine = tl.span_agent == agent
+        begins = np.rint((tl.span_begin[mine] - anim.start_s) * anim.fps + 0.5)
+        ends = np.rint((tl.span_end[mine] - anim.start_s) * anim.fps - 0.5)
+        self._lo = np.clip(begins, 0, anim.n_frames - 1).astype(np.int64)
+        self._hi = np.clip(ends, 0, anim.n_frames - 1).astype(np.int64)
+        self._margin = int(np.ceil(rig_margin_s() * anim.fps))
+        self._cached = (0, [])
+
+    def nearest_present(self, frames) -> np.ndarray:
+        """The frame of presence nearest each of ``frames``."""
+        f = np.asarray(frames, dtype=np.int64)[:, None]
+        near = np.clip(f, self._lo[None, :], self._hi[None, :])
+        return near[np.arange(len(f)), np.argmin(np.abs(near - f), axis=1)]
+
+    def camera(self, index: int) -> Camera:
+        first, cameras = self._cached
+        if not 0 <= index - first < len(cameras):
+            frames = np.arange(index, min(index + CHUNK, self.anim.n_frames))
+            self._cached = (index, self.cameras(frames))
+            first, cameras = self._cached
+        return cameras[index - first]
+
+    def cameras(self, frames) -> list[Camera]:
+        """The cameras of consecutive ``frames``."""
+        frames = np.asarray(frames, dtype=np.int64)
+        m = self._margin
+        around = np.clip(np.arange(frames[0] - m, frames[-1] + m + 1), 0, self.anim.n_frames - 1)
+        present = self.nearest_present(around)
+        unique, back = np.unique(present, return_inverse=True)
+        # Foot locking moves no head and no root: a follow view needs neither.
+        win = self.anim.window(unique, [self.agent], foot_lock=self.kind == "first_person")
+        col = win.agent_slot(self.agent)
+        plane, floor = win.plane[back, col], win.height[back, col]
+        heading = win.heading[back, col]
+        core = m + np.arange(len(frames))  # clipping repeats edge frames: lengths stay
+        fps = self.anim.fps
+        if self.kind == "follow":
+            targets = np.stack([plane[:, 0], floor + TARGET_HEIGHT_M, -plane[:, 1]], axis=-1)
+            eyes = follow_eyes(
+                targets,
+                heading,
+                distance=self.distance,
+                height=self.height,
+                fps=fps,
+                occluders=self.occluders,
+            )
+            return [Camera(look_at(eyes[i], targets[i]), yfov=self.yfov) for i in core]
+        poses = pose_window(self.anim, win)
+        _, gpos = poses.global_joints()
+        heads = gpos[back, col, self.head]
+        gaze = gaze_directions(heading, fps=fps)
+        return [
+            Camera(look_at(heads[i] + 0.1 * gaze[i], heads[i] + 5.0 * gaze[i]), yfov=self.yfov)
+            for i in core
+        ]
+
+
+def rider_figures(rider: Rider, *, chunk: int = 256) -> dict:
+    """How a riding camera moves over its agent's whole presence: the largest yaw rate
+    of its view (deg/s), and the frames in which a wall or obstacle is between its eye
+    and the agent (the segment from the eye to ``TARGET_HEIGHT_M`` above the agent's
+    floor; follow cameras only, a first-person eye is the agent's own)."""
+    anim = rider.anim
+    frames = np.concatenate(
+        [np.arange(lo, hi + 1) for lo, hi in zip(rider._lo, rider._hi, strict=True)]
+    )
+    frames = np.unique(frames)
+    yaws, hidden = [], 0
+    for s in range(0, len(frames), chunk):
+        part = frames[s : s + chunk]
+        runs = np.split(part, np.flatnonzero(np.diff(part) > 1) + 1)
+        for run in runs:
+            cameras = rider.cameras(run)
+            yaws.append(np.unwrap([yaw_of(c) for c in cameras]))
+            if rider.kind == "follow":
+                win = anim.window(run, [rider.agent])
+                col = win.agent_slot(rider.agent)
+                targets = np.stack(
+                    [
+                        win.plane[:, col, 0],
+                        win.height[:, col] + TARGET_HEIGHT_M,
+                        -win.plane[:, col, 1],
+                    ],
+                    axis=-1,
+                )
+                eyes = np.array([c.pose[:3, 3] for c in cameras])
+                hidden += int(np.sum(rider.occluders.clear(eyes, targets) < 1.0 - 1e-9))
+    rates = [np.abs(np.diff(y)) * anim.fps for y in yaws if len(y) > 1]
+    worst = max((float(r.max()) for r in rates if r.size), default=0.0)
+    return {
+        "camera": rider.kind,
+        "agent": int(anim.agent_ids[rider.agent]),
+        "frames": len(frames),
+        "yaw_rate_max_deg_s": float(np.degrees(worst)),
+        "hidden_frames": hidden,
+    }
+
+
+def scene_building(scene: Scene, tracks, openings):
+    """The building of ``scene``: its mesh file, else walls built from the log's geometry
+    with ``openings`` left open, else None."""
     b = scene.building
     if b.mesh is not None:
         return load_building(b.mesh, units=b.units, up=b.up)

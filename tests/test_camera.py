@@ -9,19 +9,25 @@ from hypothesis import strategies as st
 from replay.errors import RenderError
 from replay.motion.skeleton import Skeleton
 from replay.render.camera import (
+    FOLLOW_SMOOTHING_S,
     Camera,
     Subject,
     first_person,
     fitted_overview,
     follow,
+    follow_eyes,
+    gaze_directions,
     head_joint,
     look_at,
     orbit,
     overview,
     scene_bounds,
+    smooth_angles,
     top_down,
     view,
+    yaw_of,
 )
+from replay.render.occlusion import Occluders
 
 W, H = 160, 90
 BOX = np.array([[-4.0, 0.0, -3.0], [6.0, 3.0, 5.0]])
@@ -184,3 +190,62 @@ def test_bad_cameras_are_named():
         look_at((0, 5, 0), (0, 0, 0))
     with pytest.raises(RenderError, match=r"eye and target are the same point"):
         look_at((1, 2, 3), (1, 2, 3))
+
+
+# ------------------------------------------------------------------ riding cameras
+FPS = 30.0
+
+
+def turning_on_the_spot(n=180):
+    """A heading that reverses in 0.1 s, twice (a spin in a queue)."""
+    h = np.zeros(n)
+    h[60:] = np.pi
+    h[120:] = 0.2
+    return h
+
+
+def test_smoothed_angles_turn_at_a_bounded_rate_and_unwrap():
+    h = turning_on_the_spot()
+    yaw = smooth_angles(h, FOLLOW_SMOOTHING_S * FPS)
+    rate = np.degrees(np.abs(np.diff(yaw))) * FPS
+    assert rate.max() <= 90.0  # a reversal spread over about 2.5 s
+    wrapped = np.array([3.1, -3.1, 3.1, -3.1])  # tiny turns across +-pi, not swings
+    assert np.ptp(smooth_angles(wrapped, 1.0)) < 0.2
+
+
+def test_follow_eyes_without_walls_sit_behind_and_above():
+    n = 40
+    targets = np.zeros((n, 3))
+    eyes = follow_eyes(targets, np.zeros(n), distance=5.0, height=2.0, fps=FPS)
+    np.testing.assert_allclose(eyes, np.tile([0.0, 2.0, -5.0], (n, 1)), atol=1e-9)
+
+
+def test_follow_eyes_rise_or_pull_in_so_a_wall_never_hides_the_agent():
+    # The agent walks along +Z past a wall 1 m behind it to its right, then turns
+    # left round the wall's end: a boom 5 m behind would pass through the wall.
+    wall = trimesh.creation.box(extents=(0.2, 2.5, 6.0))
+    wall.apply_translation([-1.0, 1.25, 1.0])
+    occ = Occluders(wall.triangles)
+    n = 150
+    t = np.arange(n) / FPS
+    z = np.minimum(t, 2.5) * 1.3
+    x = np.where(t > 2.5, (t - 2.5) * 1.3, 0.0)
+    targets = np.stack([x, np.full(n, 1.0), z - 3.0], axis=-1)
+    heading = np.where(t > 2.5, np.pi / 2, 0.0)
+    eyes = follow_eyes(targets, heading, distance=5.0, height=2.0, fps=FPS, occluders=occ)
+    assert np.all(occ.clear(eyes, targets) == 1.0)
+    naive = targets - np.stack([np.sin(heading), np.zeros(n), np.cos(heading)], -1) * 5.0
+    naive[:, 1] += 2.0
+    assert np.any(occ.clear(naive, targets) < 1.0), "the test needs a wall in the way"
+    step = np.linalg.norm(np.diff(eyes, axis=0), axis=-1) * FPS
+    assert step.max() < 12.0  # m/s: the camera glides, it does not jump
+
+
+def test_gaze_is_level_ish_unit_and_damped():
+    gaze = gaze_directions(turning_on_the_spot(), fps=FPS)
+    np.testing.assert_allclose(np.linalg.norm(gaze, axis=-1), 1.0)
+    yaw = np.unwrap(np.arctan2(gaze[:, 0], gaze[:, 2]))
+    assert np.degrees(np.abs(np.diff(yaw))).max() * FPS <= 180.0
+    assert np.all(gaze[:, 1] < 0)  # a little down, never up
+    cam = Camera.looking_at((0, 0, 0), (1, 0, 1))
+    assert yaw_of(cam) == pytest.approx(np.pi / 4)

@@ -189,3 +189,46 @@ def test_colour_modes_and_dual_quaternion_skinning(color, skinning):
     assert image.shape == plain.shape and image.std() > 3
     if color != "id":  # other shirt colours: the same people, other pixels
         assert np.abs(image.astype(int) - plain.astype(int)).max() > 40
+
+
+def _rider(scene, agent_id, kind):
+    from replay.pipeline import Rider, scene_building
+    from replay.render.occlusion import Occluders
+    from replay.scene import scene_animation
+
+    tracks, _, anim = scene_animation(scene)
+    occluders = Occluders.of_building(scene_building(scene, tracks, anim.openings))
+    return Rider(
+        anim,
+        anim.agent_index(agent_id),
+        kind=kind,
+        yfov=np.radians(45.0),
+        distance=scene.camera.distance,
+        height=scene.camera.height,
+        occluders=occluders,
+    )
+
+
+@pytest.mark.parametrize("kind", ["follow", "first_person"])
+def test_a_riding_camera_is_a_function_of_the_frame(kind):
+    rider = _rider(load_scene(EXAMPLE), 2, kind)
+    a = rider.cameras(np.arange(40, 72))
+    b = rider.cameras(np.arange(50, 60))
+    for i, cam in enumerate(b):
+        np.testing.assert_allclose(cam.pose, a[10 + i].pose, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("log", "agent"),
+    [
+        (ROOT / "scenes" / "demo.toml", 17),
+        (ROOT / "scenes" / "examples" / "jupedsim_bottleneck.sqlite", 5),
+    ],
+)
+def test_riding_cameras_turn_slowly_and_keep_their_agent_in_sight(log, agent):
+    from replay.pipeline import rider_figures
+
+    follow = rider_figures(_rider(load_scene(log), agent, "follow"))
+    assert follow["yaw_rate_max_deg_s"] <= 90.0 and follow["hidden_frames"] == 0, follow
+    first = rider_figures(_rider(load_scene(log), agent, "first_person"))
+    assert first["yaw_rate_max_deg_s"] <= 90.0, first

@@ -67,6 +67,13 @@ def register(subparsers) -> None:
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
     metrics.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     add_reader_options(metrics)
+    metrics.add_argument(
+        "--agent",
+        type=int,
+        metavar="ID",
+        help="also report how the follow and first-person cameras riding with this agent "
+        "move: their largest yaw rate, and the frames a wall hides the agent",
+    )
     metrics.set_defaults(func=_metrics)
 
 
@@ -95,6 +102,33 @@ def load_scene_args(args):
 def _animation(args):
     with one_line_warnings():
         return scene_animation(load_scene_args(args))
+
+
+def _rider_figures(scene, tracks, anim, agent_id) -> dict:
+    """The follow and first-person camera figures of one agent (replay.pipeline)."""
+    import numpy as np
+
+    from replay.pipeline import Rider, rider_figures, scene_building
+    from replay.render.occlusion import Occluders
+
+    agent = anim.agent_index(agent_id)
+    occluders = Occluders.of_building(scene_building(scene, tracks, anim.openings))
+    out = {}
+    for kind in ("follow", "first_person"):
+        rider = Rider(
+            anim,
+            agent,
+            kind=kind,
+            yfov=np.radians(scene.camera.yfov),
+            distance=scene.camera.distance,
+            height=scene.camera.height,
+            occluders=occluders,
+        )
+        figures = rider_figures(rider)
+        out[f"{kind}_yaw_rate_max_deg_s"] = figures["yaw_rate_max_deg_s"]
+        if kind == "follow":
+            out["follow_hidden_frames"] = figures["hidden_frames"]
+    return out
 
 
 def _export(args) -> int:
@@ -126,7 +160,10 @@ def _export(args) -> int:
 def _metrics(args) -> int:
     from replay.render.ground_contact import ground_penetration
 
-    _, _, anim = _animation(args)
+    with one_line_warnings():
+        scene = load_scene_args(args)
+        tracks, _, anim = scene_animation(scene)
+    riders = _rider_figures(scene, tracks, anim, args.agent) if args.agent is not None else {}
     report = measure_motion(anim).as_dict()
     ground = ground_penetration(anim)
     report.update(
@@ -135,6 +172,7 @@ def _metrics(args) -> int:
         ground_agent=ground.agent,
         ground_time_s=ground.time_s,
         ground_frames_below=ground.frames_below,
+        **riders,
     )
     if args.json:
         print(json.dumps(report, indent=2))

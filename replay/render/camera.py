@@ -7,8 +7,23 @@ Headings are yaws about +Y, 0 facing world +Z.
 
 Plain numpy over plain arrays: no pyrender or OpenGL here, and no animation object, so
 cameras can be built and tested without a GL context or a log;
-:mod:`replay.render.renderer` draws with them and :mod:`replay.pipeline` feeds them one
-frame's agent at a time.
+:mod:`replay.render.renderer` draws with them and :mod:`replay.pipeline` feeds them the
+track of the agent a camera rides with.
+
+Cameras that ride with an agent are *damped* and *keep it in sight*, each a function of
+a window of frames around the one drawn (the same frame gives the same view whatever
+range is rendered):
+
+* ``follow``: the boom's yaw is the agent's heading smoothed with a Gaussian of
+  ``FOLLOW_SMOOTHING_S`` (a turn on the spot swings the view round in about 2.5 s, not
+  in a frame); where a wall or obstacle is between the agent and the eye
+  (:mod:`replay.render.occlusion`) the boom rises (steeper elevations, up to nearly
+  overhead) and pulls in to ``CLEARANCE_M`` in front of what is in the way; both are
+  taken from a running maximum (minimum) over ``SIGHT_LEAD_S`` either side and smoothed
+  over ``SIGHT_SMOOTHING_S``, so the camera moves before the wall arrives, never
+  through it.
+* ``first_person``: at the head, the gaze's yaw smoothed over ``GAZE_SMOOTHING_S`` and a
+  fixed pitch (the pelvis's sway in each stride does not shake the view).
 """
 
 from __future__ import annotations
@@ -16,12 +31,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 
 from replay.errors import RenderError
 from replay.motion import kinematics, quat
 from replay.motion.skeleton import Skeleton
 
 CAMERA_KINDS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
+FOLLOW_SMOOTHING_S = 1.0  # Gaussian sigma of a follow camera's yaw
+GAZE_SMOOTHING_S = 0.5  # ... and of a first-person gaze's
+SIGHT_LEAD_S = 0.5  # a camera rises / pulls in this long before a wall is in the way
+SIGHT_SMOOTHING_S = 0.15  # Gaussian sigma of that rise and pull
+CLEARANCE_M = 0.3  # a pulled-in camera stays this far in front of what is in the way
+NEAREST_M = 0.8  # ... and at least this far from the agent
+BOOM_ELEVATIONS_DEG = (50.0, 65.0, 80.0)  # steeper booms tried beyond the scene's own
+TARGET_HEIGHT_M = 1.0  # a follow camera looks at this height above the agent's floor
 # Kinds whose view never changes during a render (computed once), and kinds that ride
 # with one agent.
 STATIC_KINDS = ("overview", "top_down", "fixed")
@@ -360,3 +384,85 @@ def view(
         rest_forward=subject.rest_forward,
         yfov=yfov,
     )
+
+
+# ------------------------------------------------------------------ riding with an agent
+def rig_margin_s() -> float:
+    """Seconds of track either side of a frame its follow / first-person view depends
+    on (every kernel and running extreme of the rig)."""
+    # The yaw's kernel, then the rise's and the pull's running extremes and kernels.
+    return 4.0 * max(FOLLOW_SMOOTHING_S, GAZE_SMOOTHING_S) + 2.0 * (
+        SIGHT_LEAD_S + 4.0 * SIGHT_SMOOTHING_S
+    )
+
+
+def smooth_angles(angles, sigma_frames: float) -> np.ndarray:
+    """Angles (n,) radians smoothed with a Gaussian of ``sigma_frames`` (unwrapped first:
+    a turn through 180 degrees stays a turn, never a swing back)."""
+    a = np.unwrap(np.asarray(angles, dtype=np.float64))
+    if sigma_frames <= 0 or a.size < 2:
+        return a
+    return gaussian_filter1d(a, sigma_frames, mode="nearest")
+
+
+def _lead_and_smooth(values, *, fps: float, highest: bool) -> np.ndarray:
+    """A running maximum (``highest``) or minimum over ``SIGHT_LEAD_S`` either side,
+    smoothed: the value reached before it is needed and kept until after."""
+    size = 2 * round(SIGHT_LEAD_S * fps) + 1
+    run = (maximum_filter1d if highest else minimum_filter1d)(values, size, mode="nearest")
+    return gaussian_filter1d(run, SIGHT_SMOOTHING_S * fps, mode="nearest")
+
+
+def follow_eyes(targets, headings, /, *, distance, height, fps, occluders=None) -> np.ndarray:
+    """Eye positions (n, 3) of a follow camera looking at ``targets`` (n, 3), the agent
+    heading ``headings`` (n,) radians, over consecutive frames at ``fps``: behind it by
+    ``distance`` and above by ``height`` (metres), damped and kept in sight (module
+    docstring) against ``occluders`` (:class:`replay.render.occlusion.Occluders`)."""
+    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+    yaw = smooth_angles(headings, FOLLOW_SMOOTHING_S * fps)
+    back = -np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], axis=-1)
+    length = float(np.hypot(distance, height))
+    lowest = float(np.arctan2(height, distance))
+    steps = np.array(
+        [lowest] + [np.radians(e) for e in BOOM_ELEVATIONS_DEG if np.radians(e) > lowest]
+    )
+
+    def booms(elevation):
+        e = np.asarray(elevation)[..., None]
+        return back * np.cos(e) + np.array([0.0, 1.0, 0.0]) * np.sin(e)
+
+    if occluders is None or len(occluders) == 0:
+        return targets + booms(np.full(len(yaw), lowest)) * length
+    # The lowest boom clear for most of its length at each frame (else the clearest).
+    clear = np.stack(
+        [occluders.clear(targets, targets + booms(np.full(len(yaw), e)) * length) for e in steps],
+        axis=-1,
+    )
+    good = clear >= 0.75
+    pick = np.where(good.any(axis=-1), np.argmax(good, axis=-1), np.argmax(clear, axis=-1))
+    elevation = _lead_and_smooth(steps[pick], fps=fps, highest=True)
+    boom = booms(elevation)
+    room = occluders.clear(targets, targets + boom * length) * length - CLEARANCE_M
+    reach = _lead_and_smooth(np.clip(room, NEAREST_M, length), fps=fps, highest=False)
+    return targets + boom * reach[:, None]
+
+
+def gaze_directions(headings, /, *, fps) -> np.ndarray:
+    """Unit gaze directions (n, 3) of a first-person camera over consecutive frames: the
+    heading's yaw smoothed over ``GAZE_SMOOTHING_S``, looking 0.1 rad down."""
+    yaw = smooth_angles(headings, GAZE_SMOOTHING_S * fps)
+    pitch = -0.1
+    return np.stack(
+        [
+            np.sin(yaw) * np.cos(pitch),
+            np.full(yaw.shape, np.sin(pitch)),
+            np.cos(yaw) * np.cos(pitch),
+        ],
+        axis=-1,
+    )
+
+
+def yaw_of(camera: Camera) -> float:
+    """The yaw (radians, 0 looking along +Z) of where a camera looks."""
+    look = -camera.pose[:3, 2]
+    return float(np.arctan2(look[0], look[2]))

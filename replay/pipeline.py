@@ -43,12 +43,13 @@ from replay.render.camera import (
     view,
     yaw_of,
 )
+from replay.render.framing import HEAD_HEIGHT_M, frame_points, framed_orbit, framed_overview
 from replay.render.ground_contact import avatar_body
 from replay.render.occlusion import Occluders
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
-from replay.simlog import Tracks
+from replay.simlog import Tracks, exits
 
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
@@ -91,7 +92,25 @@ class SceneRenderer:
             openings=self.openings,
             body=avatar_body(self.avatar),
         )
-        self.building = scene_building(scene, self.tracks, self.openings)
+        rows = self.tracks.rows
+        levels = np.zeros(1) if rows.level is None else np.unique(np.maximum(rows.level, 0))
+        xy = rows.xy
+        corners = np.array([xy.min(axis=0), xy.max(axis=0)]) if len(xy) else xy
+        floors = levels * scene.animation.level_height_m
+        built = scene.building.mesh is None
+        region = exits.region(self.tracks.geometry) if built else None
+        self._frame = frame_points(
+            region,
+            xy,
+            (float(floors.min()), float(floors.max())),
+            # Walls built from the log stay in the image; a mesh's height is unknown.
+            extra_height=max(HEAD_HEIGHT_M, scene.building.wall_height if built else 0.0),
+        )
+        self._floor = float(floors.min())
+        self._static_camera = self._rider = None
+        self.building = scene_building(
+            scene, self.tracks, self.openings, lowered_toward=self._toward_camera()
+        )
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.capacity = max(anim.max_present(), 1)
@@ -99,18 +118,13 @@ class SceneRenderer:
         self._shirt = np.isin(
             np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
         )
-        rows = self.tracks.rows
-        levels = np.zeros(1) if rows.level is None else np.unique(np.maximum(rows.level, 0))
-        xy = rows.xy
-        corners = np.array([xy.min(axis=0), xy.max(axis=0)]) if len(xy) else xy
         self.bounds = scene_bounds(
             None if self.building is None else self.building.bounds,
             np.repeat(corners, levels.size, axis=0),
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        self._rider = None  # the agent a follow / first-person camera rides with
-        if opt.kind in AGENT_KINDS:
+        if opt.kind in AGENT_KINDS:  # the agent a follow / first-person camera rides with
             self._rider = Rider(
                 anim,
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
@@ -123,7 +137,6 @@ class SceneRenderer:
         self._chunk = None  # (first frame, window, world rotations, world positions)
         self._slots = None  # agents in the mesh slots the colours were last set for
         self._alpha = None  # the opacities the colours were last set for
-        self._static_camera = None
         o = self.options
         n_body = self.avatar.n_vertices * self.capacity
         faces = vertex_major_faces(self.avatar.faces, self.capacity)
@@ -289,13 +302,34 @@ class SceneRenderer:
             return colors
         return np.concatenate([colors, shadows.disc_colors(shadows.OPACITY * alpha)])
 
+    def _toward_camera(self):
+        """The plane direction from the scene toward a camera that looks at it from one
+        place (overview, fixed), for the walls cut away on that side; else None."""
+        opt = self.camera_options
+        if self.scene.building.cutaway_height <= 0 or opt.kind not in ("overview", "fixed"):
+            return None
+        if opt.kind == "fixed":
+            back = np.subtract(opt.eye, opt.target)
+        else:
+            back = self._camera(0).pose[:3, 2]  # the camera looks along its -Z
+        return (float(back[0]), float(-back[2]))  # world (x, z) -> plane (x, y)
+
     def _camera(self, index: int) -> Camera:
         opt = self.camera_options
         if self._rider is not None:
             return self._rider.camera(index)
         static = opt.kind in STATIC_KINDS
         if static and self._static_camera is not None:
-            return self._static_camera  # fitting the overview is a 30-step search
+            return self._static_camera  # fitting the overview is a search
+        aspect, yfov = self.options.width / self.options.height, np.radians(opt.yfov)
+        points, area = self._frame
+        if opt.kind == "overview":
+            camera = framed_overview(points, area, self._floor, aspect=aspect, yfov=yfov)
+            self._static_camera = camera
+            return camera
+        if opt.kind == "orbit":
+            t = float(self.animation.frame_time(index))
+            return framed_orbit(points, t, period_s=opt.orbit_seconds, yfov=yfov, aspect=aspect)
         camera = view(
             opt.kind,
             bounds=self.bounds,
@@ -432,9 +466,10 @@ def rider_figures(rider: Rider, *, chunk: int = 256) -> dict:
     }
 
 
-def scene_building(scene: Scene, tracks, openings):
+def scene_building(scene: Scene, tracks, openings, *, lowered_toward=None):
     """The building of ``scene``: its mesh file, else walls built from the log's geometry
-    with ``openings`` left open, else None."""
+    with ``openings`` left open (and the walls facing ``lowered_toward``, a plane
+    direction, cut down to the scene's ``cutaway_height``), else None."""
     b = scene.building
     if b.mesh is not None:
         return load_building(b.mesh, units=b.units, up=b.up)
@@ -444,6 +479,8 @@ def scene_building(scene: Scene, tracks, openings):
             wall_height=b.wall_height,
             obstacle_height=b.obstacle_height,
             openings=[d for d in openings.doors if d is not None],
+            lowered_toward=lowered_toward,
+            lowered_height=b.cutaway_height,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void

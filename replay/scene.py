@@ -66,6 +66,9 @@ class BuildingOptions:
     openings_from: str = "auto"
     # ... plus the scene's own ([[building.openings]]), shapely geometries, plane metres.
     openings: tuple = ()
+    # Walls built from the log that face an overview or fixed camera are this tall
+    # (metres), so they hide nobody next to them; 0 keeps them whole.
+    cutaway_height: float = 0.4
 
     def __post_init__(self):
         if self.openings_from not in OPENING_SOURCES:
@@ -77,6 +80,8 @@ class BuildingOptions:
             raise ValueError(f'up must be "y" or "z", got {echo(self.up)}')
         if not (_number(self.units) and self.units > 0):
             raise ValueError(f"units must be a positive number, got {echo(self.units)}")
+        if not (_number(self.cutaway_height) and self.cutaway_height >= 0):
+            raise ValueError(f"cutaway_height must be >= 0, got {echo(self.cutaway_height)}")
         for key in ("wall_height", "obstacle_height"):
             value = getattr(self, key)
             if value is None and key == "obstacle_height":

@@ -327,3 +327,21 @@ def test_mesh_coordinates_past_the_extent(tmp_path, vertices, units, message):
     path.write_text(f"{vertices}\nf 1 2 3\n")
     with pytest.raises((LimitError, SceneError), match=message):
         load_building(path, units=units)
+def test_walls_facing_the_camera_are_cut_down():
+    # A camera to the south (plane -y): the south wall is lowered, the others stay whole,
+    # and the east and west walls (side-on) too.
+    mesh = building_from_geometry(
+        Geometry(walkable=ROOM), lowered_toward=(0.1, -1.0), lowered_height=0.4
+    )
+    low, high = part(mesh, "lowered_walls"), part(mesh, "walls")
+    assert low.bounds[1][1] == pytest.approx(0.4) and high.bounds[1][1] == pytest.approx(2.5)
+    x, y, _ = plane(low)
+    assert y.max() <= 0.0 + 1e-9 and y.min() == pytest.approx(-0.2)  # the south band only
+    assert footprint(high).contains(shapely.Point(4.0, 6.1))  # the north wall is whole
+    assert footprint(high).contains(shapely.Point(8.1, 3.0))
+    # The whole band is still there, at one height or the other.
+    both = footprint(low).union(footprint(high))
+    band = ROOM.buffer(0.2, join_style="mitre").difference(ROOM)
+    assert both.symmetric_difference(band).area < 1e-6
+    # Without a direction nothing is lowered.
+    assert "lowered_walls" not in building_from_geometry(Geometry(walkable=ROOM)).metadata["parts"]

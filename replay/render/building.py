@@ -18,6 +18,11 @@ Built buildings follow what the simulators mean by their geometry:
   are never walled, even if the log also marks them blocked.
 * A **network** alone has no shape: it gets a floor under its nodes, 1 m beyond them.
 
+With ``lowered_toward`` (the plane direction toward a camera outside), walls next to a
+stretch of the region's boundary that faces that way (its outward normal within 60
+degrees of it) are built only ``lowered_height`` tall: the classic cut-away, so the wall
+between the camera and the room hides nobody next to it.
+
 Each part is a closed prism with outward normals. Faces carry colours (``FLOOR_COLOR``,
 ``WALL_COLOR``, ``OBSTACLE_COLOR``) and ``mesh.metadata["parts"]`` maps each part name to
 its ``(first_face, end_face)`` range, so a renderer can colour or hide parts.
@@ -34,6 +39,7 @@ from shapely.geometry.base import BaseGeometry
 
 from replay import limits
 from replay.errors import SceneError, echo, place
+from replay.simlog.exits import NETWORK_MARGIN, region
 from replay.simlog.tracks import Geometry, Grid, Network
 
 MESH_FORMATS = ("obj", "gltf", "glb", "stl", "ply")
@@ -41,7 +47,6 @@ FLOOR_COLOR = (200, 196, 186, 255)
 WALL_COLOR = (150, 160, 175, 255)
 OBSTACLE_COLOR = (120, 128, 140, 255)
 FLOOR_THICKNESS = 0.05  # metres below h = 0, so the floor is a closed slab
-NETWORK_MARGIN = 1.0  # metres of floor beyond a network's outermost nodes
 MIN_SIZE = 0.001  # metres: the thinnest wall, the lowest obstacle that can be built
 # Plane (x, y, z=h) -> world (x, h, -y): a proper rotation, so face winding is kept.
 PLANE_TO_WORLD = np.array(
@@ -123,6 +128,8 @@ def building_from_geometry(
     wall_thickness: float = 0.2,
     floor: bool = True,
     openings=(),
+    lowered_toward=None,
+    lowered_height: float = 0.4,
     source: str = "",
 ) -> trimesh.Trimesh:
     """A floor, walls and obstacles built from a log's geometry (see module docstring).
@@ -140,6 +147,8 @@ def building_from_geometry(
     openings : iterable of shapely geometries, keyword-only
         Doors: no wall is built along the stretches of the walkable area's outer boundary
         that they touch (within 1 mm).
+    lowered_toward : array_like, shape (2,), or None, keyword-only
+        Plane direction toward the camera: walls facing it are ``lowered_height`` tall.
     source : str, keyword-only
         File the geometry came from, for messages.
 
@@ -163,10 +172,16 @@ def building_from_geometry(
         limits.check("extent", value, where=f"{where}: {name}")
     _check_size(geometry, where)
     walls, solids, ground = _plan(geometry, wall_thickness, _openings(openings, where), where)
+    lowered = shapely.Polygon()
+    if lowered_toward is not None:
+        reach = max(2.0 * wall_thickness, geometry.grid.cell_size if geometry.grid else 0.0)
+        lowered, walls = _cut_away(walls, region(geometry), lowered_toward, reach + 1e-3)
     parts = []
     if floor:
         parts.append(("floor", _extrude(ground, -FLOOR_THICKNESS, 0.0), FLOOR_COLOR))
     parts.append(("walls", _extrude(walls, 0.0, wall_height), WALL_COLOR))
+    low = min(lowered_height, wall_height)
+    parts.append(("lowered_walls", _extrude(lowered, 0.0, low), WALL_COLOR))
     parts.append(("obstacles", _extrude(solids, 0.0, obstacle_height), OBSTACLE_COLOR))
     return _assemble(parts, source)
 
@@ -241,6 +256,28 @@ def _boundary_walls(area, thickness: float, doors: BaseGeometry):
     # Flat caps: the cut is exactly as long as the touched stretch, through the band.
     cut = gaps.buffer(2.0 * thickness, cap_style="flat", join_style="mitre")
     return band.difference(cut)
+
+
+def _cut_away(walls, area, toward, reach: float):
+    """(near, far) wall polygons: near, the walls within ``reach`` of a stretch of
+    ``area``'s boundary whose outward normal is within 60 degrees of ``toward``."""
+    t = np.asarray(toward, dtype=np.float64)
+    if area is None or walls.is_empty or not np.linalg.norm(t) > 0:
+        return shapely.Polygon(), walls
+    t = t / np.linalg.norm(t)
+    near = []
+    for poly in _polygons(area):
+        ring = shapely.get_coordinates(shapely.geometry.polygon.orient(poly, 1.0).exterior)
+        d = np.diff(ring, axis=0)
+        length = np.linalg.norm(d, axis=1)
+        ok = length > 1e-9
+        normal = np.stack([d[:, 1], -d[:, 0]], axis=1) / np.where(ok, length, 1.0)[:, None]
+        facing = ok & (normal @ t >= 0.5)  # counter-clockwise: outward is to the right
+        near += [shapely.LineString(ring[i : i + 2]) for i in np.flatnonzero(facing)]
+    if not near:
+        return shapely.Polygon(), walls
+    zone = shapely.union_all(near).buffer(reach, cap_style="flat", join_style="mitre")
+    return walls.intersection(zone), walls.difference(zone)
 
 
 def _grid_plan(grid: Grid, where: str):

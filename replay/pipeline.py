@@ -45,6 +45,7 @@ from replay.render.camera import (
 )
 from replay.render.framing import HEAD_HEIGHT_M, frame_points, framed_orbit, framed_overview
 from replay.render.ground_contact import avatar_body
+from replay.render.legend import action_palette, speed_colors
 from replay.render.occlusion import Occluders
 from replay.render.renderer import Renderer
 from replay.render.skinning import Skinner, vertex_major_faces
@@ -54,14 +55,6 @@ from replay.simlog import Tracks, exits
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
 SHIRT_PARTS = ("torso", "upper_arm", "bone")
-ACTION_PALETTE = {
-    "idle": (0.55, 0.55, 0.6),
-    "walk": (0.2, 0.45, 0.8),
-    "run": (0.85, 0.3, 0.15),
-    "crouch": (0.9, 0.7, 0.1),
-    "crawl": (0.6, 0.25, 0.7),
-    "jump": (0.2, 0.7, 0.35),
-}
 
 
 class SceneRenderer:
@@ -494,25 +487,10 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     if mode == "id" or win is None:
         hues = (np.asarray(ids, dtype=np.float64) * 0.618033988749895) % 1.0
         return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(-1, 3)
-    if mode == "speed":  # blue (still) to red (3 m/s and more)
-        s = np.clip(win.speed[k] / 3.0, 0.0, 1.0)[:, None]
-        return (1 - s) * np.array([0.2, 0.4, 0.85]) + s * np.array([0.9, 0.2, 0.1])
+    if mode == "speed":  # blue (still) to red (3 m/s and more): replay.render.legend
+        return speed_colors(win.speed[k])
     palette = action_palette(anim.tracks.vocabulary, anim.catalog)
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
-
-
-def action_palette(vocabulary, catalog) -> np.ndarray:
-    """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
-    word's own colour if it has one, else that of the motion it plays."""
-    grey = (0.5, 0.5, 0.5)
-    rows = []
-    for word in vocabulary:
-        if word in ACTION_PALETTE:
-            rows.append(ACTION_PALETTE[word])
-            continue
-        motion = catalog.aliases.get(word, word)
-        rows.append(ACTION_PALETTE.get(motion, grey))
-    return np.array(rows + [grey], dtype=np.float64)
 
 
 def with_overrides(scene: Scene, **values) -> Scene:

@@ -1,0 +1,162 @@
+"""Agent colours and their keys: the action palette and its legend, the speed colour
+map and its colour bar.
+
+The palettes are the ones the renderer paints shirts with (:mod:`replay.pipeline`), so a
+key drawn from them cannot disagree with the picture. Keys are RGBA images (uint8,
+(h, w, 4), transparent around a rounded panel) that :func:`draw` composites onto a
+frame, or that an overlay system places itself. Text is drawn with Pillow (a dependency
+of imageio) in its bundled scalable font.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from replay.errors import RenderError
+
+ACTION_PALETTE = {
+    "idle": (0.55, 0.55, 0.6),
+    "walk": (0.2, 0.45, 0.8),
+    "run": (0.85, 0.3, 0.15),
+    "crouch": (0.9, 0.7, 0.1),
+    "crawl": (0.6, 0.25, 0.7),
+    "jump": (0.2, 0.7, 0.35),
+}
+NO_ACTION = (0.5, 0.5, 0.5)
+#: Speed colours run from SPEED_COLORS[0] (still) to SPEED_COLORS[1] (SPEED_MAX_M_S on).
+SPEED_COLORS = ((0.2, 0.4, 0.85), (0.9, 0.2, 0.1))
+SPEED_MAX_M_S = 3.0
+CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right")
+_PANEL = (255, 255, 255, 215)
+_INK = (30, 30, 35, 255)
+
+
+def action_palette(vocabulary, catalog) -> np.ndarray:
+    """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
+    word's own colour if it has one, else that of the motion it plays."""
+    rows = []
+    for word in vocabulary:
+        if word in ACTION_PALETTE:
+            rows.append(ACTION_PALETTE[word])
+            continue
+        motion = catalog.aliases.get(word, word)
+        rows.append(ACTION_PALETTE.get(motion, NO_ACTION))
+    return np.array(rows + [NO_ACTION], dtype=np.float64)
+
+
+def speed_colors(speed) -> np.ndarray:
+    """(..., 3) RGB in 0..1 for speeds (...,) in m/s: linear from still to
+    ``SPEED_MAX_M_S`` and beyond."""
+    s = np.clip(np.asarray(speed, dtype=np.float64) / SPEED_MAX_M_S, 0.0, 1.0)[..., None]
+    lo, hi = (np.asarray(c) for c in SPEED_COLORS)
+    return (1 - s) * lo + s * hi
+
+
+def legend_image(entries, /, *, title: str | None = None, scale: float = 1.0) -> np.ndarray:
+    """A key of ``entries`` ((label, (r, g, b) in 0..1), ...): a swatch and a label a
+    line, under an optional ``title``. RGBA uint8 (h, w, 4)."""
+
+    entries = list(entries)
+    if not entries:
+        raise RenderError("legend: expected at least one (label, colour) entry")
+    font, pad, line = _font(scale), round(10 * scale), round(22 * scale)
+    lines = ([title] if title else []) + [str(label) for label, _ in entries]
+    text_w = max(_text_width(font, t) for t in lines)
+    swatch = round(14 * scale)
+    width = pad * 3 + swatch + text_w
+    height = pad * 2 + line * len(lines)
+    image, draw = _panel(width, height, scale)
+    y = pad
+    if title:
+        draw.text((pad, y), title, font=font, fill=_INK)
+        y += line
+    for label, rgb in entries:
+        box = (pad, y + (line - swatch) // 2, pad + swatch, y + (line + swatch) // 2)
+        draw.rectangle(box, fill=_rgb8(rgb), outline=_INK)
+        draw.text((pad * 2 + swatch, y), str(label), font=font, fill=_INK)
+        y += line
+    return np.asarray(image)
+
+
+def action_legend(vocabulary, catalog, *, derived: bool = False, scale: float = 1.0):
+    """The legend of ``--color action`` for a log's action words (RGBA)."""
+    palette = action_palette(vocabulary, catalog)
+    entries = list(zip(vocabulary, palette[:-1], strict=True)) or [("no action", NO_ACTION)]
+    title = "action (from speed)" if derived else "action"
+    return legend_image(entries, title=title, scale=scale)
+
+
+def colorbar_image(*, label: str = "speed (m/s)", ticks=None, scale: float = 1.0):
+    """The colour bar of ``--color speed``: the map from still to ``SPEED_MAX_M_S``, with
+    tick labels (default every metre per second; the last reads "3+"). RGBA."""
+    from PIL import Image
+
+    ticks = np.arange(0.0, SPEED_MAX_M_S + 1e-9, 1.0) if ticks is None else np.asarray(ticks)
+    font, pad = _font(scale), round(10 * scale)
+    bar_w, bar_h, line = round(160 * scale), round(14 * scale), round(22 * scale)
+    width = pad * 2 + max(bar_w, _text_width(font, label)) + round(12 * scale)
+    height = pad * 2 + line * 2 + bar_h
+    image, draw = _panel(width, height, scale)
+    draw.text((pad, pad), label, font=font, fill=_INK)
+    top = pad + line
+    ramp = speed_colors(np.linspace(0.0, SPEED_MAX_M_S, bar_w))
+    strip = (np.repeat(ramp[None], bar_h, axis=0) * 255).round().astype(np.uint8)
+    image.paste(Image.fromarray(strip), (pad, top))
+    draw.rectangle((pad, top, pad + bar_w - 1, top + bar_h - 1), outline=_INK)
+    for value in ticks:
+        x = pad + round(float(value) / SPEED_MAX_M_S * (bar_w - 1))
+        draw.line((x, top + bar_h, x, top + bar_h + round(4 * scale)), fill=_INK)
+        text = f"{value:g}" + ("+" if np.isclose(value, SPEED_MAX_M_S) else "")
+        w = _text_width(font, text)
+        draw.text(
+            (min(max(x - w // 2, 0), width - w), top + bar_h + round(4 * scale)),
+            text,
+            font=font,
+            fill=_INK,
+        )
+    return np.asarray(image)
+
+
+def draw(frame, key, /, *, corner: str = "top-right", margin: int = 12) -> np.ndarray:
+    """``frame`` (H, W, 3) uint8 with the RGBA ``key`` composited in a corner (a copy)."""
+    if corner not in CORNERS:
+        raise RenderError(f"legend: corner must be one of {', '.join(CORNERS)}, got {corner!r}")
+    frame = np.array(frame, dtype=np.uint8)
+    key = np.asarray(key, dtype=np.uint8)
+    h, w = key.shape[:2]
+    H, W = frame.shape[:2]
+    if h + 2 * margin > H or w + 2 * margin > W:
+        raise RenderError(f"legend: a {w}x{h} key does not fit a {W}x{H} frame")
+    top = margin if corner.startswith("top") else H - margin - h
+    left = margin if corner.endswith("left") else W - margin - w
+    region = frame[top : top + h, left : left + w].astype(np.float64)
+    alpha = key[..., 3:4] / 255.0
+    frame[top : top + h, left : left + w] = np.round(
+        region * (1 - alpha) + key[..., :3] * alpha
+    ).astype(np.uint8)
+    return frame
+
+
+# ------------------------------------------------------------------ helpers
+def _font(scale: float):
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=max(8, round(14 * scale)))
+
+
+def _text_width(font, text: str) -> int:
+    left, _, right, _ = font.getbbox(text)
+    return int(right - left)
+
+
+def _panel(width: int, height: int, scale: float):
+    from PIL import Image, ImageDraw
+
+    image = Image.new("RGBA", (width, height), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    draw.rounded_rectangle((0, 0, width - 1, height - 1), radius=round(6 * scale), fill=_PANEL)
+    return image, draw
+
+
+def _rgb8(rgb) -> tuple:
+    return tuple(round(255 * float(c)) for c in rgb[:3])

@@ -4,9 +4,12 @@ Stages, one folder each, lowest first (a stage never imports a higher one;
 tests/test_layers.py checks it):
 
 * ``motion/``: the motion core -- quat, skeleton, kinematics, joins, ``bvh/``
-* ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``)
-* ``animation/``: catalog -> schedule (poses), footlock, metrics, export
-* ``render/``: building, avatar, skinning, camera, glcompat -> renderer, video, snapshot
+* ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``),
+  and the openings agents leave and arrive by (``exits``)
+* ``animation/``: catalog -> timeline, schedule (poses), footlock, ground contact,
+  metrics, export
+* ``render/``: building, avatar, skinning, camera, framing, occlusion, shadows, legend,
+  ground_contact, glcompat -> renderer, video, snapshot
 * then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
   per command group); ``errors``, ``limits`` and ``files`` serve every stage.
 

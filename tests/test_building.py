@@ -335,7 +335,7 @@ def test_walls_facing_the_camera_are_cut_down():
     )
     low, high = part(mesh, "lowered_walls"), part(mesh, "walls")
     assert low.bounds[1][1] == pytest.approx(0.4) and high.bounds[1][1] == pytest.approx(2.5)
-    x, y, _ = plane(low)
+    _, y, _ = plane(low)
     assert y.max() <= 0.0 + 1e-9 and y.min() == pytest.approx(-0.2)  # the south band only
     assert footprint(high).contains(shapely.Point(4.0, 6.1))  # the north wall is whole
     assert footprint(high).contains(shapely.Point(8.1, 3.0))

@@ -38,7 +38,7 @@ def test_an_l_shaped_corridor_fills_far_more_of_the_frame_than_its_box():
 
 def test_a_view_holds_where_agents_go_not_the_whole_building():
     wing = shapely.box(0, 0, 60, 40)  # a big floor, the crowd in one corner
-    points, area = frame_points(wing, np.array([[2.0, 2.0], [8.0, 5.0], [4.0, 9.0]]))
+    _, area = frame_points(wing, np.array([[2.0, 2.0], [8.0, 5.0], [4.0, 9.0]]))
     assert area.bounds[2] < 12.0 and area.bounds[3] < 13.0
     assert area.area < wing.area / 10
 

@@ -232,3 +232,24 @@ def test_riding_cameras_turn_slowly_and_keep_their_agent_in_sight(log, agent):
     assert follow["yaw_rate_max_deg_s"] <= 90.0 and follow["hidden_frames"] == 0, follow
     first = rider_figures(_rider(load_scene(log), agent, "first_person"))
     assert first["yaw_rate_max_deg_s"] <= 90.0, first
+
+
+@pytest.mark.parametrize("name", ["room", "bottleneck"])
+def test_riding_cameras_on_jupedsim_runs(jupedsim_logs, name):
+    from replay.animation.catalog import load_catalog
+    from replay.animation.schedule import animate
+    from replay.pipeline import Rider, rider_figures
+    from replay.render.building import building_from_geometry
+    from replay.render.occlusion import Occluders
+
+    tracks = jupedsim_logs[name]
+    anim = animate(tracks, load_catalog(ROOT / "assets" / "catalog.toml"))
+    doors = [d for d in anim.openings.doors if d is not None]
+    occluders = Occluders.of_building(building_from_geometry(tracks.geometry, openings=doors))
+    for agent in (0, anim.agent_ids.size - 1):
+        for kind in ("follow", "first_person"):
+            rider = Rider(
+                anim, agent, kind=kind, yfov=0.8, distance=5.0, height=2.0, occluders=occluders
+            )
+            figures = rider_figures(rider)
+            assert figures["yaw_rate_max_deg_s"] <= 90.0 and figures["hidden_frames"] == 0, figures

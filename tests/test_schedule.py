@@ -31,6 +31,9 @@ TARGETS = {
     "spins": lambda m: m.spins == 0,
     "turn_rate": lambda m: m.turn_rate_max_deg_s <= 360.0,
     "color_flips": lambda m: m.color_flips == 0,
+    # Everyone leaves by an opening (inferred where the log records none) and fades.
+    "away_from_openings": lambda m: m.disappearances_away == 0 and m.appearances_away == 0,
+    "pops": lambda m: m.pops == 0,
 }
 
 

@@ -39,7 +39,7 @@ from replay.motion.skeleton import Skeleton
 
 CAMERA_KINDS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
 FOLLOW_SMOOTHING_S = 1.0  # Gaussian sigma of a follow camera's yaw
-GAZE_SMOOTHING_S = 0.5  # ... and of a first-person gaze's
+GAZE_SMOOTHING_S = 0.6  # ... and of a first-person gaze's
 SIGHT_LEAD_S = 0.5  # a camera rises / pulls in this long before a wall is in the way
 SIGHT_SMOOTHING_S = 0.15  # Gaussian sigma of that rise and pull
 CLEARANCE_M = 0.3  # a pulled-in camera stays this far in front of what is in the way

@@ -327,6 +327,8 @@ def test_mesh_coordinates_past_the_extent(tmp_path, vertices, units, message):
     path.write_text(f"{vertices}\nf 1 2 3\n")
     with pytest.raises((LimitError, SceneError), match=message):
         load_building(path, units=units)
+
+
 def test_walls_facing_the_camera_are_cut_down():
     # A camera to the south (plane -y): the south wall is lowered, the others stay whole,
     # and the east and west walls (side-on) too.

@@ -736,6 +736,8 @@ def test_characters_that_crash_numpys_integer_parser_are_refused_first(tmp_path)
     assert refused(
         result, r"LogError: odd\.rlog:6: column 'tick': expected an integer, got '\\U000daed1'"
     )
+
+
 def test_exit_areas_in_any_space_and_exit_cells_in_a_grid(tmp_path):
     head = "# replay-log 1\n# space: continuous\n# tick: 1\n"
     path = _write(

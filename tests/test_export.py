@@ -113,5 +113,7 @@ def test_presence_is_the_span_of_the_agent_rows(catalog):
         tracks.vocabulary,
         source="late",
     )
-    first, last = presence(animate(late, catalog), 0)
-    assert first == pytest.approx(1.0) and last == pytest.approx(2.9)
+    anim = animate(late, catalog)
+    first, last = presence(anim, 0)
+    # It arrives at 1 s, after the log begins, so it fades in first; the log ends with it.
+    assert first == pytest.approx(1.0 - anim.options.fade_s) and last == pytest.approx(2.9)

@@ -71,7 +71,8 @@ def agent_clip(anim: Animation, index: int) -> Clip:
 
 
 def presence(anim: Animation, index: int) -> tuple[float, float]:
-    """Seconds of agent ``index``'s first and last row (the span of its presence)."""
+    """Seconds of agent ``index``'s presence: from its first row to its last, and its walk
+    in or out or its fades beyond them (:mod:`replay.animation.timeline`)."""
     tl = anim.timeline
     mine = tl.span_agent == index
     half = 0.5 / anim.fps

@@ -31,10 +31,11 @@ from replay.animation.catalog import load_catalog  # noqa: E402
 from replay.animation.metrics import measure_motion  # noqa: E402
 from replay.animation.schedule import animate  # noqa: E402
 from replay.motion import kinematics, quat  # noqa: E402
-from replay.pipeline import Rider, rider_figures, scene_building  # noqa: E402
+from replay.pipeline import scene_building  # noqa: E402
 from replay.render.camera import TARGET_HEIGHT_M, follow  # noqa: E402
 from replay.render.ground_contact import default_body, ground_penetration  # noqa: E402
 from replay.render.occlusion import Occluders  # noqa: E402
+from replay.render.rider import Rider, rider_figures  # noqa: E402
 from replay.scene import load_scene  # noqa: E402
 from replay.simlog import read_log  # noqa: E402
 from replay.simlog.exits import no_openings, openings  # noqa: E402

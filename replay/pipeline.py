@@ -32,22 +32,16 @@ from replay.render.building import building_from_geometry, load_building
 from replay.render.camera import (
     AGENT_KINDS,
     STATIC_KINDS,
-    TARGET_HEIGHT_M,
     Camera,
-    follow_eyes,
-    gaze_directions,
-    head_joint,
-    look_at,
-    rig_margin_s,
     scene_bounds,
     view,
-    yaw_of,
 )
 from replay.render.framing import HEAD_HEIGHT_M, frame_points, framed_orbit, framed_overview
 from replay.render.ground_contact import avatar_body
 from replay.render.legend import action_palette, speed_colors
 from replay.render.occlusion import Occluders
 from replay.render.renderer import Renderer
+from replay.render.rider import Rider
 from replay.render.skinning import Skinner, vertex_major_faces
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
 from replay.simlog import Tracks, exits
@@ -346,117 +340,6 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class Rider:
-    """The cameras of a ``follow`` or ``first_person`` view riding with agent index
-    ``agent`` of ``anim``, frame by frame; each frame's camera is computed from the
-    agent's track over ``rig_margin_s`` either side (replay.render.camera), so it is the
-    same whatever range is rendered. Where the agent is absent its nearest frame of
-    presence stands in."""
-
-    def __init__(self, anim: Animation, agent: int, *, kind, yfov, distance, height, occluders):
-        self.anim, self.agent, self.kind = anim, agent, kind
-        self.yfov, self.distance, self.height = yfov, distance, height
-        self.occluders = occluders
-        self.head = head_joint(anim.catalog.skeleton)
-        tl = anim.timeline
-        mine = tl.span_agent == agent
-        begins = np.rint((tl.span_begin[mine] - anim.start_s) * anim.fps + 0.5)
-        ends = np.rint((tl.span_end[mine] - anim.start_s) * anim.fps - 0.5)
-        self._lo = np.clip(begins, 0, anim.n_frames - 1).astype(np.int64)
-        self._hi = np.clip(ends, 0, anim.n_frames - 1).astype(np.int64)
-        self._margin = int(np.ceil(rig_margin_s() * anim.fps))
-        self._cached = (0, [])
-
-    def nearest_present(self, frames) -> np.ndarray:
-        """The frame of presence nearest each of ``frames``."""
-        f = np.asarray(frames, dtype=np.int64)[:, None]
-        near = np.clip(f, self._lo[None, :], self._hi[None, :])
-        return near[np.arange(len(f)), np.argmin(np.abs(near - f), axis=1)]
-
-    def camera(self, index: int) -> Camera:
-        first, cameras = self._cached
-        if not 0 <= index - first < len(cameras):
-            frames = np.arange(index, min(index + CHUNK, self.anim.n_frames))
-            self._cached = (index, self.cameras(frames))
-            first, cameras = self._cached
-        return cameras[index - first]
-
-    def cameras(self, frames) -> list[Camera]:
-        """The cameras of consecutive ``frames``."""
-        frames = np.asarray(frames, dtype=np.int64)
-        m = self._margin
-        around = np.clip(np.arange(frames[0] - m, frames[-1] + m + 1), 0, self.anim.n_frames - 1)
-        present = self.nearest_present(around)
-        unique, back = np.unique(present, return_inverse=True)
-        # Foot locking moves no head and no root: a follow view needs neither.
-        win = self.anim.window(unique, [self.agent], foot_lock=self.kind == "first_person")
-        col = win.agent_slot(self.agent)
-        plane, floor = win.plane[back, col], win.height[back, col]
-        heading = win.heading[back, col]
-        core = m + np.arange(len(frames))  # clipping repeats edge frames: lengths stay
-        fps = self.anim.fps
-        if self.kind == "follow":
-            targets = np.stack([plane[:, 0], floor + TARGET_HEIGHT_M, -plane[:, 1]], axis=-1)
-            eyes = follow_eyes(
-                targets,
-                heading,
-                distance=self.distance,
-                height=self.height,
-                fps=fps,
-                occluders=self.occluders,
-            )
-            return [Camera(look_at(eyes[i], targets[i]), yfov=self.yfov) for i in core]
-        poses = pose_window(self.anim, win)
-        _, gpos = poses.global_joints()
-        heads = gpos[back, col, self.head]
-        gaze = gaze_directions(heading, fps=fps)
-        return [
-            Camera(look_at(heads[i] + 0.1 * gaze[i], heads[i] + 5.0 * gaze[i]), yfov=self.yfov)
-            for i in core
-        ]
-
-
-def rider_figures(rider: Rider, *, chunk: int = 256) -> dict:
-    """How a riding camera moves over its agent's whole presence: the largest yaw rate
-    of its view (deg/s), and the frames in which a wall or obstacle is between its eye
-    and the agent (the segment from the eye to ``TARGET_HEIGHT_M`` above the agent's
-    floor; follow cameras only, a first-person eye is the agent's own)."""
-    anim = rider.anim
-    frames = np.concatenate(
-        [np.arange(lo, hi + 1) for lo, hi in zip(rider._lo, rider._hi, strict=True)]
-    )
-    frames = np.unique(frames)
-    yaws, hidden = [], 0
-    for s in range(0, len(frames), chunk):
-        part = frames[s : s + chunk]
-        runs = np.split(part, np.flatnonzero(np.diff(part) > 1) + 1)
-        for run in runs:
-            cameras = rider.cameras(run)
-            yaws.append(np.unwrap([yaw_of(c) for c in cameras]))
-            if rider.kind == "follow":
-                win = anim.window(run, [rider.agent])
-                col = win.agent_slot(rider.agent)
-                targets = np.stack(
-                    [
-                        win.plane[:, col, 0],
-                        win.height[:, col] + TARGET_HEIGHT_M,
-                        -win.plane[:, col, 1],
-                    ],
-                    axis=-1,
-                )
-                eyes = np.array([c.pose[:3, 3] for c in cameras])
-                hidden += int(np.sum(rider.occluders.clear(eyes, targets) < 1.0 - 1e-9))
-    rates = [np.abs(np.diff(y)) * anim.fps for y in yaws if len(y) > 1]
-    worst = max((float(r.max()) for r in rates if r.size), default=0.0)
-    return {
-        "camera": rider.kind,
-        "agent": int(anim.agent_ids[rider.agent]),
-        "frames": len(frames),
-        "yaw_rate_max_deg_s": float(np.degrees(worst)),
-        "hidden_frames": hidden,
-    }
 
 
 def scene_building(scene: Scene, tracks, openings, *, lowered_toward=None):

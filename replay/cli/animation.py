@@ -108,8 +108,9 @@ def _rider_figures(scene, tracks, anim, agent_id) -> dict:
     """The follow and first-person camera figures of one agent (replay.pipeline)."""
     import numpy as np
 
-    from replay.pipeline import Rider, rider_figures, scene_building
+    from replay.pipeline import scene_building
     from replay.render.occlusion import Occluders
+    from replay.render.rider import Rider, rider_figures
 
     agent = anim.agent_index(agent_id)
     occluders = Occluders.of_building(scene_building(scene, tracks, anim.openings))

@@ -43,8 +43,8 @@ CONFIGS = {
 def renderer(scene, width, height, *, contact_shadows, shadows, opaque):
     render = replace(
         scene.render,
-        width=width,
-        height=height,
+        width_px=width,
+        height_px=height,
         contact_shadows=contact_shadows,
         shadows=shadows,
         backend="osmesa",

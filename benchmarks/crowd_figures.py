@@ -125,15 +125,15 @@ def main() -> None:
                             agent,
                             kind=kind,
                             yfov=np.radians(45.0),
-                            distance=scene.camera.distance,
-                            height=scene.camera.height,
+                            distance_m=scene.camera.distance_m,
+                            height_m=scene.camera.height_m,
                             occluders=occluders,
                         )
                     )
                     for kind in ("follow", "first_person")
                 ]
                 old = old_cameras(
-                    after, agent, occluders, scene.camera.distance, scene.camera.height
+                    after, agent, occluders, scene.camera.distance_m, scene.camera.height_m
                 )
                 new = (
                     riders[0]["yaw_rate_max_deg_s"],

@@ -74,7 +74,7 @@ def main() -> int:
     base = load_scene(args.scene)
     if args.egl_to:
         w, h = (int(v) for v in args.size.split("x"))
-        scene = with_overrides(base, width=w, height=h, backend="egl")
+        scene = with_overrides(base, width_px=w, height_px=h, backend="egl")
         write_png(args.egl_to, render(scene, args.time))
         return 0
     tracks = load_tracks(base)
@@ -86,7 +86,7 @@ def main() -> int:
     )
     print(f"{'size':>9}  {'case':<16} {'differ':>9} {'region px':>9}  old verdict  new verdict")
     for w, h in SIZES:
-        scene = with_overrides(base, width=w, height=h, backend="osmesa")
+        scene = with_overrides(base, width_px=w, height_px=h, backend="osmesa")
         golden = render(scene, args.time)
         with tempfile.TemporaryDirectory() as tmp:
             egl = Path(tmp) / "egl.png"

@@ -17,14 +17,16 @@ from __future__ import annotations
 
 import colorsys
 import threading
-from dataclasses import replace
+from collections.abc import Iterable
+from dataclasses import fields, replace
 from queue import Queue
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from replay.animation.export import agent_index
 from replay.animation.poses import pose_window
-from replay.animation.schedule import Animation, animate
+from replay.animation.schedule import Animation, Window, animate
 from replay.errors import SceneError
 from replay.render import shadows
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
@@ -43,12 +45,23 @@ from replay.render.occlusion import Occluders
 from replay.render.renderer import Renderer
 from replay.render.rider import Rider
 from replay.render.skinning import Skinner, vertex_major_faces
+from replay.render.video import FrameWriter
 from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
 from replay.simlog import Tracks, exits
+from replay.simlog.exits import Openings
+
+if TYPE_CHECKING:
+    import trimesh
 
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
 SHIRT_PARTS = ("torso", "upper_arm", "bone")
+
+
+class Progress(Protocol):
+    """A progress bar (``tqdm``): told of each frame written."""
+
+    def update(self, n: int = 1) -> object: ...
 
 
 class SceneRenderer:
@@ -91,10 +104,11 @@ class SceneRenderer:
             xy,
             (float(floors.min()), float(floors.max())),
             # Walls built from the log stay in the image; a mesh's height is unknown.
-            extra_height=max(HEAD_HEIGHT_M, scene.building.wall_height if built else 0.0),
+            extra_height_m=max(HEAD_HEIGHT_M, scene.building.wall_height_m if built else 0.0),
         )
         self._floor = float(floors.min())
-        self._static_camera = self._rider = None
+        self._static_camera: Camera | None = None
+        self._rider: Rider | None = None  # a follow / first-person camera's
         self.building = scene_building(
             scene, self.tracks, self.openings, lowered_toward=self._toward_camera()
         )
@@ -116,14 +130,15 @@ class SceneRenderer:
                 anim,
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
                 kind=opt.kind,
-                yfov=np.radians(opt.yfov),
-                distance=opt.distance,
-                height=opt.height,
+                yfov=np.radians(opt.yfov_deg),
+                distance_m=opt.distance_m,
+                height_m=opt.height_m,
                 occluders=Occluders.of_building(self.building),
             )
-        self._chunk = None  # (first frame, window, world rotations, world positions)
-        self._slots = None  # agents in the mesh slots the colours were last set for
-        self._alpha = None  # the opacities the colours were last set for
+        # (first frame, window, world rotations, world positions) of the posed chunk
+        self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
+        self._slots: Window | None = None  # the window the colours were last set for
+        self._alpha: np.ndarray | None = None  # the opacities the colours were last set for
         o = self.options
         n_body = self.avatar.n_vertices * self.capacity
         faces = vertex_major_faces(self.avatar.faces, self.capacity)
@@ -133,8 +148,8 @@ class SceneRenderer:
             self.building,
             faces,
             self._colors_for(np.zeros(0, np.int64), None, 0, np.zeros(self.capacity, np.float32)),
-            width=o.width,
-            height=o.height,
+            width=o.width_px,
+            height=o.height_px,
             backend=o.backend,
             antialias=o.antialias,
             shadows=o.shadows,
@@ -158,6 +173,7 @@ class SceneRenderer:
         positions = np.zeros((self.capacity,) + gpos.shape[2:])
         rotations[:a], positions[:a] = grot[k], gpos[k]
         vertices, normals = self.skinner(rotations, positions)
+        assert normals is not None  # the skinner returns them unless told not to
         shown = np.zeros(self.capacity, dtype=bool)
         shown[:a] = win.valid[k]
         if self.camera_options.kind == "first_person":
@@ -206,8 +222,8 @@ class SceneRenderer:
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
         anim = self.animation
-        start = self.options.start if start is None else start
-        end = self.options.end if end is None else end
+        start = self.options.start_s if start is None else start
+        end = self.options.end_s if end is None else end
         if (start is not None and start > anim.end_s) or (end is not None and end < anim.start_s):
             raise SceneError(
                 f"time range {start} .. {end} s lies outside the log "
@@ -224,7 +240,9 @@ class SceneRenderer:
             )
         return range(first, last + 1)
 
-    def render_to(self, writer, frames, *, progress=None) -> int:
+    def render_to(
+        self, writer: FrameWriter, frames: Iterable[int], *, progress: Progress | None = None
+    ) -> int:
         """Render ``frames`` into an open video/PNG ``writer``; returns frames written.
 
         Encoding runs in a second thread, overlapping the next frame's posing, skinning
@@ -284,19 +302,20 @@ class SceneRenderer:
             sub = colors[:, : len(agents), :3]
             sub[self._shirt] = shirt
             colors[:, : len(agents), :3] = sub
-        colors = colors.reshape(-1, 4)
+        flat = colors.reshape(-1, 4)
         if not self.options.contact_shadows:
-            return colors
-        return np.concatenate([colors, shadows.disc_colors(shadows.OPACITY * alpha)])
+            return flat
+        return np.concatenate([flat, shadows.disc_colors(shadows.OPACITY * alpha)])
 
-    def _toward_camera(self):
+    def _toward_camera(self) -> tuple[float, float] | None:
         """The plane direction from the scene toward a camera that looks at it from one
         place (overview, fixed), for the walls cut away on that side; else None."""
         opt = self.camera_options
-        if self.scene.building.cutaway_height <= 0 or opt.kind not in ("overview", "fixed"):
+        if self.scene.building.cutaway_height_m <= 0 or opt.kind not in ("overview", "fixed"):
             return None
         if opt.kind == "fixed":
-            back = np.subtract(opt.eye, opt.target)
+            assert opt.world_eye_m is not None and opt.world_target_m is not None  # checked
+            back = np.subtract(opt.world_eye_m, opt.world_target_m)
         else:
             back = self._camera(0).pose[:3, 2]  # the camera looks along its -Z
         return (float(back[0]), float(-back[2]))  # world (x, z) -> plane (x, y)
@@ -308,7 +327,8 @@ class SceneRenderer:
         static = opt.kind in STATIC_KINDS
         if static and self._static_camera is not None:
             return self._static_camera  # fitting the overview is a search
-        aspect, yfov = self.options.width / self.options.height, np.radians(opt.yfov)
+        aspect = self.options.width_px / self.options.height_px
+        yfov = np.radians(opt.yfov_deg)
         points, area = self._frame
         if opt.kind == "overview":
             camera = framed_overview(points, area, self._floor, aspect=aspect, yfov=yfov)
@@ -316,18 +336,18 @@ class SceneRenderer:
             return camera
         if opt.kind == "orbit":
             t = float(self.animation.frame_time(index))
-            return framed_orbit(points, t, period_s=opt.orbit_seconds, yfov=yfov, aspect=aspect)
+            return framed_orbit(points, t, period_s=opt.orbit_period_s, yfov=yfov, aspect=aspect)
         camera = view(
             opt.kind,
             bounds=self.bounds,
-            aspect=self.options.width / self.options.height,
-            yfov_deg=opt.yfov,
+            aspect=self.options.width_px / self.options.height_px,
+            yfov_deg=opt.yfov_deg,
             time_s=float(self.animation.frame_time(index)),
-            eye=opt.eye,
-            target=opt.target,
-            orbit_seconds=opt.orbit_seconds,
-            distance=opt.distance,
-            height=opt.height,
+            world_eye_m=opt.world_eye_m,
+            world_target_m=opt.world_target_m,
+            orbit_period_s=opt.orbit_period_s,
+            distance_m=opt.distance_m,
+            height_m=opt.height_m,
         )
         self._static_camera = camera if static else None
         return camera
@@ -342,21 +362,27 @@ class SceneRenderer:
         self.close()
 
 
-def scene_building(scene: Scene, tracks, openings, *, lowered_toward=None):
+def scene_building(
+    scene: Scene,
+    tracks: Tracks,
+    openings: Openings,
+    *,
+    lowered_toward: tuple[float, float] | None = None,
+) -> trimesh.Trimesh | None:
     """The building of ``scene``: its mesh file, else walls built from the log's geometry
     with ``openings`` left open (and the walls facing ``lowered_toward``, a plane
-    direction, cut down to the scene's ``cutaway_height``), else None."""
+    direction, cut down to the scene's ``cutaway_height_m``), else None."""
     b = scene.building
     if b.mesh is not None:
-        return load_building(b.mesh, units=b.units, up=b.up)
+        return load_building(b.mesh, units=b.unit_m, up=b.up)
     if tracks.geometry is not None:
         return building_from_geometry(
             tracks.geometry,
-            wall_height=b.wall_height,
-            obstacle_height=b.obstacle_height,
+            wall_height=b.wall_height_m,
+            obstacle_height=b.obstacle_height_m,
             openings=[d for d in openings.doors if d is not None],
             lowered_toward=lowered_toward,
-            lowered_height=b.cutaway_height,
+            lowered_height=b.cutaway_height_m,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void
@@ -376,14 +402,20 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
 
 
-def with_overrides(scene: Scene, **values) -> Scene:
-    """The scene with render/camera settings replaced where a value is not None."""
-    render = {k: v for k, v in values.items() if v is not None and hasattr(scene.render, k)}
-    camera = {
-        k: v
-        for k, v in values.items()
-        if v is not None and hasattr(scene.camera, k) and k not in render
-    }
+def with_overrides(scene: Scene, **values: Any) -> Scene:
+    """The scene with render/camera settings replaced where a value is not None.
+
+    Names are the fields of ``RenderOptions`` and ``CameraOptions``; another name is a
+    ``TypeError`` (a typo must not be ignored).
+    """
+    known_render = {f.name for f in fields(scene.render)}
+    known_camera = {f.name for f in fields(scene.camera)}
+    unknown = sorted(set(values) - known_render - known_camera)
+    if unknown:
+        raise TypeError(f"with_overrides: unknown setting(s) {', '.join(unknown)}")
+    given = {k: v for k, v in values.items() if v is not None}
+    render = {k: v for k, v in given.items() if k in known_render}
+    camera = {k: v for k, v in given.items() if k in known_camera and k not in render}
     return replace(
         scene, render=replace(scene.render, **render), camera=replace(scene.camera, **camera)
     )

@@ -163,13 +163,13 @@ def test_view_dispatches_on_the_kind():
     common = dict(bounds=BOX, aspect=W / H, yfov_deg=45.0, time_s=3.0)
     assert view("top_down", **common).orthographic
     assert in_view(view("overview", **common), trimesh.bounds.corners(BOX))
-    fixed = view("fixed", eye=(0, 5, 10), target=(0, 0, 0), **common)
+    fixed = view("fixed", world_eye_m=(0, 5, 10), world_target_m=(0, 0, 0), **common)
     np.testing.assert_allclose(fixed.pose[:3, 3], [0, 5, 10])
     np.testing.assert_allclose(
-        view("orbit", orbit_seconds=20.0, **common).pose,
+        view("orbit", orbit_period_s=20.0, **common).pose,
         orbit(BOX, 3.0, period_s=20.0, yfov=np.radians(45.0)).pose,
     )
-    follow_cam = view("follow", subject=subject, distance=4.0, height=1.0, **common)
+    follow_cam = view("follow", subject=subject, distance_m=4.0, height_m=1.0, **common)
     np.testing.assert_allclose(follow_cam.pose[:3, 3], [1.0, 2.3, -3.0])
     eyes = view("first_person", subject=subject, **common)
     np.testing.assert_allclose(eyes.pose[:3, 3], [1.0, 1.7, 1.1])
@@ -216,7 +216,7 @@ def test_smoothed_angles_turn_at_a_bounded_rate_and_unwrap():
 def test_follow_eyes_without_walls_sit_behind_and_above():
     n = 40
     targets = np.zeros((n, 3))
-    eyes = follow_eyes(targets, np.zeros(n), distance=5.0, height=2.0, fps=FPS)
+    eyes = follow_eyes(targets, np.zeros(n), distance_m=5.0, height_m=2.0, fps=FPS)
     np.testing.assert_allclose(eyes, np.tile([0.0, 2.0, -5.0], (n, 1)), atol=1e-9)
 
 
@@ -232,7 +232,7 @@ def test_follow_eyes_rise_or_pull_in_so_a_wall_never_hides_the_agent():
     x = np.where(t > 2.5, (t - 2.5) * 1.3, 0.0)
     targets = np.stack([x, np.full(n, 1.0), z - 3.0], axis=-1)
     heading = np.where(t > 2.5, np.pi / 2, 0.0)
-    eyes = follow_eyes(targets, heading, distance=5.0, height=2.0, fps=FPS, occluders=occ)
+    eyes = follow_eyes(targets, heading, distance_m=5.0, height_m=2.0, fps=FPS, occluders=occ)
     assert np.all(occ.clear(eyes, targets) == 1.0)
     naive = targets - np.stack([np.sin(heading), np.zeros(n), np.cos(heading)], -1) * 5.0
     naive[:, 1] += 2.0

@@ -26,7 +26,7 @@ def extents(camera, points):
 
 
 def test_an_l_shaped_corridor_fills_far_more_of_the_frame_than_its_box():
-    points, area = frame_points(L_CORRIDOR, WALKERS, extra_height=2.5)
+    points, area = frame_points(L_CORRIDOR, WALKERS, extra_height_m=2.5)
     x0, y0, x1, y1 = L_CORRIDOR.bounds
     box = np.array([[x0 - 0.2, 0.0, -y1 - 0.2], [x1 + 0.2, 2.5, -y0 + 0.2]])
     before = fill(fitted_overview(box, aspect=ASPECT, yfov=YFOV), L_CORRIDOR, aspect=ASPECT)
@@ -45,7 +45,7 @@ def test_a_view_holds_where_agents_go_not_the_whole_building():
 
 @pytest.mark.parametrize("time_s", [0.0, 7.0, 13.0, 29.0])
 def test_an_orbit_keeps_every_point_in_view_and_centred(time_s):
-    points, _ = frame_points(L_CORRIDOR, WALKERS, extra_height=2.5)
+    points, _ = frame_points(L_CORRIDOR, WALKERS, extra_height_m=2.5)
     camera = framed_orbit(points, time_s, period_s=40.0, yfov=YFOV, aspect=ASPECT)
     ndc = extents(camera, points)
     assert np.abs(ndc).max() <= 0.95 + 1e-6

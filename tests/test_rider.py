@@ -23,8 +23,8 @@ def _rider(scene, agent_id, kind):
         anim.agent_index(agent_id),
         kind=kind,
         yfov=np.radians(45.0),
-        distance=scene.camera.distance,
-        height=scene.camera.height,
+        distance_m=scene.camera.distance_m,
+        height_m=scene.camera.height_m,
         occluders=occluders,
     )
 
@@ -69,7 +69,7 @@ def test_riding_cameras_on_jupedsim_runs(jupedsim_logs, name):
     for agent in (0, anim.agent_ids.size - 1):
         for kind in ("follow", "first_person"):
             rider = Rider(
-                anim, agent, kind=kind, yfov=0.8, distance=5.0, height=2.0, occluders=occluders
+                anim, agent, kind=kind, yfov=0.8, distance_m=5.0, height_m=2.0, occluders=occluders
             )
             figures = rider_figures(rider)
             assert figures["yaw_rate_max_deg_s"] <= 90.0 and figures["hidden_frames"] == 0, figures

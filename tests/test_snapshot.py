@@ -64,9 +64,11 @@ def egl_golden(folder, width, height):
     return folder / golden_name(TIME)
 
 
+@pytest.mark.gl  # renders, in this process and in the replay snapshot it starts
+@pytest.mark.slow
 @pytest.mark.parametrize(("width", "height"), [(640, 360), (1280, 720)])
 def test_the_four_cases(tmp_path, width, height):
-    scene = with_overrides(load_scene(EXAMPLE), width=width, height=height, backend="osmesa")
+    scene = with_overrides(load_scene(EXAMPLE), width_px=width, height_px=height, backend="osmesa")
     tracks = load_tracks(scene)
     golden = tmp_path / golden_name(TIME)
     image = frame(scene)

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 
@@ -46,7 +47,7 @@ class Body:
         return list(zip(starts.tolist(), stops.tolist(), strict=True))
 
 
-def body_from_mesh(vertices, heaviest, rest_joints) -> Body:
+def body_from_mesh(vertices: ArrayLike, heaviest: ArrayLike, rest_joints: ArrayLike) -> Body:
     """The probes of a skinned mesh: rest ``vertices`` (V, 3), the ``heaviest`` (V,)
     joint of each, and the joints' rest positions ``rest_joints`` (J, 3)."""
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -66,7 +67,7 @@ def body_from_mesh(vertices, heaviest, rest_joints) -> Body:
     return Body(np.concatenate(joints), np.concatenate(offsets))
 
 
-def lowest(body: Body, rotations, positions) -> np.ndarray:
+def lowest(body: Body, rotations: ArrayLike, positions: ArrayLike) -> np.ndarray:
     """Height (...,) of the lowest probe for world joint rotations (..., J, 4) and
     positions (..., J, 3)."""
     q = np.asarray(rotations)
@@ -81,6 +82,6 @@ def lowest(body: Body, rotations, positions) -> np.ndarray:
     return out
 
 
-def lift(body: Body, rotations, positions, floor) -> np.ndarray:
+def lift(body: Body, rotations: ArrayLike, positions: ArrayLike, floor: ArrayLike) -> np.ndarray:
     """Metres (...,) to raise a pose so that no probe is below ``floor`` (...,)."""
     return np.maximum(np.asarray(floor) - lowest(body, rotations, positions), 0.0)

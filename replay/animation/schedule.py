@@ -35,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from replay import limits
 from replay.animation import footlock
 from replay.animation.catalog import Catalog
+from replay.animation.export import agent_index
 from replay.animation.ground import Body
 from replay.animation.poses import ClipBank, Poses, leg_poses, pose_window
 from replay.animation.timeline import (
@@ -45,7 +46,7 @@ from replay.animation.timeline import (
     Timeline,
     build_timeline,
 )
-from replay.errors import SceneError, place
+from replay.errors import OptionError, SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
 from replay.simlog import exits
@@ -90,9 +91,11 @@ class AnimationOptions:
             value = getattr(self, f.name)
             if isinstance(value, float | int) and not isinstance(value, bool):
                 if not np.isfinite(value):
-                    raise SceneError(f"{f.name} must be finite, got {value!r}")
+                    raise OptionError(
+                        "AnimationOptions", f.name, f"expected a finite number, got {value!r}"
+                    )
         if not self.fps > 0:
-            raise SceneError(f"fps must be > 0, got {self.fps!r}")
+            raise OptionError("AnimationOptions", "fps", f"expected a number > 0, got {self.fps!r}")
         limits.check("fps", self.fps, where="fps")
         for name in (
             "smoothing_s",
@@ -110,7 +113,9 @@ class AnimationOptions:
             "walk_on_m",
         ):
             if not getattr(self, name) >= 0:
-                raise SceneError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+                raise OptionError(
+                    "AnimationOptions", name, f"expected a number >= 0, got {getattr(self, name)!r}"
+                )
         for name in ("smoothing_s", "heading_smoothing_s", "blend_smoothing_s"):
             # scipy's Gaussian kernel spans 4 sigma either side: 8 sigma + 1 frames, and
             # a window computes that much beyond its frames.
@@ -124,14 +129,20 @@ class AnimationOptions:
             )
         limits.check("extent", self.level_height_m, where="level_height_m")
         if not self.walk_above_m_s > self.idle_below_m_s:
-            raise SceneError(
-                f"walk_above_m_s ({self.walk_above_m_s}) must exceed "
-                f"idle_below_m_s ({self.idle_below_m_s})"
+            raise OptionError(
+                "AnimationOptions",
+                "walk_above_m_s",
+                f"expected more than idle_below_m_s ({self.idle_below_m_s}), "
+                f"got {self.walk_above_m_s!r}",
             )
         if not self.fade_s <= 1.0:
-            raise SceneError(f"fade_s must be at most 1 s, got {self.fade_s!r}")
+            raise OptionError(
+                "AnimationOptions", "fade_s", f"expected at most 1 s, got {self.fade_s!r}"
+            )
         if not 0 <= self.variety < 1:
-            raise SceneError(f"variety must be in [0, 1), got {self.variety!r}")
+            raise OptionError(
+                "AnimationOptions", "variety", f"expected a number in [0, 1), got {self.variety!r}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,14 +263,7 @@ class Animation:
 
     def agent_index(self, agent_id) -> int:
         """Position of ``agent_id`` in ``agent_ids``; a SceneError listing ids if absent."""
-        hits = np.flatnonzero(self.agent_ids == agent_id)
-        if agent_id is None or len(hits) == 0:
-            ids = self.agent_ids
-            shown = ", ".join(str(i) for i in ids[:10]) + (" ..." if len(ids) > 10 else "")
-            raise SceneError(
-                f"no agent with id {agent_id} in the log; it has {len(ids)} agents: {shown}"
-            )
-        return int(hits[0])
+        return agent_index(self.agent_ids, agent_id)
 
     def present(self, first: int, last: int) -> np.ndarray:
         """Sorted indices of the agents present at any frame from ``first`` to ``last``."""

@@ -120,9 +120,9 @@ def _rider_figures(scene, tracks, anim, agent_id) -> dict:
             anim,
             agent,
             kind=kind,
-            yfov=np.radians(scene.camera.yfov),
-            distance=scene.camera.distance,
-            height=scene.camera.height,
+            yfov=np.radians(scene.camera.yfov_deg),
+            distance_m=scene.camera.distance_m,
+            height_m=scene.camera.height_m,
             occluders=occluders,
         )
         figures = rider_figures(rider)

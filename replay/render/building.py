@@ -30,11 +30,15 @@ its ``(first_face, end_face)`` range, so a renderer can colour or hide parts.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import shapely
 import trimesh
+from numpy.typing import ArrayLike
 from shapely.geometry.base import BaseGeometry
 
 from replay import limits
@@ -56,7 +60,9 @@ _UP_AXES = {"y": np.eye(4), "z": PLANE_TO_WORLD}
 
 
 # ----------------------------------------------------------------------- mesh files
-def load_building(path, *, units: float = 1.0, up: str = "y") -> trimesh.Trimesh:
+def load_building(
+    path: str | os.PathLike[str], *, units: float = 1.0, up: str = "y"
+) -> trimesh.Trimesh:
     """Read a building mesh (OBJ, glTF/GLB, STL, PLY) as one mesh in world metres.
 
     Parameters
@@ -127,8 +133,8 @@ def building_from_geometry(
     obstacle_height: float | None = None,
     wall_thickness: float = 0.2,
     floor: bool = True,
-    openings=(),
-    lowered_toward=None,
+    openings: Sequence[object] = (),
+    lowered_toward: ArrayLike | None = None,
     lowered_height: float = 0.4,
     source: str = "",
 ) -> trimesh.Trimesh:
@@ -193,7 +199,11 @@ def _check_size(geometry: Geometry, where: str) -> None:
     shapes = [g for g in (geometry.walkable, *geometry.obstacles) if isinstance(g, BaseGeometry)]
     count = sum(int(shapely.get_num_coordinates(g)) for g in shapes)
     grid = geometry.grid
-    if grid is not None and np.shape(grid.blocked) == tuple(grid.shape)[::-1]:
+    if (
+        grid is not None
+        and grid.blocked is not None
+        and grid.blocked.shape == tuple(grid.shape)[::-1]
+    ):
         count += 4 * len(_wall_runs(grid)[0])  # a bad mask is reported by _grid_plan
     limits.check("vertices", count, where=where, asked="of the geometry to build")
     farthest = max(
@@ -212,7 +222,9 @@ def _check_size(geometry: Geometry, where: str) -> None:
 
 def _plan(geometry: Geometry, thickness: float, doors: BaseGeometry, where: str):
     """Plane polygons (walls, obstacle solids, floor) for the geometry."""
-    walls, solids, floors = [], [], []
+    walls: list[BaseGeometry] = []
+    solids: list[BaseGeometry] = []
+    floors: list[BaseGeometry] = []
     if geometry.walkable is not None:
         area = _polygonal(geometry.walkable, f"{where}: walkable area")
         walls.append(_boundary_walls(area, thickness, doors))
@@ -392,7 +404,7 @@ def _extrude(geom, bottom: float, top: float) -> trimesh.Trimesh | None:
         ) from err
     if not prisms:
         return None
-    mesh = trimesh.util.concatenate(prisms)
+    mesh = cast(trimesh.Trimesh, trimesh.util.concatenate(prisms))
     mesh.apply_translation([0.0, 0.0, bottom])
     mesh.apply_transform(PLANE_TO_WORLD)
     return mesh
@@ -407,6 +419,6 @@ def _assemble(parts, source: str) -> trimesh.Trimesh:
         meshes.append(mesh)
         ranges[name] = (start, start + len(mesh.faces))
         start += len(mesh.faces)
-    building = trimesh.util.concatenate(meshes)
+    building = cast(trimesh.Trimesh, trimesh.util.concatenate(meshes))
     building.metadata.update(parts=ranges, source=source)
     return building

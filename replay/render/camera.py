@@ -29,13 +29,18 @@ range is rendered):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 
 from replay.errors import RenderError
 from replay.motion import kinematics, quat
 from replay.motion.skeleton import Skeleton
+
+if TYPE_CHECKING:
+    from replay.render.occlusion import Occluders
 
 CAMERA_KINDS = ("overview", "top_down", "fixed", "orbit", "follow", "first_person")
 FOLLOW_SMOOTHING_S = 1.0  # Gaussian sigma of a follow camera's yaw
@@ -92,12 +97,19 @@ class Camera:
         return self.xmag is not None
 
     @classmethod
-    def looking_at(cls, eye, target, *, up=(0.0, 1.0, 0.0), **projection) -> Camera:
+    def looking_at(
+        cls,
+        eye: ArrayLike,
+        target: ArrayLike,
+        *,
+        up: ArrayLike = (0.0, 1.0, 0.0),
+        **projection: Any,
+    ) -> Camera:
         """Camera at `eye` looking at `target`; `projection` as for the constructor."""
         return cls(look_at(eye, target, up=up), **projection)
 
 
-def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+def look_at(eye: ArrayLike, target: ArrayLike, *, up: ArrayLike = (0.0, 1.0, 0.0)) -> np.ndarray:
     """Camera-to-world pose of a camera at `eye` looking at `target`.
 
     Parameters
@@ -125,7 +137,9 @@ def look_at(eye, target, *, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     return pose
 
 
-def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 10.0) -> Camera:
+def top_down(
+    bounds: ArrayLike, *, aspect: float, margin: float = 0.05, headroom: float = 10.0
+) -> Camera:
     """Orthographic camera looking straight down, framing `bounds`.
 
     The simulation plane's +y (world -Z) is screen up, +x is screen right. The camera
@@ -160,7 +174,12 @@ def top_down(bounds, *, aspect: float, margin: float = 0.05, headroom: float = 1
 
 
 def overview(
-    bounds, *, aspect: float, yfov: float = np.pi / 4, elevation: float = 0.9, azimuth: float = 0.6
+    bounds: ArrayLike,
+    *,
+    aspect: float,
+    yfov: float = np.pi / 4,
+    elevation: float = 0.9,
+    azimuth: float = 0.6,
 ) -> Camera:
     """Perspective camera that keeps the whole of `bounds` in view.
 
@@ -197,7 +216,7 @@ def overview(
 
 # ------------------------------------------------------------------ camera policy
 def fitted_overview(
-    bounds,
+    bounds: ArrayLike,
     /,
     *,
     aspect: float,
@@ -230,7 +249,7 @@ def fitted_overview(
         [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
     )
     direction = wide.pose[:3, 3] - centre
-    far = np.linalg.norm(direction)
+    far = float(np.linalg.norm(direction))
     direction /= far
     tan_y = np.tan(yfov / 2)
 
@@ -250,7 +269,7 @@ def fitted_overview(
         mid = (near + far) / 2
         near, far = (near, mid) if fits(mid) else (mid, far)
     eye = centre + far * direction
-    radius = np.linalg.norm(hi - lo) / 2
+    radius = float(np.linalg.norm(hi - lo)) / 2
     return Camera(
         look_at(eye, centre),
         yfov=yfov,
@@ -259,18 +278,20 @@ def fitted_overview(
     )
 
 
-def orbit(bounds, time_s: float, /, *, period_s: float, yfov: float) -> Camera:
+def orbit(bounds: ArrayLike, time_s: float, /, *, period_s: float, yfov: float) -> Camera:
     """A camera circling the centre of ``bounds`` (2, 3) once every ``period_s`` seconds,
     at ``time_s`` seconds."""
     bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
     centre = bounds.mean(axis=0)
-    radius = max(np.linalg.norm(bounds[1] - bounds[0]) * 0.75, 1.0)
+    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) * 0.75, 1.0)
     angle = 2 * np.pi * time_s / period_s
     eye = centre + [radius * np.sin(angle), radius * 0.6, radius * np.cos(angle)]
     return Camera.looking_at(eye, centre, yfov=yfov)
 
 
-def follow(world_root, heading: float, /, *, distance_m: float, height_m: float, yfov: float):
+def follow(
+    world_root: ArrayLike, heading: float, /, *, distance_m: float, height_m: float, yfov: float
+) -> Camera:
     """A camera ``distance_m`` behind and ``height_m`` above an agent whose root (hips) is
     at ``world_root`` (3,) and who heads ``heading`` radians, looking at its hips."""
     forward = np.array([np.sin(heading), 0.0, np.cos(heading)])
@@ -280,7 +301,13 @@ def follow(world_root, heading: float, /, *, distance_m: float, height_m: float,
 
 
 def first_person(
-    world_head, world_root_rotation, heading: float, /, *, rest_forward, yfov: float
+    world_head: ArrayLike,
+    world_root_rotation: np.ndarray,
+    heading: float,
+    /,
+    *,
+    rest_forward: np.ndarray,
+    yfov: float,
 ) -> Camera:
     """A camera at an agent's eyes looking where its body faces, a little down.
 
@@ -307,7 +334,9 @@ def head_joint(skeleton: Skeleton) -> int:
     return int(np.argmax(kinematics.rest_positions(skeleton)[: len(names), 1]))
 
 
-def scene_bounds(building_bounds, plane_points, floor_heights) -> np.ndarray:
+def scene_bounds(
+    building_bounds: ArrayLike | None, plane_points: ArrayLike, floor_heights: ArrayLike
+) -> np.ndarray:
     """World box (2, 3) a camera frames: the building's, else where the agents go.
 
     ``building_bounds`` (2, 3) or None; ``plane_points`` (N, 2) simulation-plane positions
@@ -343,23 +372,24 @@ def view(
     kind: str,
     /,
     *,
-    bounds,
+    bounds: np.ndarray,
     aspect: float,
     yfov_deg: float,
     time_s: float = 0.0,
-    eye=None,
-    target=None,
-    orbit_seconds: float = 40.0,
-    distance: float = 5.0,
-    height: float = 2.0,
+    world_eye_m: ArrayLike | None = None,
+    world_target_m: ArrayLike | None = None,
+    orbit_period_s: float = 40.0,
+    distance_m: float = 5.0,
+    height_m: float = 2.0,
     subject: Subject | None = None,
 ) -> Camera:
     """The camera of ``kind`` (one of ``CAMERA_KINDS``) at one frame.
 
     ``bounds`` (2, 3) is the world box to frame, ``aspect`` the image width / height;
-    ``eye`` and ``target`` (3,) place a ``fixed`` camera, ``orbit_seconds`` is an orbit's
-    period at ``time_s``, ``distance`` and ``height`` (metres) put a ``follow`` camera
-    behind and above its ``subject``, which ``follow`` and ``first_person`` need.
+    ``world_eye_m`` and ``world_target_m`` (3,) place a ``fixed`` camera,
+    ``orbit_period_s`` is an orbit's period at ``time_s``, ``distance_m`` and ``height_m``
+    put a ``follow`` camera behind and above its ``subject``, which ``follow`` and
+    ``first_person`` need.
     """
     yfov = np.radians(yfov_deg)
     if kind == "overview":
@@ -367,16 +397,18 @@ def view(
     if kind == "top_down":
         return top_down(bounds, aspect=aspect)
     if kind == "fixed":
-        return Camera.looking_at(eye, target, yfov=yfov)
+        if world_eye_m is None or world_target_m is None:
+            raise RenderError("camera: a fixed camera needs world_eye_m and world_target_m")
+        return Camera.looking_at(world_eye_m, world_target_m, yfov=yfov)
     if kind == "orbit":
-        return orbit(bounds, time_s, period_s=orbit_seconds, yfov=yfov)
+        return orbit(bounds, time_s, period_s=orbit_period_s, yfov=yfov)
     if kind not in AGENT_KINDS:
         raise RenderError(f"camera: kind must be one of {', '.join(CAMERA_KINDS)}, got {kind!r}")
     if subject is None:
         raise RenderError(f"camera: a {kind} camera needs the agent it rides with")
     root = subject.world_positions[0]
     if kind == "follow":
-        return follow(root, subject.heading, distance_m=distance, height_m=height, yfov=yfov)
+        return follow(root, subject.heading, distance_m=distance_m, height_m=height_m, yfov=yfov)
     return first_person(
         subject.world_positions[subject.head],
         subject.world_rotations[0],
@@ -396,7 +428,7 @@ def rig_margin_s() -> float:
     )
 
 
-def smooth_angles(angles, sigma_frames: float) -> np.ndarray:
+def smooth_angles(angles: ArrayLike, sigma_frames: float) -> np.ndarray:
     """Angles (n,) radians smoothed with a Gaussian of ``sigma_frames`` (unwrapped first:
     a turn through 180 degrees stays a turn, never a swing back)."""
     a = np.unwrap(np.asarray(angles, dtype=np.float64))
@@ -405,7 +437,7 @@ def smooth_angles(angles, sigma_frames: float) -> np.ndarray:
     return gaussian_filter1d(a, sigma_frames, mode="nearest")
 
 
-def _lead_and_smooth(values, *, fps: float, highest: bool) -> np.ndarray:
+def _lead_and_smooth(values: np.ndarray, *, fps: float, highest: bool) -> np.ndarray:
     """A running maximum (``highest``) or minimum over ``SIGHT_LEAD_S`` either side,
     smoothed: the value reached before it is needed and kept until after."""
     size = 2 * round(SIGHT_LEAD_S * fps) + 1
@@ -413,16 +445,25 @@ def _lead_and_smooth(values, *, fps: float, highest: bool) -> np.ndarray:
     return gaussian_filter1d(run, SIGHT_SMOOTHING_S * fps, mode="nearest")
 
 
-def follow_eyes(targets, headings, /, *, distance, height, fps, occluders=None) -> np.ndarray:
+def follow_eyes(
+    targets: ArrayLike,
+    headings: ArrayLike,
+    /,
+    *,
+    distance_m: float,
+    height_m: float,
+    fps: float,
+    occluders: Occluders | None = None,
+) -> np.ndarray:
     """Eye positions (n, 3) of a follow camera looking at ``targets`` (n, 3), the agent
     heading ``headings`` (n,) radians, over consecutive frames at ``fps``: behind it by
-    ``distance`` and above by ``height`` (metres), damped and kept in sight (module
-    docstring) against ``occluders`` (:class:`replay.render.occlusion.Occluders`)."""
+    ``distance_m`` and above by ``height_m``, damped and kept in sight (module docstring)
+    against ``occluders`` (:class:`replay.render.occlusion.Occluders`)."""
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
     yaw = smooth_angles(headings, FOLLOW_SMOOTHING_S * fps)
     back = -np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], axis=-1)
-    length = float(np.hypot(distance, height))
-    lowest = float(np.arctan2(height, distance))
+    length = float(np.hypot(distance_m, height_m))
+    lowest = float(np.arctan2(height_m, distance_m))
     steps = np.array(
         [lowest] + [np.radians(e) for e in BOOM_ELEVATIONS_DEG if np.radians(e) > lowest]
     )
@@ -447,7 +488,7 @@ def follow_eyes(targets, headings, /, *, distance, height, fps, occluders=None) 
     return targets + boom * reach[:, None]
 
 
-def gaze_directions(headings, /, *, fps) -> np.ndarray:
+def gaze_directions(headings: ArrayLike, /, *, fps: float) -> np.ndarray:
     """Unit gaze directions (n, 3) of a first-person camera over consecutive frames: the
     heading's yaw smoothed over ``GAZE_SMOOTHING_S``, looking 0.1 rad down."""
     yaw = smooth_angles(headings, GAZE_SMOOTHING_S * fps)

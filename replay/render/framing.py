@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
+from shapely.geometry.base import BaseGeometry
 
 from replay.render.camera import Camera, look_at
 
@@ -36,11 +38,17 @@ MARGIN_M = 2.5  # of floor kept round where the agents go
 WALL_M = 0.3  # and of wall round that
 
 
-def frame_points(region, agent_xy, floors=(0.0, 0.0), *, extra_height=HEAD_HEIGHT_M):
+def frame_points(
+    region: BaseGeometry | None,
+    agent_xy: ArrayLike,
+    floors: tuple[float, float] = (0.0, 0.0),
+    *,
+    extra_height_m: float = HEAD_HEIGHT_M,
+) -> tuple[np.ndarray, BaseGeometry | None]:
     """(points (N, 3) a view must hold, the plane polygon whose fill judges it): the
     walkable ``region`` (shapely, plane metres, or None) where it lies within
     ``MARGIN_M`` of the agents' positions ``agent_xy`` (M, 2), from the lowest of
-    ``floors`` (the agents' lowest and highest floor heights) to ``extra_height``
+    ``floors`` (the agents' lowest and highest floor heights) to ``extra_height_m``
     above the highest."""
     xy = np.asarray(agent_xy, dtype=np.float64).reshape(-1, 2)
     area = None
@@ -60,7 +68,7 @@ def frame_points(region, agent_xy, floors=(0.0, 0.0), *, extra_height=HEAD_HEIGH
     # A wall's thickness beyond the floor, so the walls round it stay in the image.
     outline = shapely.get_coordinates(shapely.segmentize(area.buffer(WALL_M).boundary, 1.0))
     low = np.c_[outline[:, 0], np.full(len(outline), floors[0]), -outline[:, 1]]
-    high = low + [0.0, floors[1] - floors[0] + extra_height, 0.0]
+    high = low + [0.0, floors[1] - floors[0] + extra_height_m, 0.0]
     return np.concatenate([low, high]), area
 
 
@@ -74,7 +82,16 @@ def _direction(elevation: float, azimuth: float) -> np.ndarray:
     )
 
 
-def fit_points(points, /, *, aspect, yfov, elevation=ELEVATION, azimuth=AZIMUTH, margin=0.95):
+def fit_points(
+    points: ArrayLike,
+    /,
+    *,
+    aspect: float,
+    yfov: float,
+    elevation: float = ELEVATION,
+    azimuth: float = AZIMUTH,
+    margin: float = 0.95,
+) -> Camera:
     """The camera looking along (``elevation``, ``azimuth``), as near as it can be with
     every point within ``margin`` of the half image, and the points centred in it (the
     look-at point moved in the image plane until their extents are even, three times)."""
@@ -123,9 +140,12 @@ def fit_points(points, /, *, aspect, yfov, elevation=ELEVATION, azimuth=AZIMUTH,
     )
 
 
-def fill(camera: Camera, area, floor_height: float = 0.0, *, aspect: float) -> float:
+def fill(
+    camera: Camera, area: BaseGeometry | None, floor_height: float = 0.0, *, aspect: float
+) -> float:
     """Share of the image the plane polygon ``area`` covers, seen by ``camera``."""
     parts = [g for g in shapely.get_parts(area) if g.geom_type == "Polygon"]
+    assert camera.yfov is not None  # framing fits perspective cameras
     tan_y = np.tan(camera.yfov / 2)
     total = 0.0
     for poly in parts:
@@ -138,7 +158,15 @@ def fill(camera: Camera, area, floor_height: float = 0.0, *, aspect: float) -> f
     return total / 4.0
 
 
-def framed_overview(points, area, floor_height: float = 0.0, /, *, aspect, yfov) -> Camera:
+def framed_overview(
+    points: ArrayLike,
+    area: BaseGeometry | None,
+    floor_height: float = 0.0,
+    /,
+    *,
+    aspect: float,
+    yfov: float,
+) -> Camera:
     """The overview of ``points`` (from :func:`frame_points`) whose azimuth fills the
     image most with ``area`` (see the module docstring)."""
     best = fit_points(points, aspect=aspect, yfov=yfov)
@@ -151,7 +179,9 @@ def framed_overview(points, area, floor_height: float = 0.0, /, *, aspect, yfov)
     return best
 
 
-def framed_orbit(points, time_s: float, /, *, period_s: float, yfov: float, aspect: float):
+def framed_orbit(
+    points: ArrayLike, time_s: float, /, *, period_s: float, yfov: float, aspect: float
+) -> Camera:
     """An orbit once every ``period_s`` round ``points``, its distance fitted at every
     angle (at ``time_s`` seconds)."""
     angle = 2 * np.pi * time_s / period_s

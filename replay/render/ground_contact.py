@@ -20,7 +20,8 @@ import numpy as np
 from replay.animation.ground import Body, body_from_mesh
 from replay.animation.poses import pose_window
 from replay.animation.schedule import Animation
-from replay.render.avatar import PART_NAMES, default_avatar
+from replay.motion.skeleton import Skeleton
+from replay.render.avatar import PART_NAMES, Avatar, default_avatar
 from replay.render.skinning import Skinner
 
 TOLERANCE_M = 0.02
@@ -44,20 +45,25 @@ class GroundContact:
         return asdict(self)
 
 
-def avatar_body(avatar) -> Body:
+def avatar_body(avatar: Avatar) -> Body:
     """The ground-contact probes of an avatar (:mod:`replay.animation.ground`): its rest
     vertices, each rigid with its heaviest joint."""
     rest_joints = -np.asarray(avatar.bind_matrices)[:, :3, 3]  # bind = inverse rest pose
     return body_from_mesh(avatar.vertices, np.asarray(avatar.joints)[:, 0], rest_joints)
 
 
-def default_body(skeleton) -> Body:
+def default_body(skeleton: Skeleton) -> Body:
     """The probes of the default avatar on ``skeleton`` (metres)."""
     return avatar_body(default_avatar(skeleton, scale=1.0))
 
 
 def ground_penetration(
-    anim: Animation, /, *, avatar=None, chunk: int = 32, tolerance_m: float = TOLERANCE_M
+    anim: Animation,
+    /,
+    *,
+    avatar: Avatar | None = None,
+    chunk: int = 32,
+    tolerance_m: float = TOLERANCE_M,
 ) -> GroundContact:
     """The :class:`GroundContact` of every agent of ``anim`` over all its frames, on
     ``avatar`` (default: the default avatar of the catalog's skeleton)."""

@@ -10,9 +10,16 @@ of imageio) in its bundled scalable font.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.errors import RenderError
+
+if TYPE_CHECKING:
+    from replay.animation.catalog import Catalog
 
 ACTION_PALETTE = {
     "idle": (0.55, 0.55, 0.6),
@@ -31,7 +38,7 @@ _PANEL = (255, 255, 255, 215)
 _INK = (30, 30, 35, 255)
 
 
-def action_palette(vocabulary, catalog) -> np.ndarray:
+def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
     """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
     word's own colour if it has one, else that of the motion it plays."""
     rows = []
@@ -44,7 +51,7 @@ def action_palette(vocabulary, catalog) -> np.ndarray:
     return np.array(rows + [NO_ACTION], dtype=np.float64)
 
 
-def speed_colors(speed) -> np.ndarray:
+def speed_colors(speed: ArrayLike) -> np.ndarray:
     """(..., 3) RGB in 0..1 for speeds (...,) in m/s: linear from still to
     ``SPEED_MAX_M_S`` and beyond."""
     s = np.clip(np.asarray(speed, dtype=np.float64) / SPEED_MAX_M_S, 0.0, 1.0)[..., None]
@@ -52,7 +59,13 @@ def speed_colors(speed) -> np.ndarray:
     return (1 - s) * lo + s * hi
 
 
-def legend_image(entries, /, *, title: str | None = None, scale: float = 1.0) -> np.ndarray:
+def legend_image(
+    entries: Iterable[tuple[str, ArrayLike]],
+    /,
+    *,
+    title: str | None = None,
+    scale: float = 1.0,
+) -> np.ndarray:
     """A key of ``entries`` ((label, (r, g, b) in 0..1), ...): a swatch and a label a
     line, under an optional ``title``. RGBA uint8 (h, w, 4)."""
 
@@ -78,7 +91,9 @@ def legend_image(entries, /, *, title: str | None = None, scale: float = 1.0) ->
     return np.asarray(image)
 
 
-def action_legend(vocabulary, catalog, *, derived: bool = False, scale: float = 1.0):
+def action_legend(
+    vocabulary: Sequence[str], catalog: Catalog, *, derived: bool = False, scale: float = 1.0
+) -> np.ndarray:
     """The legend of ``--color action`` for a log's action words (RGBA)."""
     palette = action_palette(vocabulary, catalog)
     entries = list(zip(vocabulary, palette[:-1], strict=True)) or [("no action", NO_ACTION)]
@@ -86,7 +101,9 @@ def action_legend(vocabulary, catalog, *, derived: bool = False, scale: float = 
     return legend_image(entries, title=title, scale=scale)
 
 
-def colorbar_image(*, label: str = "speed (m/s)", ticks=None, scale: float = 1.0):
+def colorbar_image(
+    *, label: str = "speed (m/s)", ticks: ArrayLike | None = None, scale: float = 1.0
+) -> np.ndarray:
     """The colour bar of ``--color speed``: the map from still to ``SPEED_MAX_M_S``, with
     tick labels (default every metre per second; the last reads "3+"). RGBA."""
     from PIL import Image
@@ -117,7 +134,9 @@ def colorbar_image(*, label: str = "speed (m/s)", ticks=None, scale: float = 1.0
     return np.asarray(image)
 
 
-def draw(frame, key, /, *, corner: str = "top-right", margin: int = 12) -> np.ndarray:
+def draw(
+    frame: ArrayLike, key: ArrayLike, /, *, corner: str = "top-right", margin: int = 12
+) -> np.ndarray:
     """``frame`` (H, W, 3) uint8 with the RGBA ``key`` composited in a corner (a copy)."""
     if corner not in CORNERS:
         raise RenderError(f"legend: corner must be one of {', '.join(CORNERS)}, got {corner!r}")

@@ -14,7 +14,13 @@ numpy. World frame Y up, metres.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    import trimesh
 
 # Segments tested against triangles per block, so memory stays a few MB.
 _BLOCK = 4096 * 64
@@ -23,14 +29,14 @@ _BLOCK = 4096 * 64
 class Occluders:
     """The triangles ``(T, 3, 3)`` that block a line of sight."""
 
-    def __init__(self, triangles):
+    def __init__(self, triangles: ArrayLike):
         tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         self.triangles = tri
         self.lo = tri.min(axis=1)
         self.hi = tri.max(axis=1)
 
     @classmethod
-    def of_building(cls, mesh) -> Occluders:
+    def of_building(cls, mesh: trimesh.Trimesh | None) -> Occluders:
         """The walls and obstacles of a building mesh (its floor too, when its parts are
         not named: a mesh file's); an empty set for None."""
         if mesh is None:
@@ -47,7 +53,7 @@ class Occluders:
     def __len__(self) -> int:
         return self.triangles.shape[0]
 
-    def clear(self, starts, ends) -> np.ndarray:
+    def clear(self, starts: ArrayLike, ends: ArrayLike) -> np.ndarray:
         """Share (N,) of each segment ``starts`` -> ``ends`` (N, 3) before its first
         hit: 1.0 where nothing is in the way."""
         p = np.asarray(starts, dtype=np.float64).reshape(-1, 3)

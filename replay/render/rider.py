@@ -12,6 +12,7 @@ the largest yaw rate of the view and the frames a wall hides the agent.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from replay.animation.poses import pose_window
 from replay.animation.schedule import Animation
@@ -25,6 +26,7 @@ from replay.render.camera import (
     rig_margin_s,
     yaw_of,
 )
+from replay.render.occlusion import Occluders
 
 CHUNK = 32  # frames of cameras computed together
 
@@ -36,9 +38,23 @@ class Rider:
     same whatever range is rendered. Where the agent is absent its nearest frame of
     presence stands in."""
 
-    def __init__(self, anim: Animation, agent: int, *, kind, yfov, distance, height, occluders):
+    def __init__(
+        self,
+        anim: Animation,
+        agent: int,
+        /,
+        *,
+        kind: str,
+        yfov: float,
+        distance_m: float,
+        height_m: float,
+        occluders: Occluders,
+    ):
+        """``yfov`` in radians; ``distance_m`` and ``height_m`` place a follow camera
+        behind and above the agent, keeping it in sight of ``occluders``
+        (:meth:`Occluders.of_building`)."""
         self.anim, self.agent, self.kind = anim, agent, kind
-        self.yfov, self.distance, self.height = yfov, distance, height
+        self.yfov, self.distance_m, self.height_m = yfov, distance_m, height_m
         self.occluders = occluders
         self.head = head_joint(anim.catalog.skeleton)
         tl = anim.timeline
@@ -48,9 +64,9 @@ class Rider:
         self._lo = np.clip(begins, 0, anim.n_frames - 1).astype(np.int64)
         self._hi = np.clip(ends, 0, anim.n_frames - 1).astype(np.int64)
         self._margin = int(np.ceil(rig_margin_s() * anim.fps))
-        self._cached = (0, [])
+        self._cached: tuple[int, list[Camera]] = (0, [])
 
-    def nearest_present(self, frames) -> np.ndarray:
+    def nearest_present(self, frames: ArrayLike) -> np.ndarray:
         """The frame of presence nearest each of ``frames``."""
         f = np.asarray(frames, dtype=np.int64)[:, None]
         near = np.clip(f, self._lo[None, :], self._hi[None, :])
@@ -64,7 +80,7 @@ class Rider:
             first, cameras = self._cached
         return cameras[index - first]
 
-    def cameras(self, frames) -> list[Camera]:
+    def cameras(self, frames: ArrayLike) -> list[Camera]:
         """The cameras of consecutive ``frames``."""
         frames = np.asarray(frames, dtype=np.int64)
         m = self._margin
@@ -83,8 +99,8 @@ class Rider:
             eyes = follow_eyes(
                 targets,
                 heading,
-                distance=self.distance,
-                height=self.height,
+                distance_m=self.distance_m,
+                height_m=self.height_m,
                 fps=fps,
                 occluders=self.occluders,
             )

@@ -15,6 +15,7 @@ the rim) of slot c is row ``first + k * capacity + c``. World frame Y up, metres
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 RIM = 16  # vertices on a disc's rim
 OPACITY = 0.55  # at the centre of a disc under a body on the floor
@@ -36,7 +37,9 @@ def disc_faces(capacity: int, *, first: int) -> np.ndarray:
     return np.stack([centre.repeat(RIM, 1), a, b], axis=-1).reshape(-1, 3).astype(np.int32)
 
 
-def disc_positions(joints, heading, floor, shown) -> np.ndarray:
+def disc_positions(
+    joints: ArrayLike, heading: ArrayLike, floor: ArrayLike, shown: ArrayLike
+) -> np.ndarray:
     """Vertex-major disc vertices (VERTICES * C, 3) float32 for C slots.
 
     ``joints`` (C, J, 3) world joint positions, ``heading`` (C,) radians (0 faces +Z),
@@ -70,7 +73,7 @@ def disc_positions(joints, heading, floor, shown) -> np.ndarray:
     return out.reshape(-1, 3)
 
 
-def disc_colors(opacity) -> np.ndarray:
+def disc_colors(opacity: ArrayLike) -> np.ndarray:
     """Vertex-major RGBA (VERTICES * C, 4): black, ``opacity`` (C,) at the centre, clear
     at the rim."""
     opacity = np.asarray(opacity, dtype=np.float32)

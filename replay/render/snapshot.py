@@ -13,10 +13,12 @@ golden frame dimmed, the differing pixels in red, the largest region in yellow.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
 from replay.errors import RenderError, place
@@ -55,11 +57,11 @@ def golden_name(time: float) -> str:
     return f"t{time:08.3f}".replace(".", "_") + ".png"
 
 
-def read_png(path) -> np.ndarray:
+def read_png(path: str | os.PathLike[str]) -> np.ndarray:
     import imageio.v3 as iio
 
     try:
-        image = iio.imread(path)
+        image = iio.imread(Path(path))
     except Exception as err:  # imageio raises many kinds for a bad file
         raise RenderError(f"{place(path)}: cannot read golden image ({err})") from err
     return np.asarray(image)[..., :3]
@@ -70,7 +72,7 @@ def diff_name(golden: Path) -> Path:
     return golden.with_name(golden.stem + ".diff.png")
 
 
-def write_png(path, image, *, overwrite: bool = True) -> None:
+def write_png(path: str | os.PathLike[str], image: ArrayLike, *, overwrite: bool = True) -> None:
     """Write ``image`` (H, W, 3) uint8 as a PNG, atomically (:func:`replay.files.atomic_output`)."""
     import imageio.v3 as iio
 
@@ -86,7 +88,9 @@ def region_limit(pixels: int, max_region: float = MAX_REGION) -> int:
     return max(MIN_REGION_PX, round(max_region * pixels))
 
 
-def compare(image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD) -> Difference:
+def compare(
+    image: ArrayLike, golden: ArrayLike, *, pixel_threshold: int = PIXEL_THRESHOLD
+) -> Difference:
     """How ``image`` differs from ``golden`` (both (H, W, 3) uint8)."""
     image, golden = np.asarray(image), np.asarray(golden)
     if image.shape != golden.shape:
@@ -106,7 +110,7 @@ def compare(image, golden, *, pixel_threshold: int = PIXEL_THRESHOLD) -> Differe
 
 
 def check(
-    image,
+    image: np.ndarray,
     golden_path: Path,
     *,
     update: bool = False,

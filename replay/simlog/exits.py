@@ -22,10 +22,13 @@ for an exit well inside the region, such as a Vadere target in a room's middle).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import shapely
+from numpy.typing import ArrayLike
 from shapely.geometry.base import BaseGeometry
 
 from replay.errors import LogError
@@ -58,7 +61,7 @@ class Openings:
     def __len__(self) -> int:
         return len(self.shapes)
 
-    def nearest(self, xy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def nearest(self, xy: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For points ``xy`` (N, 2): the index of the nearest opening (N,) (-1 without
         any), the distance to it (N,) (inf without any) and the nearest point on it
         (N, 2)."""
@@ -87,7 +90,7 @@ def region(geometry: Geometry | None) -> BaseGeometry | None:
     if geometry is None:
         return None
     if geometry.walkable is not None:
-        area = geometry.walkable
+        area = cast(BaseGeometry, geometry.walkable)
         area = area if area.is_valid else shapely.make_valid(area)
         polys = [p for p in shapely.get_parts(area) if p.geom_type == "Polygon"]
         if polys:
@@ -95,9 +98,9 @@ def region(geometry: Geometry | None) -> BaseGeometry | None:
     if (grid := geometry.grid) is not None:
         cols, rows = grid.shape
         free = np.ones((rows, cols), bool) if grid.blocked is None else ~np.asarray(grid.blocked)
-        for c, r in grid.exits:
-            if 0 <= c < cols and 0 <= r < rows:
-                free[r, c] = True
+        for col, row in grid.exits:
+            if 0 <= col < cols and 0 <= row < rows:
+                free[row, col] = True
         r, c = np.nonzero(free)
         size, (ox, oy) = float(grid.cell_size), grid.origin
         boxes = shapely.box(ox + c * size, oy + r * size, ox + (c + 1) * size, oy + (r + 1) * size)
@@ -177,7 +180,7 @@ def openings(
     tracks: Tracks,
     *,
     source: str = "auto",
-    extra=(),
+    extra: Sequence[object] = (),
     reach: float = EXIT_REACH_M,
 ) -> Openings:
     """The openings of ``tracks``: ``source`` "auto" (the log's exits, inferred where it
@@ -186,7 +189,8 @@ def openings(
         raise LogError(
             f"openings: source must be one of {', '.join(OPENING_SOURCES)}, got {source!r}"
         )
-    shapes, origin = [], []
+    shapes: list[BaseGeometry] = []
+    origin: list[str] = []
     if source in ("auto", "log"):
         found = log_exits(tracks.geometry)
         shapes += found

@@ -349,20 +349,17 @@ def _opening(spec: dict, where: str):
             raise SceneError(
                 f"{where}: expected WKT such as 'LINESTRING (0 0, 1 0)', got {echo(value)}"
             ) from err
+        if not np.all(np.isfinite(shapely.get_coordinates(shape))):
+            raise SceneError(f"{where}: wkt: expected finite coordinates, got {echo(value)}")
         return shape
     least = 2 if key == "line" else 3
     if not (
         isinstance(value, list)
         and len(value) >= least
-        and all(
-            isinstance(p, list)
-            and len(p) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
-            for p in value
-        )
+        and all(isinstance(p, list) and len(p) == 2 and all(_number(v) for v in p) for p in value)
     ):
         raise SceneError(
-            f"{where}: {key}: expected {least} or more [x, y] points, got {echo(value)}"
+            f"{where}: {key}: expected {least} or more [x, y] points in metres, got {echo(value)}"
         )
     return shapely.LineString(value) if key == "line" else shapely.Polygon(value)
 

@@ -90,7 +90,16 @@ hurry = "run"
         ),
         (
             "log = 'a'\n[[building.openings]]\nline = [[0, 0]]",
-            "openings\\]\\] 1: line: expected 2 or more \\[x, y\\] points, got \\[\\[0, 0\\]\\]",
+            "openings\\]\\] 1: line: expected 2 or more \\[x, y\\] points in metres, "
+            "got \\[\\[0, 0\\]\\]",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\npolygon = [[0, 0], [1, 0], [inf, 1]]",
+            "openings\\]\\] 1: polygon: expected 3 or more \\[x, y\\] points in metres, got",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nwkt = 'LINESTRING (0 0, 1e309 1)'",
+            "openings\\]\\] 1: wkt: expected finite coordinates, got 'LINESTRING",
         ),
         (
             "log = 'a'\n[[building.openings]]\nline = [[0, 0], [1, 0]]\n"

@@ -5,7 +5,7 @@ import pytest
 import shapely
 from conftest import ROOT
 
-from replay.errors import LogError
+from replay.errors import LimitError, LogError
 from replay.simlog import read_log
 from replay.simlog.exits import (
     EXIT_REACH_M,
@@ -99,6 +99,25 @@ def test_log_exits_win_over_inference_unless_asked():
     assert np.allclose(both.outward, [[1.0, 0.0], [-1.0, 0.0]])
     with pytest.raises(LogError, match="source must be one of auto, log, infer, none"):
         openings(tracks, source="guess")
+
+
+@pytest.mark.parametrize(
+    ("far", "error", "message"),
+    [
+        (np.inf, LogError, r"^room: geometry coordinates are not all finite$"),
+        (np.nan, LogError, r"^room: geometry coordinates are not all finite$"),
+        # Finite, but a ring through it is infinitely long: shapely's substring fails.
+        (1e308, LimitError, r"^room: .* m from the origin \(the geometry\); the limit is"),
+    ],
+)
+def test_geometry_out_of_range_is_refused_before_any_shape_is_computed(far, error, message):
+    with np.errstate(invalid="ignore"):  # shapely warns of the NaN it is handed
+        spike = shapely.Polygon([(0, 0), (8, 0), (8, 2), (far, 2.5), (8, 3), (8, 6), (0, 6)])
+        door = shapely.LineString([(0, 1), (far, 2)])  # a scene's own opening, likewise
+    with pytest.raises(error, match=message):
+        openings(leaving([(7.9, 5.0)], walkable=spike))
+    with pytest.raises(error, match=message):
+        openings(leaving([(7.9, 5.0)]), extra=[door])
 
 
 def test_an_exit_area_near_a_wall_opens_the_wall_under_it():

@@ -759,6 +759,12 @@ def test_exit_areas_in_any_space_and_exit_cells_in_a_grid(tmp_path):
     bad = _write(tmp_path, head + "# exit: LINESTRING (8 2\ntick,agent,x,y\n0,7,1,1\n", "w.rlog")
     with pytest.raises(LogError, match=r"w\.rlog:4: expected WKT geometry"):
         read_log(bad)
+    # WKT reads 1e309 as inf: refused at its line, as no shape computed with it means anything.
+    for key in ("exit", "walkable", "obstacle"):
+        text = head + f"# {key}: LINESTRING (8 2, 1e309 3)\ntick,agent,x,y\n0,7,1,1\n"
+        bad = _write(tmp_path, text, "inf.rlog")
+        with pytest.raises(LogError, match=r"inf\.rlog:4: expected WKT geometry with finite"):
+            read_log(bad)
     grid = "# replay-log 1\n# space: grid\n# tick: 1\n# cell: 1\n# grid: 4 3\n"
     path = _write(
         tmp_path,

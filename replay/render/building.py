@@ -43,7 +43,7 @@ from shapely.geometry.base import BaseGeometry
 
 from replay import limits
 from replay.errors import SceneError, echo, place
-from replay.simlog.exits import NETWORK_MARGIN, region
+from replay.simlog.exits import NETWORK_MARGIN, farthest_m, region
 from replay.simlog.tracks import Geometry, Grid, Network
 
 MESH_FORMATS = ("obj", "gltf", "glb", "stl", "ply")
@@ -206,15 +206,7 @@ def _check_size(geometry: Geometry, where: str) -> None:
     ):
         count += 4 * len(_wall_runs(grid)[0])  # a bad mask is reported by _grid_plan
     limits.check("vertices", count, where=where, asked="of the geometry to build")
-    farthest = max(
-        (float(np.abs(shapely.bounds(g)).max()) for g in shapes if not g.is_empty), default=0.0
-    )
-    if geometry.grid is not None:
-        g = geometry.grid
-        corner = np.abs(np.asarray(g.origin, float)) + np.asarray(g.shape, float) * g.cell_size
-        farthest = max(farthest, float(corner.max()))
-    if geometry.network is not None and len(geometry.network.coordinates):
-        farthest = max(farthest, float(np.abs(geometry.network.coordinates).max()))
+    farthest = farthest_m(geometry)
     if not np.isfinite(farthest):
         raise SceneError(f"{where}: geometry coordinates are not all finite")
     limits.check("extent", farthest, where=where, what="m from the origin", asked="the geometry")

@@ -31,7 +31,8 @@ import shapely
 from numpy.typing import ArrayLike
 from shapely.geometry.base import BaseGeometry
 
-from replay.errors import LogError
+from replay import limits
+from replay.errors import LogError, place
 from replay.simlog.tracks import Geometry, Tracks
 
 #: Metres of floor a network's nodes get beyond the outermost ones.
@@ -83,6 +84,36 @@ class Openings:
 
 def no_openings() -> Openings:
     return Openings((), (), np.zeros((0, 2)), ())
+
+
+def farthest_m(geometry: Geometry | None, shapes: Sequence[object] = ()) -> float:
+    """The largest absolute coordinate (m) of ``geometry`` (its shapes and exits, grid
+    corner and network nodes) and of the shapely ``shapes``; NaN or inf where one is not
+    finite, 0 without any."""
+    found = [] if geometry is None else [geometry.walkable, *geometry.obstacles, *geometry.exits]
+    # Coordinates, not bounds: GEOS envelopes skip NaN.
+    values = [
+        np.abs(shapely.get_coordinates(g)).ravel()
+        for g in (*found, *shapes)
+        if isinstance(g, BaseGeometry) and not g.is_empty
+    ]
+    if geometry is not None and (g := geometry.grid) is not None:
+        corner = np.abs(np.asarray(g.origin, float)) + np.asarray(g.shape, float) * g.cell_size
+        values.append(corner.ravel())
+    if geometry is not None and geometry.network is not None:
+        values.append(np.abs(np.asarray(geometry.network.coordinates, float)).ravel())
+    values = [v for v in values if v.size]
+    # np.max, not max(): a NaN anywhere must come out as NaN.
+    return float(np.max(np.concatenate(values))) if values else 0.0
+
+
+def check_extent(geometry: Geometry | None, shapes: Sequence[object] = (), *, where: str) -> None:
+    """Refuse geometry (and ``shapes``) whose coordinates are not finite (``LogError``) or
+    lie beyond the ``extent`` limit (``LimitError``), before any shape is computed with."""
+    far = farthest_m(geometry, shapes)
+    if not np.isfinite(far):
+        raise LogError(f"{where}: geometry coordinates are not all finite")
+    limits.check("extent", far, where=where, what="m from the origin", asked="the geometry")
 
 
 def region(geometry: Geometry | None) -> BaseGeometry | None:
@@ -189,6 +220,7 @@ def openings(
         raise LogError(
             f"openings: source must be one of {', '.join(OPENING_SOURCES)}, got {source!r}"
         )
+    check_extent(tracks.geometry, extra, where=place(tracks.source) if tracks.source else "log")
     shapes: list[BaseGeometry] = []
     origin: list[str] = []
     if source in ("auto", "log"):

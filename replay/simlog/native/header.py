@@ -315,12 +315,18 @@ def _wkt(text: str, line: int, name: str):
     import shapely
 
     try:
-        return shapely.from_wkt(text)
+        geometry = shapely.from_wkt(text)
     except Exception as err:  # shapely raises its own GEOSException type
         raise LogError(
             f"{place(name, line)}: expected WKT geometry such as "
             f"'POLYGON ((0 0, 10 0, 10 5, 0 5, 0 0))', got {echo(text)}"
         ) from err
+    # WKT takes 1e309 (inf) and nan: no shape computed with them means anything.
+    if not np.all(np.isfinite(shapely.get_coordinates(geometry))):
+        raise LogError(
+            f"{place(name, line)}: expected WKT geometry with finite coordinates, got {echo(text)}"
+        )
+    return geometry
 
 
 def _numbers(text, count, what, where, kind=float):

@@ -11,9 +11,10 @@ tests/test_layers.py checks it):
 * ``animation/``: catalog -> timeline, schedule (poses), footlock, ground contact,
   metrics, export
 * ``render/``: building, ``avatar/``, skinning, normals, camera, rider, framing, occlusion,
-  shadows, legend, ground_contact, glcompat -> renderer, video, snapshot
-* then ``scene`` (settings), ``pipeline`` (a scene to frames) and ``cli/`` (one module
-  per command group); ``errors``, ``limits`` and ``files`` serve every stage.
+  shadows, legend, ground_contact, glcompat -> renderer, video, segments, snapshot
+* then ``scene`` (settings), ``pipeline`` (a scene to frames), ``parallel`` and
+  ``cluster`` (one render over worker processes or a Dask cluster) and ``cli/`` (one
+  module per command group); ``errors``, ``limits`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.
 """

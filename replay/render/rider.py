@@ -75,8 +75,11 @@ class Rider:
     def camera(self, index: int) -> Camera:
         first, cameras = self._cached
         if not 0 <= index - first < len(cameras):
-            frames = np.arange(index, min(index + CHUNK, self.anim.n_frames))
-            self._cached = (index, self.cameras(frames))
+            # Chunks on a fixed grid, like the pipeline's poses: a frame's camera comes out
+            # of the same computation whatever range is rendered (replay.parallel).
+            first = index - index % CHUNK
+            frames = np.arange(first, min(first + CHUNK, self.anim.n_frames))
+            self._cached = (first, self.cameras(frames))
             first, cameras = self._cached
         return cameras[index - first]
 

@@ -344,7 +344,9 @@ def _opening(spec: dict, where: str):
         if not isinstance(value, str):
             raise SceneError(f"{where}: wkt: expected a string, got {echo(value)}")
         try:
-            shape = shapely.from_wkt(value)
+            # 1e309 overflows to inf (a RuntimeWarning): refused below, naming the key.
+            with np.errstate(over="ignore", invalid="ignore"):
+                shape = shapely.from_wkt(value)
         except Exception as err:  # shapely raises its own GEOSException type
             raise SceneError(
                 f"{where}: expected WKT such as 'LINESTRING (0 0, 1 0)', got {echo(value)}"

@@ -315,7 +315,9 @@ def _wkt(text: str, line: int, name: str):
     import shapely
 
     try:
-        geometry = shapely.from_wkt(text)
+        # 1e309 overflows to inf (a RuntimeWarning): refused below, naming the line.
+        with np.errstate(over="ignore", invalid="ignore"):
+            geometry = shapely.from_wkt(text)
     except Exception as err:  # shapely raises its own GEOSException type
         raise LogError(
             f"{place(name, line)}: expected WKT geometry such as "

@@ -661,6 +661,10 @@ def test_a_large_network_is_read_with_memory_for_its_edges(tmp_path):
         ("# node: a 1e300 0\n", r":4: 1e\+300 m from the origin; the limit is 10,000,000 m"),
         ("# origin: inf 0\n# cell: 1\n# grid: 2 2\n", r":4: origin: expected 2 finite numbers"),
         ("# cell: 1e300\n# grid: 2 2\n", r":5: 2e\+300 m from the origin \(grid corner\)"),
+        (
+            "# node: a 0 0 99999999999999999999\n",
+            r":4: node level: expected integers within \+-2\^63, got '99999999999999999999'",
+        ),
     ],
 )
 def test_header_numbers_out_of_range_are_refused_where_read(tmp_path, header, message):

@@ -345,6 +345,11 @@ def _numbers(text, count, what, where, kind=float):
         want = " or ".join(str(c) for c in count)
         noun = "integers" if kind is int else "finite numbers"
         raise LogError(f"{where}: {what}: expected {want} {noun}, got {echo(text.strip())}")
+    # Python's int has no bound; what is read goes into int64 arrays (a node's level).
+    if kind is int and not all(-(2**63) <= v < 2**63 for v in values):
+        raise LogError(
+            f"{where}: {what}: expected integers within +-2^63, got {echo(text.strip())}"
+        )
     return values
 
 

@@ -7,14 +7,16 @@ tests/test_layers.py checks it):
   curves, ``bvh/``
 * ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``; rows,
   the text table scanner, derived actions), and the openings agents leave and arrive by
-  (``exits``)
+  and the area they walk (``exits``)
 * ``animation/``: catalog -> timeline, schedule (poses), footlock, ground contact,
   metrics, export
 * ``render/``: building, ``avatar/``, skinning, normals, camera, rider, framing, occlusion,
-  shadows, legend, ground_contact, glcompat -> renderer, video, segments, snapshot
+  shadows, legend, ground_contact, glcompat -> renderer, video, segments, snapshot,
+  overlay (with density)
 * then ``scene`` (settings), ``pipeline`` (a scene to frames), ``parallel`` and
-  ``cluster`` (one render over worker processes or a Dask cluster) and ``cli/`` (one
-  module per command group); ``errors``, ``limits`` and ``files`` serve every stage.
+  ``cluster`` (one render over worker processes or a Dask cluster), ``explain`` (one
+  agent explained), ``view/`` (the viewer's server) and ``cli/`` (one module per command
+  group); ``errors``, ``limits`` and ``files`` serve every stage.
 
 Conventions: docs/conventions.md.
 """

@@ -10,12 +10,14 @@ them (a frame costs what it draws, not what the log holds); skinning is one matr
 product per frame for the agents present. Slots of absent agents are collapsed to a
 point below the floor. Agents fading in or out (where their track begins or ends) get
 their opacity as the alpha of their vertex colours; a contact shadow under each is part
-of the same mesh (:mod:`replay.render.shadows`).
+of the same mesh (:mod:`replay.render.shadows`). Overlays (:mod:`replay.render.overlay`)
+are composited on a frame from :meth:`SceneRenderer.marks`, projected with the camera
+the frame is drawn with; their exits are the openings the walls are opened at and their
+legend the key of the palettes the shirts are painted with.
 """
 
 from __future__ import annotations
 
-import colorsys
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
@@ -43,13 +45,21 @@ from replay.render.camera import (
     AGENT_KINDS,
     STATIC_KINDS,
     Camera,
+    project,
     scene_bounds,
     view,
 )
 from replay.render.framing import HEAD_HEIGHT_M, frame_points, framed_orbit, framed_overview
 from replay.render.ground_contact import avatar_body
-from replay.render.legend import action_palette, speed_colors
+from replay.render.legend import (
+    KEY_FONT_PX,
+    action_palette,
+    color_key,
+    id_colors,
+    speed_colors,
+)
 from replay.render.occlusion import Occluders
+from replay.render.overlay import FrameMarks, compose, font_size
 from replay.render.renderer import Renderer
 from replay.render.rider import Rider
 from replay.render.skinning import Skinner, vertex_major_faces
@@ -103,6 +113,7 @@ class SceneRenderer:
         self.scene = scene
         self.options = scene.render
         self.camera_options = scene.camera
+        self.overlay = scene.overlay
         self.tracks = load_tracks(scene) if tracks is None else tracks
         self.catalog = load_scene_catalog(scene) if catalog is None else catalog
         self.openings = scene_openings(scene, self.tracks)
@@ -163,6 +174,10 @@ class SceneRenderer:
         self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
         self._slots: Window | None = None  # the window the colours were last set for
         self._alpha: np.ndarray | None = None  # the opacities the colours were last set for
+        # For overlays, once: the walkable area, the openings as plane polygons, and the
+        # colour key of the shirts (keyed by the colour mode and the text size).
+        self._places: tuple[Any, tuple[np.ndarray, ...]] | None = None
+        self._key: tuple[tuple[str, int], np.ndarray] | None = None
         o = self.options
         n_body = self.avatar.n_vertices * self.capacity
         faces = vertex_major_faces(self.avatar.faces, self.capacity)
@@ -241,7 +256,89 @@ class SceneRenderer:
             discs = shadows.disc_positions(joints, heading, floor, alpha > 0)
             positions = np.concatenate([positions, discs])
             normals = np.concatenate([normals, shadows.disc_normals(self.capacity)])
-        return self.renderer.render(positions, normals)
+        image = self.renderer.render(positions, normals)
+        if not self.overlay.show:
+            return image
+        marks = self.marks(index, vertices)
+        return compose(image, self.renderer.depth(), self.renderer.camera, marks, self.overlay)
+
+    def marks(self, index: int, vertices: np.ndarray | None = None) -> FrameMarks:
+        """What the overlays show at frame ``index``: the agents drawn, where the log and
+        the avatar put them, their trails, the body boxes on screen (from the skinned
+        ``vertices`` (capacity, V, 3), if given, else from the joints), projected with
+        the camera the frame is drawn with (a riding camera's view of that frame).
+
+        An agent is marked while it is drawn (opacity above 0): also while it walks on
+        through an opening or fades after its last row (before its first), when the log
+        has no position for it (``logged`` False: no log dot, its trail ends at that
+        row, the density leaves it out); not once it is gone, nor the first-person
+        camera's own.
+        """
+        anim, tl = self.animation, self.animation.timeline
+        win, _, gpos, k = self._pose(index)
+        a = win.agents.shape[0]
+        cols = np.flatnonzero(self.opacity(index)[:a] > 0)
+        agents = win.agents[cols]
+        camera, o = self._camera(index), self.options
+        if vertices is not None:  # every 8th vertex of each body bounds it on screen
+            px, depth = project(
+                camera, vertices[cols, ::8], width_px=o.width_px, height_px=o.height_px
+            )
+        else:
+            px, depth = project(camera, gpos[k, cols], width_px=o.width_px, height_px=o.height_px)
+        front = depth > camera.znear
+        lo = np.where(front[..., None], px, np.inf).min(axis=1)
+        hi = np.where(front[..., None], px, -np.inf).max(axis=1)
+        boxes = np.concatenate([lo, hi], axis=-1)
+        boxes[~np.isfinite(boxes).all(axis=1)] = np.nan
+        t = float(anim.frame_time(index))
+        logged = win.logged[k, cols]
+        now = np.where(logged[:, None], win.sim_plane[k, cols], np.nan)
+        trail_xy, trail_floor, trail_start = _trails(
+            self.tracks, tl, agents, t, self.overlay.trail_s, now
+        )
+        colors = _agent_colors(anim, self.options.color, win.agents, win, k)[cols]
+        if self._places is None:  # the walls' own openings, and the area agents walk
+            self._places = (
+                exits.walkable(self.tracks.geometry, self.tracks.rows.xy),
+                self.openings.areas(),
+            )
+        b = self.bounds
+        return FrameMarks(
+            time_s=t,
+            frame=index,
+            ids=anim.agent_ids[agents],
+            plane=win.plane[k, cols],
+            sim=win.sim_plane[k, cols],
+            logged=logged,
+            floor=win.height[k, cols],
+            heading=win.heading[k, cols],
+            colors=colors,
+            boxes=boxes,
+            trail_xy=trail_xy,
+            trail_floor=trail_floor,
+            trail_start=trail_start,
+            legend=self.color_key() if "legend" in self.overlay.show else None,
+            walkable=self._places[0],
+            exits=self._places[1],
+            extent=np.array([b[0, 0], -b[1, 2], b[1, 0], -b[0, 2]]),
+        )
+
+    def color_key(self) -> np.ndarray:
+        """The key (h, w, 4) RGBA of the shirts' colours (:func:`replay.render.legend.
+        color_key`, the palettes they are painted with), at the overlays' text size."""
+        look = (self.options.color, font_size(self.overlay, self.options.height_px))
+        if self._key is None or self._key[0] != look:
+            anim = self.animation
+            key = color_key(
+                self.options.color,
+                anim.tracks.vocabulary,
+                anim.catalog,
+                derived=anim.tracks.actions_derived,
+                scale=look[1] / KEY_FONT_PX,
+            )
+            self._key = (look, key)
+        return self._key[1]
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
@@ -442,14 +539,44 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     """(a, 3) RGB in 0..1 for agent indices ``agents``: a distinct hue per agent id, or
     the log's action (held at least half a second; derived idle / walk / run where the
     log records none), or the speed (at row ``k`` of the window ``win``)."""
-    ids = anim.agent_ids[agents]
     if mode == "id" or win is None:
-        hues = (np.asarray(ids, dtype=np.float64) * 0.618033988749895) % 1.0
-        return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(-1, 3)
+        return id_colors(anim.agent_ids[agents])
     if mode == "speed":  # blue (still) to red (3 m/s and more): replay.render.legend
         return speed_colors(win.speed[k])
     palette = action_palette(anim.tracks.vocabulary, anim.catalog)
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
+
+
+def _trails(tracks, tl, agents, time_s: float, seconds: float, now):
+    """Logged points of ``agents`` from ``seconds`` before ``time_s`` to it, each
+    agent's ending at its position ``now`` (a, 2): (K, 2) points, (K,) floors and the
+    (a + 1,) offsets of each agent's run (one whose position ``now`` is NaN, not in the
+    log, ends at its last row). An agent's rows are consecutive in the timeline's
+    series, in time: both ends are found by one bisection for all agents."""
+    starts = tracks.agent_starts
+    lo = _bisect(tl, starts[agents], starts[agents + 1], time_s - seconds, right=False)
+    hi = _bisect(tl, starts[agents], starts[agents + 1], time_s, right=True)
+    count = hi - lo + 1  # the logged rows, then the position now
+    offsets = np.r_[0, np.cumsum(count)]
+    series = np.repeat(lo - offsets[:-1], count) + np.arange(offsets[-1])
+    last = offsets[1:] - 1
+    series[last] = np.maximum(hi - 1, lo)  # a placeholder row of the agent's own
+    xy = tl.xy(series).copy()
+    xy[last] = np.where(np.isfinite(now), now, xy[last])
+    return xy, tl.floor(series), offsets
+
+
+def _bisect(tl, lo, hi, time_s: float, *, right: bool) -> np.ndarray:
+    """For each range ``lo[i]:hi[i]`` of series positions (times increasing), the first
+    position whose time is above ``time_s`` (``right``) or at or above it."""
+    lo, hi = np.asarray(lo, np.int64).copy(), np.asarray(hi, np.int64).copy()
+    while np.any(open_ := lo < hi):  # about log2(rows per agent) rounds, all agents at once
+        mid = (lo + hi) // 2
+        t = tl.time(np.where(open_, mid, 0))
+        below = (t <= time_s) if right else (t < time_s)
+        lo = np.where(open_ & below, mid + 1, lo)
+        hi = np.where(open_ & ~below, mid, hi)
+    return lo
 
 
 def with_overrides(scene: Scene, **values: Any) -> Scene:

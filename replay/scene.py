@@ -13,6 +13,7 @@ import tomllib
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,10 +22,12 @@ from replay.animation.catalog import Catalog, load_catalog
 from replay.animation.schedule import Animation, AnimationOptions, animate
 from replay.errors import LimitError, OptionError, SceneError, echo, place
 from replay.render.camera import AGENT_KINDS, CAMERA_KINDS
-from replay.render.ground_contact import default_body
+from replay.render.overlay import OverlayOptions
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
-from replay.simlog.exits import OPENING_SOURCES, Openings, openings
 from replay.simlog.options import resolve_paths
+
+if TYPE_CHECKING:  # shapely and scipy: imported where used, not at the CLI's start-up
+    from replay.simlog.exits import Openings
 
 SCENE_VERSION = 1
 # assets/ sits beside the package in the repository (the Makefile installs it editable).
@@ -43,6 +46,7 @@ _KEYS = {
     "render",
     "camera",
     "limits",
+    "overlay",
 }
 MIN_HEIGHT = 0.001  # metres: thinner walls and obstacles cannot be built
 COLORS = ("id", "action", "speed")
@@ -74,6 +78,8 @@ class BuildingOptions:
     def __post_init__(self):
         def fail(key: str, detail: str):
             raise OptionError("BuildingOptions", key, detail)
+
+        from replay.simlog.exits import OPENING_SOURCES
 
         if self.openings_from not in OPENING_SOURCES:
             fail(
@@ -215,10 +221,13 @@ class Scene:
     thresholds: SpeedThresholds = field(default_factory=SpeedThresholds)
     animation: AnimationOptions = field(default_factory=AnimationOptions)
     actions: dict = field(default_factory=dict)
-    building: BuildingOptions = BuildingOptions()
+    # A factory: BuildingOptions' check imports replay.simlog.exits (shapely), which the
+    # CLI's start-up must not (tests/test_cli_render.py).
+    building: BuildingOptions = field(default_factory=BuildingOptions)
     render: RenderOptions = RenderOptions()
     camera: CameraOptions = CameraOptions()
     limits: dict = field(default_factory=dict)  # [limits]: name -> value (replay.limits)
+    overlay: OverlayOptions = field(default_factory=OverlayOptions)
 
 
 def scene_limits(scene: Scene) -> AbstractContextManager[limits.Limits]:
@@ -306,7 +315,51 @@ def _parse_tables(path: Path, spec: dict, scene_limits_: dict) -> Scene:
         render=_options(RenderOptions, _table(spec, "render", name), name, "render"),
         camera=_options(CameraOptions, _table(spec, "camera", name), name, "camera"),
         limits=dict(scene_limits_),
+        overlay=_overlay(_table(spec, "overlay", name), name),
     )
+
+
+def _overlay(values: dict, name: str) -> OverlayOptions:
+    """[overlay]: lists of names and ids, polygons and a table of named areas, shaped
+    here (the generic checks know numbers, strings and lists of numbers only)."""
+    values = dict(values)
+    lists = {"show": str, "agents": int}
+    for key, kind in lists.items():
+        value = values.get(key, [])
+        if not isinstance(value, list) or not all(
+            isinstance(v, kind) and not isinstance(v, bool) for v in value
+        ):
+            what = "names" if kind is str else "agent ids"
+            raise SceneError(
+                f"{name}: [overlay] {key}: expected a list of {what}, got {echo(value)}"
+            )
+        values[key] = tuple(value)
+    areas = values.get("plane_areas_m", {})
+    if not isinstance(areas, dict):
+        raise SceneError(
+            f"{name}: [overlay] plane_areas_m: expected a table of name = [[x, y], ...], "
+            f"got {echo(areas)}"
+        )
+    values["plane_areas_m"] = tuple((k, _points(v)) for k, v in areas.items())
+    if "plane_exits_m" in values:  # the one place a scene declares exits is [building]
+        raise SceneError(
+            f"{name}: [overlay] plane_exits_m: exits are the scene's openings; declare each "
+            "as [[building.openings]] with polygon = [[x, y], ...] (docs/scenes.md)"
+        )
+    shaped = {k: values.pop(k) for k in ("show", "agents", "plane_areas_m")}
+    options = _options(OverlayOptions, values, name, "overlay")  # the numbers and words
+    try:
+        return replace(options, **shaped)
+    except OptionError as err:  # the record's own checks: name the file and the key
+        raise SceneError(f"{name}: [overlay] {err.key}: {err.detail}") from err
+
+
+def _points(value: object) -> object:
+    """A TOML list of [x, y] lists as a tuple of tuples (anything else as it is, for
+    OverlayOptions to refuse with its message)."""
+    if isinstance(value, list) and all(isinstance(p, list) for p in value):
+        return tuple(tuple(p) for p in value)
+    return value
 
 
 def _building(values: dict, base: Path, name: str) -> BuildingOptions:
@@ -471,16 +524,24 @@ def load_scene_catalog(scene: Scene) -> Catalog:
 
 def scene_openings(scene: Scene, tracks: Tracks) -> Openings:
     """Where agents leave and enter in ``scene`` (its [building] openings settings)."""
+    from replay.simlog.exits import openings
+
     b = scene.building
     return openings(tracks, source=b.openings_from, extra=b.openings)
 
 
-def scene_animation(scene: Scene) -> tuple[Tracks, Catalog, Animation]:
-    """Read the log and the catalog and schedule every agent."""
+def scene_animation(
+    scene: Scene, *, tracks: Tracks | None = None, opened: Openings | None = None
+) -> tuple[Tracks, Catalog, Animation]:
+    """Read the log (unless ``tracks`` are given) and the catalog and schedule every
+    agent, walking out by the scene's openings (``opened``, if already resolved) on the
+    default avatar's body, as :class:`replay.pipeline.SceneRenderer` animates it."""
     with scene_limits(scene):
-        tracks = load_tracks(scene)
+        tracks = load_tracks(scene) if tracks is None else tracks
         catalog = load_scene_catalog(scene)
-        opened = scene_openings(scene, tracks)
+        opened = scene_openings(scene, tracks) if opened is None else opened
+        from replay.render.ground_contact import default_body
+
         body = default_body(catalog.skeleton)
         return (
             tracks,

@@ -3,7 +3,7 @@ the GL and video libraries. Every module of the package is parsed (ast), so impo
 inside functions count too.
 
 Stages, lowest first: errors/files < motion < simlog < animation < render <
-scene/pipeline < cli.
+scene/pipeline/explain/view < cli.
 """
 
 import ast
@@ -25,6 +25,8 @@ STAGES = {
     "pipeline": 5,
     "parallel": 5,  # one render over worker processes (pipeline below it)
     "cluster": 5,  # the same over Dask
+    "explain": 5,  # reads an animation and the log; no GL
+    "view": 5,  # the viewer's server: scenes, pipelines and explain
     "cli": 6,
     "__main__": 6,
 }

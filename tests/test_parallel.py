@@ -266,3 +266,25 @@ def test_the_progress_thread_does_not_outlive_the_render(tmp_path):
 
     render(plan, tmp_path / "f", jobs=2, progress=Bar())
     assert threading.active_count() <= before + 1  # concurrent.futures may keep one
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_overlays_are_drawn_by_the_workers_too(tmp_path):
+    """The scene's [overlay] travels with the plan: two workers draw the trails and
+    labels a single `replay frame` draws at the same times (PNG frames compared)."""
+    from replay.render.overlay import OverlayOptions
+    from replay.render.snapshot import read_png
+
+    s = replace(scene(start_s=5.0, end_s=6.0), overlay=OverlayOptions(show=("ids", "trails")))
+    plan, _, _ = plan_render(s, "png", seconds=0.5)
+    assert len(plan.ranges) == 2
+    assert render(plan, tmp_path / "two", jobs=2) == 31
+    with SceneRenderer(s) as r:
+        for k in (0, 15, 30):  # the first frame of each range, and the last
+            index = r.frame_index(5.0 + k / 30)
+            frame = read_png(tmp_path / "two" / f"frame_{k:05d}.png")
+            assert np.array_equal(frame, r.frame(index)), k
+            r.overlay = OverlayOptions()
+            assert not np.array_equal(frame, r.frame(index)), "the overlays were drawn"
+            r.overlay = s.overlay

@@ -355,6 +355,51 @@ def test_only_path_options_are_resolved(tmp_path):
     }
 
 
+def test_overlay_table(tmp_path):
+    text = (
+        f'log = "{EXAMPLE}"\n[overlay]\nshow = ["time", "ids", "exits"]\nagents = [3, 5]\n'
+        "trail_s = 2.5\ndensity = 'voronoi'\nfont_px = 14.0\n"
+        "[overlay.plane_areas_m]\nqueue = [[0, 0], [1, 0], [1, 1], [0, 1]]\n"
+    )
+    overlay = load_scene(write(tmp_path, text)).overlay
+    assert overlay.show == ("time", "ids", "exits") and overlay.agents == (3, 5)
+    assert overlay.trail_s == 2.5 and overlay.density == "voronoi" and overlay.font_px == 14
+    assert overlay.plane_areas_m == (("queue", ((0, 0), (1, 0), (1, 1), (0, 1))),)
+    assert load_scene(EXAMPLE).overlay.show == ()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("show = ['idz']", r"\[overlay\] show: expected names from time, ids.*, got 'idz'$"),
+        ("show = 'time'", r"\[overlay\] show: expected a list of names, got 'time'$"),
+        ("agents = ['a']", r"\[overlay\] agents: expected a list of agent ids"),
+        ("trail_s = 'long'", r"\[overlay\] trail_s must be a finite number, got 'long'$"),
+        ("trail_s = -1", r"\[overlay\] trail_s: expected a number > 0, got -1$"),
+        ("density_max_per_m2 = 0", r"\[overlay\] density_max_per_m2: expected a number > 0"),
+        ("density = 'kde'", r"\[overlay\] density: expected one of classic, voronoi, got 'kde'"),
+        (
+            "plane_exits_m = [[[0, 0], [1, 0], [1, 1]]]",
+            r"\[overlay\] plane_exits_m: exits are the scene's openings; declare each as "
+            r"\[\[building.openings\]\] with polygon",
+        ),
+        (
+            "plane_areas_m = [1]",
+            r"\[overlay\] plane_areas_m: expected a table of name = \[\[x, y\], ...\]",
+        ),
+        (
+            "plane_areas_m = {q = [[0, 0], [1, 'a'], [1, 1]]}",
+            r"\[overlay\] plane_areas_m: area 'q': expected a polygon",
+        ),
+        ("colour = 1", r"\[overlay\] unknown key 'colour'; known: show, agents"),
+        ("trail_seconds = 5", r"\[overlay\] unknown key 'trail_seconds'; known: .*trail_s"),
+    ],
+)
+def test_bad_overlay_tables(tmp_path, text, message):
+    with pytest.raises(SceneError, match=message):
+        load_scene(write(tmp_path, f'log = "{EXAMPLE}"\n[overlay]\n{text}\n'))
+
+
 @pytest.mark.parametrize(
     ("record", "kwargs", "message"),
     [

@@ -8,6 +8,7 @@ from conftest import ROOT
 from replay.errors import LimitError, LogError
 from replay.simlog import read_log
 from replay.simlog.exits import (
+    DOOR_BAND_M,
     EXIT_REACH_M,
     MIN_DOOR_M,
     infer_exits,
@@ -15,6 +16,7 @@ from replay.simlog.exits import (
     log_exits,
     openings,
     region,
+    walkable,
 )
 from replay.simlog.tracks import Geometry, Grid, Network, Tracks
 
@@ -157,6 +159,43 @@ def test_regions_of_each_kind_of_geometry():
     assert region(Geometry(walkable=holed)).area == pytest.approx(48.0)  # holes: obstacles
     assert region(Geometry(obstacles=(shapely.box(0, 0, 1, 1), shapely.box(3, 2, 4, 3)))).area == 12
     assert region(None) is None
+
+
+def test_the_walkable_area_keeps_its_holes_and_falls_back_to_the_agents_box():
+    """One definition of where agents walk (density, the viewer's plan): the log's
+    polygon with its obstacle holes (the region fills them), else the region of a grid or
+    network, else the box 1 m around the log's points."""
+    holed = shapely.Polygon(ROOM.exterior, [shapely.box(3, 3, 4, 4).exterior])
+    assert walkable(Geometry(walkable=holed)).area == pytest.approx(47.0)
+    grid = Grid(1.0, (0.0, 0.0), (3, 2), np.array([[True, False, False], [True, True, True]]))
+    assert walkable(Geometry(grid=grid)).equals(region(Geometry(grid=grid)))
+    box = walkable(None, np.array([[0.0, 0.0], [4.0, 2.0]]))
+    assert box.bounds == (-1.0, -1.0, 5.0, 3.0)
+    assert walkable(None) is None and walkable(None, np.zeros((0, 2))) is None
+
+
+def test_network_exit_nodes_are_exits():
+    net = Network(
+        ("hall", "out"),
+        np.array([[0.0, 0.0], [6.0, 0.0]]),
+        np.zeros(2, int),
+        np.zeros((0, 2)),
+        ("room", "exit"),
+    )
+    (exit_,) = log_exits(Geometry(network=net))
+    assert exit_.equals(shapely.box(5.5, -0.5, 6.5, 0.5))
+
+
+def test_openings_as_polygons_for_drawing():
+    """An exit area is drawn as it is; a door along a wall as a band centred on it."""
+    tracks = leaving([(7.8, 3.0)])
+    area = shapely.box(2, 2, 3, 3)
+    o = openings(tracks, extra=[area])
+    door, square = o.areas()
+    assert shapely.Polygon(square).equals(area)
+    band = shapely.Polygon(door)
+    assert band.area == pytest.approx(o.shapes[0].length * DOOR_BAND_M)
+    assert band.contains(o.shapes[0].interpolate(0.5, normalized=True))
 
 
 def test_the_shipped_logs_and_readers_give_their_exits():

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial import ConvexHull, QhullError
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +52,8 @@ def body_from_mesh(vertices: ArrayLike, heaviest: ArrayLike, rest_joints: ArrayL
     vertices = np.asarray(vertices, dtype=np.float64)
     heaviest = np.asarray(heaviest, dtype=np.int64)
     rest = np.asarray(rest_joints, dtype=np.float64)
+    from scipy.spatial import ConvexHull, QhullError  # here: scipy costs the CLI's start-up
+
     joints, offsets = [], []
     for j in np.unique(heaviest):
         mine = vertices[heaviest == j]

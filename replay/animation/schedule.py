@@ -28,9 +28,9 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from replay import limits
 from replay.animation import footlock
@@ -49,9 +49,10 @@ from replay.animation.timeline import (
 from replay.errors import OptionError, SceneError, place
 from replay.motion import quat
 from replay.motion.curves import smoothstep
-from replay.simlog import exits
-from replay.simlog.exits import Openings
 from replay.simlog.tracks import Tracks
+
+if TYPE_CHECKING:
+    from replay.simlog.exits import Openings
 
 LOCOMOTION = "locomotion"
 # Foot locking runs in blocks of frames, each from a clean state WARMUP frames earlier,
@@ -157,7 +158,9 @@ class Window:
     latter smoothed over ``blend_smoothing_s``: it picks the gait); ``phase`` (gait
     cycles); ``distance`` (m along the span); ``run`` (state run id, -1 absent);
     ``color`` (the log's action code, held at least half a second); ``alpha`` (opacity,
-    0..1: below 1 while the agent fades in or out); ``foot_lock``
+    0..1: below 1 while the agent fades in or out); ``logged`` (the log has the agent
+    at the frame: valid and not in its track's walk-on or fade beyond its rows);
+    ``foot_lock``
     (n, a, feet, 2) horizontal toe offsets (world x, z) and ``foot_planted``
     (n, a, feet), or None without foot locking.
     """
@@ -178,6 +181,7 @@ class Window:
     run: np.ndarray
     color: np.ndarray
     alpha: np.ndarray
+    logged: np.ndarray
     foot_lock: np.ndarray | None = None
     foot_planted: np.ndarray | None = None
 
@@ -203,12 +207,7 @@ class FrameClock:
     def frame_index(self, time: float) -> int:
         """The frame nearest ``time`` (seconds on the log's clock); every time from the
         first to the last tick has one."""
-        slack = 0.5 / self.fps
-        if not (np.isfinite(time) and self.start_s - slack <= time <= self.end_s + slack):
-            raise SceneError(
-                f"time {time:g} s is outside the log, which runs from "
-                f"{self.start_s:g} to {self.end_s:g} s"
-            )
+        check_time(time, start_s=self.start_s, end_s=self.end_s, fps=self.fps)
         return int(np.clip(np.rint((time - self.start_s) * self.fps), 0, self.n_frames - 1))
 
 
@@ -230,7 +229,11 @@ class Animation(FrameClock):
         if tracks.n_ticks < 1 or tracks.n_agents < 1 or tracks.n_rows < 1:
             raise SceneError(f"{tracks.source}: the log has no agents or no ticks to animate")
         self.tracks, self.catalog, self.options = tracks, catalog, options
-        self.openings = exits.openings(tracks) if openings is None else openings
+        if openings is None:
+            from replay.simlog.exits import openings as log_openings  # shapely: not at start-up
+
+            openings = log_openings(tracks)
+        self.openings = openings
         self.body = body
         self.fps = float(options.fps)
         self.start_s = float(tracks.times[0])
@@ -381,6 +384,7 @@ class Animation(FrameClock):
             run=run[pick],
             color=color[pick],
             alpha=ext.alpha[pick],
+            logged=(valid & ~ext.inside)[pick],
         )
 
     def _candidates(self, times, agents) -> np.ndarray:
@@ -472,6 +476,18 @@ def animate(
 
 
 # ------------------------------------------------------------------ the frame grid
+def check_time(time: float, /, *, start_s: float, end_s: float, fps: float) -> None:
+    """Raise a SceneError unless ``time`` (s) has a frame: it lies from the log's first
+    tick ``start_s`` to its last ``end_s``, with half a frame of slack at ``fps``.
+
+    Needs only the log's times, so a command can check before it animates anything."""
+    slack = 0.5 / fps
+    if not (np.isfinite(time) and start_s - slack <= time <= end_s + slack):
+        raise SceneError(
+            f"time {time:g} s is outside the log, which runs from {start_s:g} to {end_s:g} s"
+        )
+
+
 def _frame_count(duration: float, fps: float, source: str = "") -> int:
     """Frames from the first tick until one at or just after the last tick, checked
     against the ``frames`` limit before any array of that many frames exists."""
@@ -687,6 +703,8 @@ def _smooth(path, valid, sigma_frames: float, *, taper: bool = True) -> np.ndarr
     """
     if sigma_frames <= 0:
         return path.copy()
+    from scipy.ndimage import gaussian_filter1d  # here: scipy costs the CLI's start-up
+
     v = valid.astype(np.float64)
     num = gaussian_filter1d(path * v[..., None], sigma_frames, axis=0, mode="constant")
     den = gaussian_filter1d(v, sigma_frames, axis=0, mode="constant")[..., None]

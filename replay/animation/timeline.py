@@ -47,13 +47,15 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from replay.simlog.actions import absorb_short
-from replay.simlog.exits import EXIT_REACH_M, Openings
 from replay.simlog.tracks import Tracks
+
+if TYPE_CHECKING:
+    from replay.simlog.exits import Openings
 
 #: The heading's window never shrinks below this (seconds).
 HEADING_MIN_WINDOW_S = 0.4
@@ -453,6 +455,8 @@ def _extension(p, u, heading, wanted, room, *, stride, openings, fade_s, walk_on
     target = heading.copy()
     speed = np.hypot(u[:, 0], u[:, 1])
     if openings is not None and len(openings) and n:
+        from replay.simlog.exits import EXIT_REACH_M  # shapely: not at start-up
+
         which, dist, q = openings.nearest(p)
         normal = openings.outward[np.maximum(which, 0)]
         usable = wanted & (which >= 0) & (dist <= EXIT_REACH_M) & np.isfinite(normal).all(axis=1)

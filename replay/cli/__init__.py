@@ -24,7 +24,7 @@ from replay import __version__, files, limits
 from replay.errors import ReplayError, echo, one_line
 
 # Command groups, in the order --help lists them.
-GROUPS = ("bvh", "log", "animation", "render")
+GROUPS = ("bvh", "log", "animation", "render", "explain", "view")
 LIMIT_HELP = (
     f"raise (or lower) a limit on what input may ask for; NAME: {', '.join(limits.NAMES)} "
     "(repeatable; docs/reliability.md)"
@@ -83,27 +83,45 @@ def prepare_output(path, *, force: bool, folder: bool = False, inputs=()) -> Non
         say(f"removed {stale.name}, left beside {path} by an interrupted replay run")
 
 
+def _unraisable(report) -> None:
+    """An interrupt raised where Python cannot pass it on (a weakref callback of the
+    import machinery, when Ctrl-C lands in an import) is pending already: say nothing
+    of it here (main reports it); anything else as Python would."""
+    if isinstance(report.exc_value, KeyboardInterrupt) and files.interrupt_pending():
+        return
+    sys.__unraisablehook__(report)
+
+
 def main(argv: list[str] | None = None, *, early=()) -> int:
     """Run the command line; ``early``: signals noted before it took over
     (:mod:`replay.__main__`)."""
-    with files.handling_signals(early):
-        try:
-            files.check_interrupt()
-            code = _run(argv)
-        except KeyboardInterrupt:  # never a traceback, even with --debug
-            code = None
-        signum = files.interrupt_pending()
-        if code is None and signum is None:
-            signum = signal.SIGINT  # a KeyboardInterrupt no signal of ours raised
-        if signum is not None and not files.committed():
-            name = "interrupted" if signum == signal.SIGINT else "terminated"
-            say(f"{name} ({signal.Signals(signum).name}); no output was written")
-            return 128 + signum
-        return code or 0
+    previous_hook, sys.unraisablehook = sys.unraisablehook, _unraisable
+    try:
+        with files.handling_signals(early):
+            try:
+                files.check_interrupt()
+                code = _run(argv)
+            except KeyboardInterrupt:  # never a traceback, even with --debug
+                code = None
+            signum = files.interrupt_pending()
+            if code is None and signum is None:
+                signum = signal.SIGINT  # a KeyboardInterrupt no signal of ours raised
+            if signum is not None and not files.committed():
+                name = "interrupted" if signum == signal.SIGINT else "terminated"
+                say(f"{name} ({signal.Signals(signum).name}); no output was written")
+                return 128 + signum
+            return code or 0
+    finally:  # in-process callers (the tests) get their own hook back
+        sys.unraisablehook = previous_hook
 
 
 def _run(argv) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports numpy and the command modules
+    except Exception:
+        if files.interrupt_pending() is not None:
+            return 1  # Ctrl-C inside an import that turned it into another error
+        raise
     args = parser.parse_args(argv)
     try:
         with limits.command_line(args.limit):
@@ -129,6 +147,13 @@ def _run(argv) -> int:
         where = f": {err.filename}" if err.filename else ""
         say(f"error: {err.strerror or err}{where}")
         return 1
+    except Exception:
+        # A library that swallowed an interrupt inside an import can fail later in any
+        # way (a half-imported module): with the interrupt pending, main says what
+        # happened; without one, a bug shows its traceback.
+        if files.interrupt_pending() is not None:
+            return 1
+        raise
 
 
 if __name__ == "__main__":

@@ -15,8 +15,6 @@ import warnings
 from pathlib import Path
 
 from replay.animation.catalog import CatalogWarning
-from replay.animation.export import export_agent, export_all, presence
-from replay.animation.metrics import measure_motion
 from replay.cli import prepare_output
 from replay.cli.reading import add_reader_options, reader_arguments
 from replay.errors import SceneError, place
@@ -147,6 +145,8 @@ def _export(args) -> int:
         prepare_output(out, force=True, folder=True)  # other files in it are left alone
     else:
         prepare_output(out, force=args.force, inputs=[args.scene])
+    from replay.animation.export import export_agent, export_all, presence
+
     _, _, anim = _animation(args)
     if args.all:
         paths = export_all(anim, args.output, overwrite=args.force)
@@ -162,6 +162,7 @@ def _export(args) -> int:
 
 
 def _metrics(args) -> int:
+    from replay.animation.metrics import measure_motion  # scipy: only when measuring
     from replay.render.ground_contact import ground_penetration
 
     with one_line_warnings():

@@ -2,6 +2,7 @@
 
 replay render SCENE -o renders/NAME.mp4 | -o DIR/ [options]
 replay frame SCENE --time T -o frame.png [options]
+replay frame SCENE --time 10:20:0.5 -o DIR/ [options]   (or --time 5,10,20: a series)
 replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE]
     [--max-region SHARE]
 """
@@ -9,6 +10,7 @@ replay snapshot SCENE --times 5,10,20 --golden DIR [--update] [--tolerance SHARE
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time as clock
@@ -20,6 +22,7 @@ from replay.cli.animation import CATALOG_HELP, SCENE_HELP, load_scene_args, one_
 from replay.cli.reading import add_reader_options
 from replay.errors import OptionError, RenderError, SceneError, echo, place
 from replay.render.camera import CAMERA_KINDS
+from replay.render.overlay import OVERLAYS
 from replay.render.snapshot import (
     MAX_REGION,
     PIXEL_THRESHOLD,
@@ -79,13 +82,25 @@ def register(subparsers) -> None:
 
     frame = subparsers.add_parser(
         "frame",
-        help="render the single frame at a time to PNG",
-        description="Render only the frame nearest --time (seconds on the log's clock).",
+        help="render the frame at a time (or a series of times) to PNG",
+        description="Render only the frame nearest --time (seconds on the log's clock), "
+        "animating only the agents present then. Several times (T1,T2,... or "
+        "START:END:STEP, END included) write a numbered series into the folder -o DIR/ "
+        "(frame_00000.png, ... in the order given) in one process. Every time is checked "
+        "against the log's time range before anything is animated or drawn.",
     )
     frame.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    frame.add_argument("--time", type=finite, required=True, metavar="T")
-    frame.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
-    frame.add_argument("--force", action="store_true", help="replace an existing PNG")
+    frame.add_argument(
+        "--time",
+        type=_times,
+        required=True,
+        metavar="T",
+        help="T, T1,T2,..., or START:END:STEP (seconds)",
+    )
+    frame.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT", help="PNG file, or DIR/"
+    )
+    frame.add_argument("--force", action="store_true", help="replace existing PNGs")
     _view_options(frame)
     frame.set_defaults(func=_frame)
 
@@ -97,7 +112,13 @@ def register(subparsers) -> None:
         "mismatch). --update (re)writes the golden images.",
     )
     snap.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
-    snap.add_argument("--times", required=True, metavar="T1,T2,...", help="comma-separated seconds")
+    snap.add_argument(
+        "--times",
+        type=_times,
+        required=True,
+        metavar="T1,T2,...",
+        help="comma-separated seconds, or START:END:STEP",
+    )
     snap.add_argument("--golden", type=Path, required=True, metavar="DIR")
     snap.add_argument("--update", action="store_true", help="write the golden images")
     snap.add_argument(
@@ -131,7 +152,26 @@ def _view_options(p) -> None:
     p.add_argument("--height", type=int, help="image height in pixels (even)")
     p.add_argument("--fps", type=finite, help="output frame rate (the animation's)")
     p.add_argument("--camera", choices=CAMERA_KINDS, help="camera kind")
-    p.add_argument("--agent", type=int, metavar="ID", help="agent for follow/first_person")
+    p.add_argument(
+        "--agent",
+        type=_ids,
+        metavar="ID[,ID...]",
+        help="agent for follow/first_person (the first); with --overlay ids, agents to highlight",
+    )
+    p.add_argument(
+        "--overlay",
+        type=_names,
+        metavar="NAMES",
+        help=f"comma-separated overlays to draw, replacing the scene's [overlay] show: "
+        f"{', '.join(OVERLAYS)}, or none",
+    )
+    p.add_argument(
+        "--trail",
+        dest="trail_s",
+        type=finite,
+        metavar="S",
+        help="trails show the last S seconds (the scene's [overlay] trail_s; default 5)",
+    )
     p.add_argument("--color", choices=COLORS, help="colour agents by id, action or speed")
     p.add_argument("--antialias", type=int, metavar="K", help="supersampling factor")
     p.add_argument(
@@ -143,6 +183,30 @@ def _view_options(p) -> None:
     p.add_argument("--backend", choices=("osmesa", "egl"), help="headless GL backend")
     p.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     add_reader_options(p)
+
+
+def _ids(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected agent ids like 12 or 3,17, got {echo(text)}"
+        ) from err
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one agent id")
+    return ids
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    if names == ("none",):
+        return ()
+    unknown = [n for n in names if n not in OVERLAYS]
+    if unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown overlay {', '.join(map(echo, unknown))}; known: {', '.join(OVERLAYS)}"
+        )
+    return names
 
 
 # Command-line spelling of the settings the view options fill, for messages.
@@ -157,6 +221,9 @@ _FLAGS = {
     "backend": "--backend",
     "start_s": "--start",
     "end_s": "--end",
+    "show": "--overlay",
+    "agents": "--agent",
+    "trail_s": "--trail",
 }
 
 
@@ -175,6 +242,14 @@ def _overridden(scene, args):
         if args.fps is not None:
             limits.check("fps", args.fps, where="--fps")
             scene = replace(scene, animation=replace(scene.animation, fps=args.fps))
+        overlay = scene.overlay
+        if args.overlay is not None:
+            overlay = replace(overlay, show=args.overlay)
+        if args.agent is not None:
+            overlay = replace(overlay, agents=args.agent)
+        if args.trail_s is not None:
+            overlay = replace(overlay, trail_s=args.trail_s)
+        scene = replace(scene, overlay=overlay)
         return with_overrides(
             scene,
             width_px=args.width,
@@ -184,7 +259,7 @@ def _overridden(scene, args):
             backend=args.backend,
             color=args.color,
             kind=args.camera,
-            agent=args.agent,
+            agent=None if args.agent is None else args.agent[0],
             start_s=getattr(args, "start", None),
             end_s=getattr(args, "end", None),
         )
@@ -262,6 +337,53 @@ def _render(args) -> int:
     return 0
 
 
+#: The most frames one --time series may ask for.
+MAX_SERIES = 100_000
+
+
+def parse_times(text: str) -> list[float]:
+    """Seconds from ``T``, ``T1,T2,...`` or ``START:END:STEP`` (END included), or a
+    comma-separated mix; a ValueError says which part is wrong."""
+    times: list[float] = []
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        fields = part.split(":")
+        try:
+            values = [float(v) for v in fields]
+        except ValueError as err:
+            raise ValueError(
+                f"expected seconds, T1,T2,... or START:END:STEP, got {echo(part)}"
+            ) from err
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"expected a finite number, got {echo(part)}")
+        if len(values) == 1:
+            times.append(values[0])
+            continue
+        if len(values) != 3:
+            raise ValueError(f"expected START:END:STEP, got {echo(part)}")
+        start, end, step = values
+        if not step > 0 or end < start:
+            raise ValueError(
+                f"expected START <= END and STEP > 0 in START:END:STEP, got {echo(part)}"
+            )
+        count = math.floor((end - start) / step + 1e-9) + 1
+        if len(times) + count > MAX_SERIES:
+            raise ValueError(f"{echo(part)} asks for more than {MAX_SERIES:,} frames")
+        times.extend(start + k * step for k in range(count))
+    if not times:
+        raise ValueError(f"expected at least one time, got {echo(text)}")
+    return times
+
+
+def _times(text: str) -> list[float]:
+    """:func:`parse_times` as an argparse type: a bad spec is a usage error."""
+    try:
+        return parse_times(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+
+
 def _cores() -> int:
     return len(os.sched_getaffinity(0))
 
@@ -277,26 +399,47 @@ def _positive(text: str) -> int:
 
 
 def _frame(args) -> int:
-    if args.output.suffix.lower() != ".png":
+    from replay.animation.schedule import check_time
+    from replay.pipeline import SceneRenderer
+    from replay.render.video import PNGWriter, is_folder_output
+    from replay.scene import load_tracks
+
+    times = args.time
+    folder = len(times) > 1 or is_folder_output(args.output)
+    if folder and args.output.suffix.lower() == ".png":
+        raise RenderError(
+            f"{place(args.output)}: {len(times)} times make a numbered series; expected a "
+            "folder (end the name with /) for the PNG frames"
+        )
+    if not folder and args.output.suffix.lower() != ".png":
         raise RenderError(f"{place(args.output)}: expected a .png file name")
-    prepare_output(args.output, force=args.force)
-    with _renderer(args) as r:
-        index = r.frame_index(args.time)
-        write_png(args.output, r.frame(index), overwrite=args.force)
-        t = r.animation.times[index]
-    print(f"wrote {args.output}: frame {index} (t = {t:.3f} s)")
+    prepare_output(args.output, force=args.force, folder=folder)
+    scene = _scene(args)
+    with one_line_warnings():
+        tracks = load_tracks(scene)
+    # Before the catalog, the animation and the GL context: a wrong time costs a read.
+    for t in times:
+        check_time(t, start_s=tracks.times[0], end_s=tracks.times[-1], fps=scene.animation.fps)
+    with one_line_warnings(), SceneRenderer(scene, tracks=tracks) as r:
+        indices = [r.frame_index(t) for t in times]
+        if not folder:
+            write_png(args.output, r.frame(indices[0]), overwrite=args.force)
+            t = r.animation.frame_time(indices[0])
+            print(f"wrote {args.output}: frame {indices[0]} (t = {t:.3f} s)")
+            return 0
+        with PNGWriter(args.output, overwrite=args.force) as writer:
+            for index in indices:
+                writer.write(r.frame(index))
+    first, last = (r.animation.frame_time(i) for i in (indices[0], indices[-1]))
+    print(
+        f"wrote {args.output}: {len(indices)} frames, frame_00000.png (t = {first:.3f} s) "
+        f"to frame_{len(indices) - 1:05d}.png (t = {last:.3f} s)"
+    )
     return 0
 
 
 def _snapshot(args) -> int:
-    try:
-        times = [float(t) for t in args.times.split(",") if t.strip()]
-    except ValueError as err:
-        raise SceneError(
-            f"--times: expected comma-separated seconds, got {echo(args.times)}"
-        ) from err
-    if not times:
-        raise SceneError("--times: expected at least one time")
+    times = args.times
     if not 0 <= args.tolerance <= 1:
         raise SceneError(f"--tolerance: expected a share of pixels in 0..1, got {args.tolerance}")
     if not 0 <= args.pixel_threshold <= 255:

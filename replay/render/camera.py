@@ -33,7 +33,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 
 from replay.errors import RenderError
 from replay.motion import kinematics, quat
@@ -135,6 +134,79 @@ def look_at(eye: ArrayLike, target: ArrayLike, *, up: ArrayLike = (0.0, 1.0, 0.0
     pose = np.eye(4)
     pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, np.cross(back, right), back, eye
     return pose
+
+
+def project(
+    camera: Camera, world_points_m: ArrayLike, /, *, width_px: int, height_px: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates and view depth of world points, as the renderer draws them.
+
+    Parameters
+    ----------
+    camera : Camera
+    world_points_m : array_like, shape (..., 3)
+        World points, metres.
+    width_px, height_px : int
+        Image size in pixels.
+
+    Returns
+    -------
+    pixels : ndarray, shape (..., 2)
+        x to the right and y down from the image's top-left corner, in pixels (the centre
+        of pixel (i, j) is at (j + 0.5, i + 0.5)); not finite for a point in the camera's
+        plane.
+    depth : ndarray, shape (...,)
+        Metres along the view axis; <= 0 behind the camera.
+
+    >>> cam = Camera.looking_at((0, 0, 5), (0, 0, 0), yfov=np.pi / 2)
+    >>> project(cam, [0.0, 0.0, 0.0], width_px=100, height_px=50)[0].tolist()
+    [50.0, 25.0]
+    """
+    p = np.asarray(world_points_m, dtype=np.float64)
+    local = (p - camera.pose[:3, 3]) @ camera.pose[:3, :3]  # the camera's frame
+    depth = -local[..., 2]
+    if camera.orthographic:
+        nx, ny = local[..., 0] / camera.xmag, local[..., 1] / camera.ymag
+    else:
+        assert camera.yfov is not None  # every perspective camera has one
+        t = np.tan(camera.yfov / 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nx = local[..., 0] / (depth * t * (width_px / height_px))
+            ny = local[..., 1] / (depth * t)
+    pixels = np.stack([(nx + 1.0) * 0.5 * width_px, (1.0 - ny) * 0.5 * height_px], axis=-1)
+    return pixels, depth
+
+
+def floor_under_pixels(
+    camera: Camera, floor_height_m: float, /, *, width_px: int, height_px: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each pixel's view ray meets the horizontal plane ``y = floor_height_m``.
+
+    Returns
+    -------
+    plane : ndarray, shape (height_px, width_px, 2)
+        Simulation-plane (x, y) metres of the point seen (world (x, h, -y)).
+    depth : ndarray, shape (height_px, width_px)
+        Its distance along the view axis, metres; ``inf`` where the ray misses the plane
+        (parallel to it, or the plane lies behind the camera).
+    """
+    jj, ii = np.meshgrid(np.arange(width_px) + 0.5, np.arange(height_px) + 0.5)
+    nx, ny = 2.0 * jj / width_px - 1.0, 1.0 - 2.0 * ii / height_px
+    rot, eye = camera.pose[:3, :3], camera.pose[:3, 3]
+    if camera.orthographic:
+        origin = eye + np.stack([nx * camera.xmag, ny * camera.ymag, 0 * nx], axis=-1) @ rot.T
+        direction = np.broadcast_to(-rot[:, 2], origin.shape)
+    else:
+        assert camera.yfov is not None  # every perspective camera has one
+        t = np.tan(camera.yfov / 2)
+        local = np.stack([nx * t * (width_px / height_px), ny * t, -np.ones_like(nx)], axis=-1)
+        origin, direction = np.broadcast_to(eye, local.shape), local @ rot.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (floor_height_m - origin[..., 1]) / direction[..., 1]
+    hit = np.isfinite(s) & (s > 0)
+    s = np.where(hit, s, np.inf)
+    point = origin + np.where(hit, s, 0.0)[..., None] * direction
+    return np.stack([point[..., 0], -point[..., 2]], axis=-1), s  # direction: unit depth
 
 
 def top_down(
@@ -431,6 +503,8 @@ def rig_margin_s() -> float:
 def smooth_angles(angles: ArrayLike, sigma_frames: float) -> np.ndarray:
     """Angles (n,) radians smoothed with a Gaussian of ``sigma_frames`` (unwrapped first:
     a turn through 180 degrees stays a turn, never a swing back)."""
+    from scipy.ndimage import gaussian_filter1d  # here: scipy costs the CLI's start-up
+
     a = np.unwrap(np.asarray(angles, dtype=np.float64))
     if sigma_frames <= 0 or a.size < 2:
         return a
@@ -440,6 +514,8 @@ def smooth_angles(angles: ArrayLike, sigma_frames: float) -> np.ndarray:
 def _lead_and_smooth(values: np.ndarray, *, fps: float, highest: bool) -> np.ndarray:
     """A running maximum (``highest``) or minimum over ``SIGHT_LEAD_S`` either side,
     smoothed: the value reached before it is needed and kept until after."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
+
     size = 2 * round(SIGHT_LEAD_S * fps) + 1
     run = (maximum_filter1d if highest else minimum_filter1d)(values, size, mode="nearest")
     return gaussian_filter1d(run, SIGHT_SMOOTHING_S * fps, mode="nearest")

@@ -1,11 +1,12 @@
-"""Agent colours and their keys: the action palette and its legend, the speed colour
-map and its colour bar.
+"""Agent colours and their keys: a hue per agent id, the action palette and its legend,
+the speed colour map and its colour bar (and colour bars of any other map).
 
 The palettes are the ones the renderer paints shirts with (:mod:`replay.pipeline`), so a
-key drawn from them cannot disagree with the picture. Keys are RGBA images (uint8,
-(h, w, 4), transparent around a rounded panel) that :func:`draw` composites onto a
-frame, or that an overlay system places itself. Text is drawn with Pillow (a dependency
-of imageio) in its bundled scalable font.
+key drawn from them cannot disagree with the picture; :func:`color_key` is the key of
+each ``--color`` mode, which the ``legend`` overlay (:mod:`replay.render.overlay`)
+draws. Keys are RGBA images (uint8, (h, w, 4), transparent around a rounded panel) that
+:func:`draw` composites onto a frame. Text is drawn with Pillow (a dependency of
+imageio) in its bundled scalable font; at ``scale`` 1 it is ``KEY_FONT_PX`` pixels.
 """
 
 from __future__ import annotations
@@ -33,6 +34,9 @@ NO_ACTION = (0.5, 0.5, 0.5)
 #: Speed colours run from SPEED_COLORS[0] (still) to SPEED_COLORS[1] (SPEED_MAX_M_S on).
 SPEED_COLORS = ((0.2, 0.4, 0.85), (0.9, 0.2, 0.1))
 SPEED_MAX_M_S = 3.0
+#: Hues of ``--color id``: the golden ratio apart, at this saturation and value.
+ID_SATURATION, ID_VALUE = 0.65, 0.85
+KEY_FONT_PX = 14
 CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right")
 _PANEL = (255, 255, 255, 215)
 _INK = (30, 30, 35, 255)
@@ -51,12 +55,41 @@ def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
     return np.array(rows + [NO_ACTION], dtype=np.float64)
 
 
+def id_colors(ids: ArrayLike) -> np.ndarray:
+    """(a, 3) RGB in 0..1 for agent ids (a,): hues the golden ratio apart (as
+    ``colorsys.hsv_to_rgb``, for all ids at once)."""
+    h6 = ((np.asarray(ids, dtype=np.float64).reshape(-1) * 0.618033988749895) % 1.0) * 6.0
+    i = np.floor(h6)
+    f = h6 - i
+    v, s = ID_VALUE, ID_SATURATION
+    p, q, t = np.full_like(f, v * (1.0 - s)), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f))
+    vv = np.full_like(f, v)
+    table = np.stack(
+        [
+            np.stack([vv, t, p], -1),
+            np.stack([q, vv, p], -1),
+            np.stack([p, vv, t], -1),
+            np.stack([p, q, vv], -1),
+            np.stack([t, p, vv], -1),
+            np.stack([vv, p, q], -1),
+        ]
+    )
+    return table[i.astype(np.int64) % 6, np.arange(f.size)]
+
+
+def ramp(values: ArrayLike, colors: ArrayLike, high: float) -> np.ndarray:
+    """(..., 3) RGB in 0..1 for ``values`` (...,) on a colour map: ``colors`` (k, 3)
+    evenly spaced from 0 to ``high``, interpolated linearly, clipped at both ends."""
+    stops = np.asarray(colors, dtype=np.float64).reshape(-1, 3)
+    u = np.clip(np.asarray(values, dtype=np.float64) / high, 0.0, 1.0)
+    x = np.linspace(0.0, 1.0, stops.shape[0])
+    return np.stack([np.interp(u, x, stops[:, c]) for c in range(3)], axis=-1)
+
+
 def speed_colors(speed: ArrayLike) -> np.ndarray:
     """(..., 3) RGB in 0..1 for speeds (...,) in m/s: linear from still to
     ``SPEED_MAX_M_S`` and beyond."""
-    s = np.clip(np.asarray(speed, dtype=np.float64) / SPEED_MAX_M_S, 0.0, 1.0)[..., None]
-    lo, hi = (np.asarray(c) for c in SPEED_COLORS)
-    return (1 - s) * lo + s * hi
+    return ramp(speed, SPEED_COLORS, SPEED_MAX_M_S)
 
 
 def legend_image(
@@ -67,11 +100,12 @@ def legend_image(
     scale: float = 1.0,
 ) -> np.ndarray:
     """A key of ``entries`` ((label, (r, g, b) in 0..1), ...): a swatch and a label a
-    line, under an optional ``title``. RGBA uint8 (h, w, 4)."""
+    line, under an optional ``title`` (a title alone is a key too). RGBA uint8
+    (h, w, 4)."""
 
     entries = list(entries)
-    if not entries:
-        raise RenderError("legend: expected at least one (label, colour) entry")
+    if not entries and not title:
+        raise RenderError("legend: expected at least one (label, colour) entry or a title")
     font, pad, line = _font(scale), round(10 * scale), round(22 * scale)
     lines = ([title] if title else []) + [str(label) for label, _ in entries]
     text_w = max(_text_width(font, t) for t in lines)
@@ -102,13 +136,22 @@ def action_legend(
 
 
 def colorbar_image(
-    *, label: str = "speed (m/s)", ticks: ArrayLike | None = None, scale: float = 1.0
+    *,
+    colors: ArrayLike = SPEED_COLORS,
+    high: float = SPEED_MAX_M_S,
+    label: str = "speed (m/s)",
+    ticks: ArrayLike | None = None,
+    scale: float = 1.0,
 ) -> np.ndarray:
-    """The colour bar of ``--color speed``: the map from still to ``SPEED_MAX_M_S``, with
-    tick labels (default every metre per second; the last reads "3+"). RGBA."""
+    """A colour bar of the map :func:`ramp` gives ``colors`` from 0 to ``high``, with
+    tick labels (default a round step, 3 to 6 of them; the last, at ``high``, reads
+    "3+": larger values take its colour). The default is ``--color speed``'s, from still
+    to ``SPEED_MAX_M_S``. RGBA."""
     from PIL import Image
 
-    ticks = np.arange(0.0, SPEED_MAX_M_S + 1e-9, 1.0) if ticks is None else np.asarray(ticks)
+    if not (np.isfinite(high) and high > 0):
+        raise RenderError(f"legend: a colour bar needs a top value > 0, got {high!r}")
+    ticks = np.arange(0.0, high + 1e-9, _tick_step(high)) if ticks is None else np.asarray(ticks)
     font, pad = _font(scale), round(10 * scale)
     bar_w, bar_h, line = round(160 * scale), round(14 * scale), round(22 * scale)
     width = pad * 2 + max(bar_w, _text_width(font, label)) + round(12 * scale)
@@ -116,14 +159,14 @@ def colorbar_image(
     image, draw = _panel(width, height, scale)
     draw.text((pad, pad), label, font=font, fill=_INK)
     top = pad + line
-    ramp = speed_colors(np.linspace(0.0, SPEED_MAX_M_S, bar_w))
-    strip = (np.repeat(ramp[None], bar_h, axis=0) * 255).round().astype(np.uint8)
+    shades = ramp(np.linspace(0.0, high, bar_w), colors, high)
+    strip = (np.repeat(shades[None], bar_h, axis=0) * 255).round().astype(np.uint8)
     image.paste(Image.fromarray(strip), (pad, top))
     draw.rectangle((pad, top, pad + bar_w - 1, top + bar_h - 1), outline=_INK)
     for value in ticks:
-        x = pad + round(float(value) / SPEED_MAX_M_S * (bar_w - 1))
+        x = pad + round(float(value) / high * (bar_w - 1))
         draw.line((x, top + bar_h, x, top + bar_h + round(4 * scale)), fill=_INK)
-        text = f"{value:g}" + ("+" if np.isclose(value, SPEED_MAX_M_S) else "")
+        text = f"{value:g}" + ("+" if np.isclose(value, high) else "")
         w = _text_width(font, text)
         draw.text(
             (min(max(x - w // 2, 0), width - w), top + bar_h + round(4 * scale)),
@@ -134,19 +177,47 @@ def colorbar_image(
     return np.asarray(image)
 
 
-def draw(
-    frame: ArrayLike, key: ArrayLike, /, *, corner: str = "top-right", margin: int = 12
+def color_key(
+    mode: str,
+    vocabulary: Sequence[str],
+    catalog: Catalog,
+    /,
+    *,
+    derived: bool = False,
+    scale: float = 1.0,
 ) -> np.ndarray:
-    """``frame`` (H, W, 3) uint8 with the RGBA ``key`` composited in a corner (a copy)."""
+    """The key of a ``--color`` ``mode`` (RGBA): the action legend of ``vocabulary``
+    (``derived``: the log's actions were derived from speed), the speed colour bar, or
+    for ``id`` a title saying each agent has its own hue."""
+    if mode == "action":
+        return action_legend(vocabulary, catalog, derived=derived, scale=scale)
+    if mode == "speed":
+        return colorbar_image(scale=scale)
+    if mode == "id":
+        return legend_image([], title="colour: one hue per agent id", scale=scale)
+    raise RenderError(f"legend: colour mode must be id, action or speed, got {mode!r}")
+
+
+def draw(
+    frame: ArrayLike,
+    key: ArrayLike,
+    /,
+    *,
+    corner: str = "top-right",
+    margin: int = 12,
+    offset: int = 0,
+) -> np.ndarray:
+    """``frame`` (H, W, 3) uint8 with the RGBA ``key`` composited in a corner (a copy),
+    ``offset`` pixels further from it vertically (for keys stacked in one corner)."""
     if corner not in CORNERS:
         raise RenderError(f"legend: corner must be one of {', '.join(CORNERS)}, got {corner!r}")
     frame = np.array(frame, dtype=np.uint8)
     key = np.asarray(key, dtype=np.uint8)
     h, w = key.shape[:2]
     H, W = frame.shape[:2]
-    if h + 2 * margin > H or w + 2 * margin > W:
+    if h + offset + 2 * margin > H or w + 2 * margin > W:
         raise RenderError(f"legend: a {w}x{h} key does not fit a {W}x{H} frame")
-    top = margin if corner.startswith("top") else H - margin - h
+    top = margin + offset if corner.startswith("top") else H - margin - offset - h
     left = margin if corner.endswith("left") else W - margin - w
     region = frame[top : top + h, left : left + w].astype(np.float64)
     alpha = key[..., 3:4] / 255.0
@@ -157,10 +228,16 @@ def draw(
 
 
 # ------------------------------------------------------------------ helpers
+def _tick_step(high: float) -> float:
+    """The smallest of 1, 2, 5 times a power of ten that puts at most 6 steps in 0..high."""
+    power = 10.0 ** np.floor(np.log10(high / 6.0))
+    return float(next(m * power for m in (1, 2, 5, 10) if high / (m * power) <= 6.0 + 1e-9))
+
+
 def _font(scale: float):
     from PIL import ImageFont
 
-    return ImageFont.load_default(size=max(8, round(14 * scale)))
+    return ImageFont.load_default(size=max(8, round(KEY_FONT_PX * scale)))
 
 
 def _text_width(font, text: str) -> int:

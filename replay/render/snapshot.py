@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import ndimage
 
 from replay.errors import RenderError, place
 from replay.files import atomic_output
@@ -100,6 +99,8 @@ def compare(
         )
     differ = np.abs(image.astype(np.int16) - golden.astype(np.int16)).max(axis=-1)
     mask = differ > pixel_threshold
+    from scipy import ndimage  # here: scipy costs the CLI's start-up
+
     labels, count = ndimage.label(mask, structure=_EIGHT)
     if count == 0:
         return Difference(0.0, mask, 0, np.zeros_like(mask))

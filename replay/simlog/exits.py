@@ -1,17 +1,21 @@
 """Openings: where agents leave or enter the walkable area, from a log's geometry or
-inferred from its tracks.
+inferred from its tracks; and that area itself.
 
-Conventions: simulation plane (x, y), metres, seconds. The *region* of a geometry is
-the area agents move in: the walkable area's outline (holes are obstacles, not
-boundary), else a grid's free and exit cells, else the floor under a network's nodes
-(``NETWORK_MARGIN`` beyond them), else the envelope of the obstacles.
+Conventions: simulation plane (x, y), metres, seconds. The *walkable* area of a geometry
+(:func:`walkable`) is where agents may walk: the log's walkable polygon (obstacles its
+holes), else a grid's free and exit cells, else the floor under a network's nodes
+(``NETWORK_MARGIN`` beyond them), else the envelope of the obstacles (else, given the
+log's points, the box around them, 1 m beyond). Its *region* (:func:`region`) is the
+area the building's outer walls enclose: the walkable polygon's outline (holes are
+obstacles, not boundary), the same cells, floor or envelope otherwise.
 
 An :class:`Openings` record holds K shapes (a door: a stretch of the region's boundary,
 or an exit area) and, for each, the outward direction at the boundary next to it (NaN
 for an exit well inside the region, such as a Vadere target in a room's middle).
 
-* **From the log** (:func:`log_exits`): the native format's exit cells and exit areas,
-  jpscore's transitions and crossings, Vadere's targets (``Geometry.exits``).
+* **From the log** (:func:`log_exits`): the native format's exit cells, exit areas and
+  network nodes of kind ``exit`` (a ``NODE_EXIT_M`` square about the node), jpscore's
+  transitions and crossings, Vadere's targets (``Geometry.exits``).
 * **Inferred** (:func:`infer_exits`), for logs that record none (JuPedSim SQLite): each
   agent's last row before the log's last tick and first row after its first tick are
   where it left or arrived; those within ``reach`` of the region's boundary are
@@ -43,6 +47,11 @@ EXIT_REACH_M = 1.5
 JOIN_M = 1.0
 DOOR_PAD_M = 0.4
 MIN_DOOR_M = 0.9
+#: A network node of one of these kinds is an exit: a square this wide about the node.
+EXIT_NODE_KINDS = ("exit",)
+NODE_EXIT_M = 1.0
+#: An opening that is a line (a door along a wall) is drawn as a band this wide.
+DOOR_BAND_M = 0.3
 OPENING_SOURCES = ("auto", "log", "infer", "none")
 
 
@@ -81,6 +90,20 @@ class Openings:
                 near[mine] = shapely.get_coordinates(shapely.get_point(lines, 1))
         return which, dist[which, np.arange(n)], near
 
+    def areas(self, *, band_m: float = DOOR_BAND_M) -> tuple[np.ndarray, ...]:
+        """The openings as plane polygons (n, 2), for drawing: an area as it is (each
+        part of it), a door along a wall as a band ``band_m`` wide centred on it."""
+        out = []
+        for shape in self.shapes:
+            if shape.geom_type not in ("Polygon", "MultiPolygon"):
+                shape = shapely.buffer(shape, band_m / 2, cap_style="flat")
+            out += [
+                np.asarray(p.exterior.coords)[:-1]
+                for p in shapely.get_parts(shape)
+                if p.geom_type == "Polygon" and not p.is_empty
+            ]
+        return tuple(out)
+
 
 def no_openings() -> Openings:
     return Openings((), (), np.zeros((0, 2)), ())
@@ -116,16 +139,44 @@ def check_extent(geometry: Geometry | None, shapes: Sequence[object] = (), *, wh
     limits.check("extent", far, where=where, what="m from the origin", asked="the geometry")
 
 
+def walkable(geometry: Geometry | None, points: ArrayLike | None = None) -> BaseGeometry | None:
+    """Where agents may walk (see the module docstring): for density and the plan of a
+    log. ``points`` (n, 2), the log's positions, give the box of a log without geometry
+    (None without them)."""
+    polygons = _walkable_polygons(geometry)
+    area = shapely.union_all(polygons) if polygons else _region_otherwise(geometry)
+    if area is not None or points is None:
+        return area
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if p.size == 0:
+        return None
+    (x0, y0), (x1, y1) = p.min(axis=0) - 1.0, p.max(axis=0) + 1.0
+    return shapely.box(x0, y0, x1, y1)
+
+
 def region(geometry: Geometry | None) -> BaseGeometry | None:
-    """The area agents move in (see the module docstring), or None without geometry."""
+    """The area agents move in, holes filled (see the module docstring), or None
+    without geometry."""
+    polygons = _walkable_polygons(geometry)
+    if polygons:
+        return shapely.union_all([shapely.Polygon(p.exterior) for p in polygons])
+    return _region_otherwise(geometry)
+
+
+def _walkable_polygons(geometry: Geometry | None) -> list:
+    """The polygons of a log's walkable area (made valid), or [] without one."""
+    if geometry is None or geometry.walkable is None:
+        return []
+    area = cast(BaseGeometry, geometry.walkable)
+    area = area if area.is_valid else shapely.make_valid(area)
+    return [p for p in shapely.get_parts(area) if p.geom_type == "Polygon"]
+
+
+def _region_otherwise(geometry: Geometry | None) -> BaseGeometry | None:
+    """The region of a geometry without a walkable polygon: its grid's free and exit
+    cells, its network's floor, its obstacles' envelope, or None."""
     if geometry is None:
         return None
-    if geometry.walkable is not None:
-        area = cast(BaseGeometry, geometry.walkable)
-        area = area if area.is_valid else shapely.make_valid(area)
-        polys = [p for p in shapely.get_parts(area) if p.geom_type == "Polygon"]
-        if polys:
-            return shapely.union_all([shapely.Polygon(p.exterior) for p in polys])
     if (grid := geometry.grid) is not None:
         cols, rows = grid.shape
         free = np.ones((rows, cols), bool) if grid.blocked is None else ~np.asarray(grid.blocked)
@@ -148,10 +199,16 @@ def region(geometry: Geometry | None) -> BaseGeometry | None:
 
 
 def log_exits(geometry: Geometry | None) -> tuple:
-    """The exits a log's geometry records: its exit shapes and its grid's exit cells."""
+    """The exits a log's geometry records: its exit shapes, its grid's exit cells and its
+    network's exit nodes."""
     if geometry is None:
         return ()
     shapes = [g for g in geometry.exits if isinstance(g, BaseGeometry) and not g.is_empty]
+    if (net := geometry.network) is not None and net.kinds:
+        exit_nodes = np.isin(np.asarray(net.kinds, dtype=object), EXIT_NODE_KINDS)
+        xy = np.asarray(net.coordinates, dtype=np.float64).reshape(-1, 2)[exit_nodes]
+        h = NODE_EXIT_M / 2
+        shapes += list(shapely.box(xy[:, 0] - h, xy[:, 1] - h, xy[:, 0] + h, xy[:, 1] + h))
     if (grid := geometry.grid) is not None and grid.exits:
         cells = np.asarray(grid.exits, dtype=np.float64).reshape(-1, 2)
         size, (ox, oy) = float(grid.cell_size), grid.origin

@@ -14,7 +14,6 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-import shapely
 
 from replay.errors import place
 from replay.simlog.options import option_hint
@@ -118,6 +117,8 @@ def agents_outside(tracks: Tracks, *, tolerance: float = OUTSIDE_TOLERANCE) -> n
     geo = tracks.geometry
     if geo is None or geo.walkable is None or tracks.n_rows == 0:
         return np.zeros(0, dtype=np.int64)
+    import shapely  # here: only logs with a walkable area need it, not the CLI's start-up
+
     area: Any = geo.walkable  # a shapely geometry (shapely ships no type hints)
     if geo.obstacles:
         area = area.difference(shapely.union_all(list(geo.obstacles)))

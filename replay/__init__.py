@@ -6,10 +6,13 @@ tests/test_layers.py checks it):
 * ``motion/``: the motion core -- quat, skeleton, kinematics, clips, joins, seams, ik,
   curves, ``bvh/``
 * ``simlog/``: simulation logs read into Tracks (one module per format, ``native/``; rows,
-  the text table scanner, derived actions, places: exits and walkable areas)
-* ``animation/``: catalog -> schedule (poses), footlock, metrics, export
-* ``render/``: building, ``avatar/``, skinning, normals, camera, glcompat -> renderer, video,
-  segments, snapshot, overlay (with density)
+  the text table scanner, derived actions), and the openings agents leave and arrive by
+  and the area they walk (``exits``)
+* ``animation/``: catalog -> timeline, schedule (poses), footlock, ground contact,
+  metrics, export
+* ``render/``: building, ``avatar/``, skinning, normals, camera, rider, framing, occlusion,
+  shadows, legend, ground_contact, glcompat -> renderer, video, segments, snapshot,
+  overlay (with density)
 * then ``scene`` (settings), ``pipeline`` (a scene to frames), ``parallel`` and
   ``cluster`` (one render over worker processes or a Dask cluster), ``explain`` (one
   agent explained), ``view/`` (the viewer's server) and ``cli/`` (one module per command

@@ -3,7 +3,9 @@ of it (``replay explain``, and the viewer's panel).
 
 :func:`explain` reports, for one agent and time: from the **log** its position, action
 (and, when derived from speed, the rule that chose it), its speed over the thresholds'
-window, the neighbours within ``NEIGHBOUR_M`` and the distance to the nearest exit;
+window, the neighbours within ``NEIGHBOUR_M`` and the distance to the nearest exit (the
+animation's openings: those the walls are opened at and agents walk out by,
+:mod:`replay.simlog.exits`);
 from the **animator** the state and why (its time span; for locomotion the blend of idle
 and gait by speed), the weighted clip samples by clip and frame, the gait phase, the
 heading and its target, the path error (root against the log), the foot contacts and
@@ -17,19 +19,16 @@ not the log. Units: seconds, metres, m/s, degrees in the report (radians in the 
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from replay.animation.poses import layers
 from replay.animation.schedule import LOCOMOTION, Animation
 from replay.errors import SceneError
 from replay.motion.curves import smoothstep
 from replay.simlog.actions import SpeedThresholds, window_speed
-from replay.simlog.places import distance_to_exits
 from replay.simlog.tracks import Rows, Tracks
 
 NEIGHBOUR_M = 1.0
@@ -71,11 +70,10 @@ def explain(
     time_s: float,
     /,
     *,
-    exits: Sequence[ArrayLike] = (),
     thresholds: SpeedThresholds | None = None,
 ) -> dict:
     """Everything :mod:`replay.explain` reports for agent ``agent_id`` at ``time_s``, as
-    JSON-ready values (see the module docstring); ``exits`` are plane polygons (n, 2)."""
+    JSON-ready values (see the module docstring)."""
     thresholds = thresholds or SpeedThresholds()
     tracks, tl = anim.tracks, anim.timeline
     frame = anim.frame_index(time_s)
@@ -94,7 +92,7 @@ def explain(
         ],
     }
     nearest = int(np.argmin(np.abs(times - t)))
-    out["log"] = _log_facts(anim, a, rows, nearest, exits, thresholds)
+    out["log"] = _log_facts(anim, a, rows, nearest, thresholds)
     win = anim.window([frame], [a])
     if win.agents.size == 0 or not win.valid[0, 0]:
         out["animator"] = {"state": None, "why": f"not present at t = {t:g} s"}
@@ -107,7 +105,7 @@ def _plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _log_facts(anim, a, rows, nearest, exits, thresholds) -> dict:
+def _log_facts(anim, a, rows, nearest, thresholds) -> dict:
     tracks = anim.tracks
     r = tracks.rows
     row = rows[nearest]
@@ -125,7 +123,8 @@ def _log_facts(anim, a, rows, nearest, exits, thresholds) -> dict:
     held = float(times[nearest] - times[begin])
     _, _, others, dist = _neighbours(tracks, a, rows[nearest : nearest + 1], NEIGHBOUR_M)
     order = np.argsort(dist)
-    exit_m = float(distance_to_exits(r.xy[row][None], exits)[0]) if len(exits) else None
+    which, distance, _ = anim.openings.nearest(r.xy[row][None])
+    exit_m = float(distance[0]) if which[0] >= 0 else None
     facts = {
         "tick_time_s": round(float(times[nearest]), 6),
         "position_m": [round(float(v), 3) for v in r.xy[row]],
@@ -140,6 +139,7 @@ def _log_facts(anim, a, rows, nearest, exits, thresholds) -> dict:
             for o, d in zip(others[order], dist[order], strict=True)
         ],
         "nearest_exit_m": None if exit_m is None else round(exit_m, 3),
+        "nearest_exit_origin": None if exit_m is None else anim.openings.origin[which[0]],
     }
     facts["why"] = _action_reason(word, float(speed[nearest]), held, tracks, thresholds)
     return facts
@@ -268,7 +268,11 @@ def as_text(report: dict) -> str:
     exit_m = log["nearest_exit_m"]
     lines.append(
         "  exit        "
-        + (f"{exit_m:.2f} m to the nearest" if exit_m is not None else "no exits known")
+        + (
+            f"{exit_m:.2f} m to the nearest ({log['nearest_exit_origin']})"
+            if exit_m is not None
+            else "no exits known"
+        )
     )
     lines += ["", "animator:"]
     if an["state"] is None:

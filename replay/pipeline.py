@@ -8,14 +8,18 @@ frame on demand: :meth:`SceneRenderer.frame` for one (``replay frame``, snapshot
 render``). Poses are evaluated in windows of ``CHUNK`` frames for the agents present in
 them (a frame costs what it draws, not what the log holds); skinning is one matrix
 product per frame for the agents present. Slots of absent agents are collapsed to a
-point below the floor.
+point below the floor. Agents fading in or out (where their track begins or ends) get
+their opacity as the alpha of their vertex colours; a contact shadow under each is part
+of the same mesh (:mod:`replay.render.shadows`). Overlays (:mod:`replay.render.overlay`)
+are composited on a frame from :meth:`SceneRenderer.marks`, projected with the camera
+the frame is drawn with; their exits are the openings the walls are opened at and their
+legend the key of the palettes the shirts are painted with.
 """
 
 from __future__ import annotations
 
-import colorsys
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, fields, replace
 from queue import Queue
 from typing import TYPE_CHECKING, Any, Protocol
@@ -34,25 +38,34 @@ from replay.animation.schedule import (
     animate,
 )
 from replay.errors import SceneError
-from replay.motion import kinematics
+from replay.render import shadows
 from replay.render.avatar import PART_NAMES, default_avatar, default_colors
 from replay.render.building import building_from_geometry, load_building
 from replay.render.camera import (
     AGENT_KINDS,
     STATIC_KINDS,
     Camera,
-    Subject,
-    head_joint,
     project,
     scene_bounds,
     view,
 )
-from replay.render.overlay import FrameMarks, Legend, compose
+from replay.render.framing import HEAD_HEIGHT_M, frame_points, framed_orbit, framed_overview
+from replay.render.ground_contact import avatar_body
+from replay.render.legend import (
+    KEY_FONT_PX,
+    action_palette,
+    color_key,
+    id_colors,
+    speed_colors,
+)
+from replay.render.occlusion import Occluders
+from replay.render.overlay import FrameMarks, compose, font_size
 from replay.render.renderer import Renderer
+from replay.render.rider import Rider
 from replay.render.skinning import Skinner, vertex_major_faces
-from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits
-from replay.simlog import Tracks
-from replay.simlog.places import exit_polygons, walkable_polygon
+from replay.scene import Scene, load_scene_catalog, load_tracks, scene_limits, scene_openings
+from replay.simlog import Tracks, exits
+from replay.simlog.exits import Openings
 
 if TYPE_CHECKING:
     import trimesh
@@ -60,14 +73,6 @@ if TYPE_CHECKING:
 CHUNK = 32  # frames of poses evaluated together
 HIDDEN = np.array([0.0, -50.0, 0.0])  # where absent agents' vertices go
 SHIRT_PARTS = ("torso", "upper_arm", "bone")
-ACTION_PALETTE = {
-    "idle": (0.55, 0.55, 0.6),
-    "walk": (0.2, 0.45, 0.8),
-    "run": (0.85, 0.3, 0.15),
-    "crouch": (0.9, 0.7, 0.1),
-    "crawl": (0.6, 0.25, 0.7),
-    "jump": (0.2, 0.7, 0.35),
-}
 
 
 class FrameSink(Protocol):
@@ -111,9 +116,37 @@ class SceneRenderer:
         self.overlay = scene.overlay
         self.tracks = load_tracks(scene) if tracks is None else tracks
         self.catalog = load_scene_catalog(scene) if catalog is None else catalog
-        self.animation = anim = animate(self.tracks, self.catalog, scene.animation)
-        self.building = _building(scene, self.tracks) if building is None else building
+        self.openings = scene_openings(scene, self.tracks)
         self.avatar = default_avatar(self.catalog.skeleton, scale=1.0)
+        self.animation = anim = animate(
+            self.tracks,
+            self.catalog,
+            scene.animation,
+            openings=self.openings,
+            body=avatar_body(self.avatar),
+        )
+        rows = self.tracks.rows
+        levels = np.zeros(1) if rows.level is None else np.unique(np.maximum(rows.level, 0))
+        xy = rows.xy
+        corners = np.array([xy.min(axis=0), xy.max(axis=0)]) if len(xy) else xy
+        floors = levels * scene.animation.level_height_m
+        built = scene.building.mesh is None
+        region = exits.region(self.tracks.geometry) if built else None
+        self._frame = frame_points(
+            region,
+            xy,
+            (float(floors.min()), float(floors.max())),
+            # Walls built from the log stay in the image; a mesh's height is unknown.
+            extra_height_m=max(HEAD_HEIGHT_M, scene.building.wall_height_m if built else 0.0),
+        )
+        self._floor = float(floors.min())
+        self._static_camera: Camera | None = None
+        self._rider: Rider | None = None  # a follow / first-person camera's
+        if building is None:  # walls built from the log open at the openings
+            building = scene_building(
+                scene, self.tracks, self.openings, lowered_toward=self._toward_camera()
+            )
+        self.building = building
         # pyrender's shader normalises normals itself: skip the rescaling (~10 ms/frame).
         self.skinner = Skinner(self.avatar, method=self.options.skinning, unit_normals=False)
         self.capacity = max(anim.max_present(), 1)
@@ -121,35 +154,39 @@ class SceneRenderer:
         self._shirt = np.isin(
             np.asarray(self.avatar.parts), [i for i, n in enumerate(PART_NAMES) if n in SHIRT_PARTS]
         )
-        rows = self.tracks.rows
-        levels = np.zeros(1) if rows.level is None else np.unique(np.maximum(rows.level, 0))
-        xy = rows.xy
-        corners = np.array([xy.min(axis=0), xy.max(axis=0)]) if len(xy) else xy
         self.bounds = scene_bounds(
             None if self.building is None else self.building.bounds,
             np.repeat(corners, levels.size, axis=0),
             np.tile(levels * scene.animation.level_height_m, corners.shape[0]),
         )
         opt = self.camera_options
-        # (agent index, head joint, rest forward axis) of a follow / first-person camera
-        self._subject: tuple[int, int, np.ndarray] | None = None
-        if opt.kind in AGENT_KINDS:
-            self._subject = (
+        if opt.kind in AGENT_KINDS:  # the agent a follow / first-person camera rides with
+            self._rider = Rider(
+                anim,
                 agent_index(anim.agent_ids, opt.agent, where="camera: "),
-                head_joint(self.catalog.skeleton),
-                kinematics.rest_forward(self.catalog.skeleton),
+                kind=opt.kind,
+                yfov=np.radians(opt.yfov_deg),
+                distance_m=opt.distance_m,
+                height_m=opt.height_m,
+                occluders=Occluders.of_building(self.building),
             )
         # (first frame, window, world rotations, world positions) of the posed chunk
         self._chunk: tuple[int, Window, np.ndarray, np.ndarray] | None = None
-        self._slots: np.ndarray | None = None  # agents in the mesh slots last coloured
-        self._static_camera: Camera | None = None
-        # (exit polygons, walkable polygon) of the log's geometry, for overlays
-        self._places: tuple[tuple[np.ndarray, ...], Any] | None = None
+        self._slots: Window | None = None  # the window the colours were last set for
+        self._alpha: np.ndarray | None = None  # the opacities the colours were last set for
+        # For overlays, once: the walkable area, the openings as plane polygons, and the
+        # colour key of the shirts (keyed by the colour mode and the text size).
+        self._places: tuple[Any, tuple[np.ndarray, ...]] | None = None
+        self._key: tuple[tuple[str, int], np.ndarray] | None = None
         o = self.options
+        n_body = self.avatar.n_vertices * self.capacity
+        faces = vertex_major_faces(self.avatar.faces, self.capacity)
+        if o.contact_shadows:  # drawn first: bodies blend over their own shadow
+            faces = np.concatenate([shadows.disc_faces(self.capacity, first=n_body), faces])
         self.renderer = Renderer(
             self.building,
-            vertex_major_faces(self.avatar.faces, self.capacity),
-            self._colors_for(np.zeros(0, np.int64), None, 0),
+            faces,
+            self._colors_for(np.zeros(0, np.int64), None, 0, np.zeros(self.capacity, np.float32)),
             width=o.width_px,
             height=o.height_px,
             backend=o.backend,
@@ -185,30 +222,62 @@ class SceneRenderer:
         slots[:a] = win.agents
         return vertices, normals, slots
 
+    def opacity(self, index: int) -> np.ndarray:
+        """(capacity,) opacity of each mesh slot at frame ``index`` (0: not drawn)."""
+        win, _, _, k = self._pose(index)
+        a = win.agents.shape[0]
+        alpha = np.zeros(self.capacity, np.float32)
+        alpha[:a] = np.where(win.valid[k], win.alpha[k], 0.0)
+        if self.camera_options.kind == "first_person":
+            alpha[:a] *= self.animation.agent_ids[win.agents] != self.camera_options.agent
+        return alpha
+
     def frame(self, index: int) -> np.ndarray:
         """The image (H, W, 3) uint8 of frame ``index``."""
         vertices, normals, _ = self.skinned(index)
-        win, _, _, k = self._pose(index)
-        if self.options.color in ("action", "speed") or self._slots is not win:
-            self.renderer.set_colors(self._colors_for(win.agents, win, k))
-            self._slots = win
+        win, _, gpos, k = self._pose(index)
+        alpha = self.opacity(index)
+        fading = self._alpha is None or np.any(alpha != self._alpha)
+        if self.options.color in ("action", "speed") or self._slots is not win or fading:
+            self.renderer.set_colors(self._colors_for(win.agents, win, k, alpha))
+            self._slots, self._alpha = win, alpha
         self.renderer.camera = self._camera(index)
         # (capacity, V, 3) views of the vertex-major buffer the merged mesh draws.
-        image = self.renderer.render(
-            vertices.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3)
-        )
+        positions = vertices.swapaxes(0, 1).reshape(-1, 3)
+        normals = normals.swapaxes(0, 1).reshape(-1, 3)
+        if self.options.contact_shadows:
+            a = win.agents.shape[0]
+            joints = np.zeros((self.capacity,) + gpos.shape[2:])
+            joints[:a] = gpos[k]
+            heading = np.zeros(self.capacity)
+            heading[:a] = win.heading[k]
+            floor = np.full(self.capacity, HIDDEN[1])
+            floor[:a] = win.height[k]
+            discs = shadows.disc_positions(joints, heading, floor, alpha > 0)
+            positions = np.concatenate([positions, discs])
+            normals = np.concatenate([normals, shadows.disc_normals(self.capacity)])
+        image = self.renderer.render(positions, normals)
         if not self.overlay.show:
             return image
         marks = self.marks(index, vertices)
         return compose(image, self.renderer.depth(), self.renderer.camera, marks, self.overlay)
 
     def marks(self, index: int, vertices: np.ndarray | None = None) -> FrameMarks:
-        """What the overlays show at frame ``index``: the agents present, where the log
-        and the avatar put them, their trails, the body boxes on screen (from the
-        skinned ``vertices`` (capacity, V, 3), if given, else from the root)."""
+        """What the overlays show at frame ``index``: the agents drawn, where the log and
+        the avatar put them, their trails, the body boxes on screen (from the skinned
+        ``vertices`` (capacity, V, 3), if given, else from the joints), projected with
+        the camera the frame is drawn with (a riding camera's view of that frame).
+
+        An agent is marked while it is drawn (opacity above 0): also while it walks on
+        through an opening or fades after its last row (before its first), when the log
+        has no position for it (``logged`` False: no log dot, its trail ends at that
+        row, the density leaves it out); not once it is gone, nor the first-person
+        camera's own.
+        """
         anim, tl = self.animation, self.animation.timeline
         win, _, gpos, k = self._pose(index)
-        cols = np.flatnonzero(win.valid[k])
+        a = win.agents.shape[0]
+        cols = np.flatnonzero(self.opacity(index)[:a] > 0)
         agents = win.agents[cols]
         camera, o = self._camera(index), self.options
         if vertices is not None:  # every 8th vertex of each body bounds it on screen
@@ -223,14 +292,16 @@ class SceneRenderer:
         boxes = np.concatenate([lo, hi], axis=-1)
         boxes[~np.isfinite(boxes).all(axis=1)] = np.nan
         t = float(anim.frame_time(index))
+        logged = win.logged[k, cols]
+        now = np.where(logged[:, None], win.sim_plane[k, cols], np.nan)
         trail_xy, trail_floor, trail_start = _trails(
-            self.tracks, tl, agents, t, self.overlay.trail_s, win.sim_plane[k, cols]
+            self.tracks, tl, agents, t, self.overlay.trail_s, now
         )
         colors = _agent_colors(anim, self.options.color, win.agents, win, k)[cols]
-        if self._places is None:  # the log's own: once
+        if self._places is None:  # the walls' own openings, and the area agents walk
             self._places = (
-                tuple(exit_polygons(self.tracks.geometry)),
-                walkable_polygon(self.tracks.geometry, self.tracks.rows.xy),
+                exits.walkable(self.tracks.geometry, self.tracks.rows.xy),
+                self.openings.areas(),
             )
         b = self.bounds
         return FrameMarks(
@@ -239,6 +310,7 @@ class SceneRenderer:
             ids=anim.agent_ids[agents],
             plane=win.plane[k, cols],
             sim=win.sim_plane[k, cols],
+            logged=logged,
             floor=win.height[k, cols],
             heading=win.heading[k, cols],
             colors=colors,
@@ -246,11 +318,27 @@ class SceneRenderer:
             trail_xy=trail_xy,
             trail_floor=trail_floor,
             trail_start=trail_start,
-            legend=_legend(anim, self.options.color),
-            walkable=self._places[1],
-            exits=tuple(np.asarray(e, float) for e in self.overlay.plane_exits_m) + self._places[0],
+            legend=self.color_key() if "legend" in self.overlay.show else None,
+            walkable=self._places[0],
+            exits=self._places[1],
             extent=np.array([b[0, 0], -b[1, 2], b[1, 0], -b[0, 2]]),
         )
+
+    def color_key(self) -> np.ndarray:
+        """The key (h, w, 4) RGBA of the shirts' colours (:func:`replay.render.legend.
+        color_key`, the palettes they are painted with), at the overlays' text size."""
+        look = (self.options.color, font_size(self.overlay, self.options.height_px))
+        if self._key is None or self._key[0] != look:
+            anim = self.animation
+            key = color_key(
+                self.options.color,
+                anim.tracks.vocabulary,
+                anim.catalog,
+                derived=anim.tracks.actions_derived,
+                scale=look[1] / KEY_FONT_PX,
+            )
+            self._key = (look, key)
+        return self._key[1]
 
     def frames(self, start: float | None = None, end: float | None = None) -> range:
         """Frame indices from ``start`` to ``end`` seconds (default: the scene's range)."""
@@ -312,27 +400,53 @@ class SceneRenderer:
         return win, grot, gpos, index - first
 
     # ------------------------------------------------------------------ looks
-    def _colors_for(self, agents, win, k: int) -> np.ndarray:
-        """Per-vertex colours of the merged mesh, vertex-major (V * capacity, 3), the
-        slots holding ``agents`` in order."""
-        colors = np.broadcast_to(
-            self._part_colors[:, None, :], (self._part_colors.shape[0], self.capacity, 3)
-        ).copy()
+    def _colors_for(self, agents, win, k: int, alpha) -> np.ndarray:
+        """Per-vertex RGBA of the merged mesh, vertex-major (V * capacity, 4), the slots
+        holding ``agents`` in order, each slot at opacity ``alpha`` (capacity,); then
+        the contact shadows' vertices, when they are drawn."""
+        colors = np.ones((self._part_colors.shape[0], self.capacity, 4), np.float32)
+        colors[..., :3] = self._part_colors[:, None, :]
+        colors[..., 3] = alpha[None, :]
         if len(agents):
             shirt = _agent_colors(self.animation, self.options.color, agents, win, k)
-            sub = colors[:, : len(agents)]
+            sub = colors[:, : len(agents), :3]
             sub[self._shirt] = shirt
-            colors[:, : len(agents)] = sub
-        return colors.reshape(-1, 3)
+            colors[:, : len(agents), :3] = sub
+        flat = colors.reshape(-1, 4)
+        if not self.options.contact_shadows:
+            return flat
+        return np.concatenate([flat, shadows.disc_colors(shadows.OPACITY * alpha)])
+
+    def _toward_camera(self) -> tuple[float, float] | None:
+        """The plane direction from the scene toward a camera that looks at it from one
+        place (overview, fixed), for the walls cut away on that side; else None."""
+        opt = self.camera_options
+        if self.scene.building.cutaway_height_m <= 0 or opt.kind not in ("overview", "fixed"):
+            return None
+        if opt.kind == "fixed":
+            assert opt.world_eye_m is not None and opt.world_target_m is not None  # checked
+            back = np.subtract(opt.world_eye_m, opt.world_target_m)
+        else:
+            back = self._camera(0).pose[:3, 2]  # the camera looks along its -Z
+        return (float(back[0]), float(-back[2]))  # world (x, z) -> plane (x, y)
 
     def _camera(self, index: int) -> Camera:
         opt = self.camera_options
+        if self._rider is not None:
+            return self._rider.camera(index)
         static = opt.kind in STATIC_KINDS
         if static and self._static_camera is not None:
-            return self._static_camera  # fitting the overview is a 30-step search
-        subject = None
-        if self._subject is not None:
-            subject = self._subject_at(index)
+            return self._static_camera  # fitting the overview is a search
+        aspect = self.options.width_px / self.options.height_px
+        yfov = np.radians(opt.yfov_deg)
+        points, area = self._frame
+        if opt.kind == "overview":
+            camera = framed_overview(points, area, self._floor, aspect=aspect, yfov=yfov)
+            self._static_camera = camera
+            return camera
+        if opt.kind == "orbit":
+            t = float(self.animation.frame_time(index))
+            return framed_orbit(points, t, period_s=opt.orbit_period_s, yfov=yfov, aspect=aspect)
         camera = view(
             opt.kind,
             bounds=self.bounds,
@@ -344,32 +458,9 @@ class SceneRenderer:
             orbit_period_s=opt.orbit_period_s,
             distance_m=opt.distance_m,
             height_m=opt.height_m,
-            subject=subject,
         )
         self._static_camera = camera if static else None
         return camera
-
-    def _subject_at(self, index: int) -> Subject:
-        """The camera's agent at frame ``index``, or at its nearest frame of presence."""
-        assert self._subject is not None  # only follow / first-person cameras ask
-        agent, head, forward = self._subject
-        win, grot, gpos, k = self._pose(index)
-        slot = win.agent_slot(agent)
-        if slot < 0 or not win.valid[k, slot]:
-            anim = self.animation
-            tl = anim.timeline
-            mine = tl.span_agent == agent
-            begins = np.rint((tl.span_begin[mine] - anim.start_s) * anim.fps + 0.5)
-            ends = np.rint((tl.span_end[mine] - anim.start_s) * anim.fps - 0.5)
-            lo = np.clip(begins, 0, anim.n_frames - 1).astype(int)
-            hi = np.clip(ends, 0, anim.n_frames - 1).astype(int)
-            nearest = np.clip(index, lo, hi)
-            frame = int(nearest[np.argmin(np.abs(nearest - index))])
-            poses = anim.poses([frame], [agent])
-            r, p = poses.global_joints()
-            heading = float(anim.window([frame], [agent]).heading[0, 0])
-            return Subject(r[0, 0], p[0, 0], heading, head, forward)
-        return Subject(grot[k, slot], gpos[k, slot], float(win.heading[k, slot]), head, forward)
 
     def close(self) -> None:
         self.renderer.close()
@@ -418,7 +509,16 @@ def frame_range(grid: FrameGrid | Animation, start: float | None, end: float | N
     return range(first, last + 1)
 
 
-def _building(scene: Scene, tracks):
+def scene_building(
+    scene: Scene,
+    tracks: Tracks,
+    openings: Openings,
+    *,
+    lowered_toward: tuple[float, float] | None = None,
+) -> trimesh.Trimesh | None:
+    """The building of ``scene``: its mesh file, else walls built from the log's geometry
+    with ``openings`` left open (and the walls facing ``lowered_toward``, a plane
+    direction, cut down to the scene's ``cutaway_height_m``), else None."""
     b = scene.building
     if b.mesh is not None:
         return load_building(b.mesh, units=b.unit_m, up=b.up)
@@ -427,6 +527,9 @@ def _building(scene: Scene, tracks):
             tracks.geometry,
             wall_height=b.wall_height_m,
             obstacle_height=b.obstacle_height_m,
+            openings=[d for d in openings.doors if d is not None],
+            lowered_toward=lowered_toward,
+            lowered_height=b.cutaway_height_m,
             source=tracks.source,
         )
     return None  # the renderer draws no building; agents stand in the void
@@ -436,13 +539,10 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
     """(a, 3) RGB in 0..1 for agent indices ``agents``: a distinct hue per agent id, or
     the log's action (held at least half a second; derived idle / walk / run where the
     log records none), or the speed (at row ``k`` of the window ``win``)."""
-    ids = anim.agent_ids[agents]
     if mode == "id" or win is None:
-        hues = (np.asarray(ids, dtype=np.float64) * 0.618033988749895) % 1.0
-        return np.array([colorsys.hsv_to_rgb(h, 0.65, 0.85) for h in hues]).reshape(-1, 3)
-    if mode == "speed":  # blue (still) to red (3 m/s and more)
-        s = np.clip(win.speed[k] / 3.0, 0.0, 1.0)[:, None]
-        return (1 - s) * np.array([0.2, 0.4, 0.85]) + s * np.array([0.9, 0.2, 0.1])
+        return id_colors(anim.agent_ids[agents])
+    if mode == "speed":  # blue (still) to red (3 m/s and more): replay.render.legend
+        return speed_colors(win.speed[k])
     palette = action_palette(anim.tracks.vocabulary, anim.catalog)
     return palette[np.where(win.color[k] >= 0, win.color[k], len(palette) - 1)]
 
@@ -450,8 +550,9 @@ def _agent_colors(anim: Animation, mode: str, agents, win, k: int) -> np.ndarray
 def _trails(tracks, tl, agents, time_s: float, seconds: float, now):
     """Logged points of ``agents`` from ``seconds`` before ``time_s`` to it, each
     agent's ending at its position ``now`` (a, 2): (K, 2) points, (K,) floors and the
-    (a + 1,) offsets of each agent's run. An agent's rows are consecutive in the
-    timeline's series, in time: both ends are found by one bisection for all agents."""
+    (a + 1,) offsets of each agent's run (one whose position ``now`` is NaN, not in the
+    log, ends at its last row). An agent's rows are consecutive in the timeline's
+    series, in time: both ends are found by one bisection for all agents."""
     starts = tracks.agent_starts
     lo = _bisect(tl, starts[agents], starts[agents + 1], time_s - seconds, right=False)
     hi = _bisect(tl, starts[agents], starts[agents + 1], time_s, right=True)
@@ -461,7 +562,7 @@ def _trails(tracks, tl, agents, time_s: float, seconds: float, now):
     last = offsets[1:] - 1
     series[last] = np.maximum(hi - 1, lo)  # a placeholder row of the agent's own
     xy = tl.xy(series).copy()
-    xy[last] = now
+    xy[last] = np.where(np.isfinite(now), now, xy[last])
     return xy, tl.floor(series), offsets
 
 
@@ -476,32 +577,6 @@ def _bisect(tl, lo, hi, time_s: float, *, right: bool) -> np.ndarray:
         lo = np.where(open_ & below, mid + 1, lo)
         hi = np.where(open_ & ~below, mid, hi)
     return lo
-
-
-def _legend(anim: Animation, mode: str) -> Legend:
-    if mode == "speed":
-        colors = np.array([[0.2, 0.4, 0.85], [0.9, 0.2, 0.1]])
-        return Legend("shirt: speed", bar=(0.0, 3.0, "m/s", colors))
-    if mode == "action":
-        vocab = anim.tracks.vocabulary
-        palette = action_palette(vocab, anim.catalog)
-        title = "shirt: action" + (" (derived)" if anim.tracks.actions_derived else "")
-        return Legend(title, entries=tuple(zip(vocab, palette[: len(vocab)].tolist(), strict=True)))
-    return Legend("shirt: a hue per agent id")
-
-
-def action_palette(vocabulary: Sequence[str], catalog: Catalog) -> np.ndarray:
-    """(len(vocabulary) + 1, 3) RGB per action word, the last row for no action: the
-    word's own colour if it has one, else that of the motion it plays."""
-    grey = (0.5, 0.5, 0.5)
-    rows = []
-    for word in vocabulary:
-        if word in ACTION_PALETTE:
-            rows.append(ACTION_PALETTE[word])
-            continue
-        motion = catalog.aliases.get(word, word)
-        rows.append(ACTION_PALETTE.get(motion, grey))
-    return np.array(rows + [grey], dtype=np.float64)
 
 
 def with_overrides(scene: Scene, **values: Any) -> Scene:

@@ -13,6 +13,7 @@ import tomllib
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from replay.render.camera import AGENT_KINDS, CAMERA_KINDS
 from replay.render.overlay import OverlayOptions
 from replay.simlog import SpeedThresholds, Tracks, path_options, read_log
 from replay.simlog.options import resolve_paths
+
+if TYPE_CHECKING:  # shapely and scipy: imported where used, not at the CLI's start-up
+    from replay.simlog.exits import Openings
 
 SCENE_VERSION = 1
 # assets/ sits beside the package in the repository (the Makefile installs it editable).
@@ -62,15 +66,35 @@ class BuildingOptions:
     up: str = "y"  # the mesh's up axis: "y" or "z"
     wall_height_m: float = 2.5  # for walls built from the log
     obstacle_height_m: float | None = None  # None: as tall as the walls
+    # Where agents leave and enter: the log's exits, inferred where it records none
+    # ("auto"), only the log's ("log"), always inferred ("infer"), or none ("none") ...
+    openings_from: str = "auto"
+    # ... plus the scene's own ([[building.openings]]), shapely geometries, plane metres.
+    openings: tuple = ()
+    # Walls built from the log that face an overview or fixed camera are this tall, so
+    # they hide nobody next to them; 0 keeps them whole.
+    cutaway_height_m: float = 0.4
 
     def __post_init__(self):
         def fail(key: str, detail: str):
             raise OptionError("BuildingOptions", key, detail)
 
+        from replay.simlog.exits import OPENING_SOURCES
+
+        if self.openings_from not in OPENING_SOURCES:
+            fail(
+                "openings_from",
+                f"expected one of {', '.join(OPENING_SOURCES)}, got {echo(self.openings_from)}",
+            )
         if self.up not in ("y", "z"):
             fail("up", f'expected "y" or "z", got {echo(self.up)}')
         if not (_number(self.unit_m) and self.unit_m > 0):
             fail("unit_m", f"expected a positive number, got {echo(self.unit_m)}")
+        if not (_number(self.cutaway_height_m) and self.cutaway_height_m >= 0):
+            fail(
+                "cutaway_height_m",
+                f"expected a number of metres >= 0, got {echo(self.cutaway_height_m)}",
+            )
         for key in ("wall_height_m", "obstacle_height_m"):
             value = getattr(self, key)
             if value is None and key == "obstacle_height_m":
@@ -91,7 +115,8 @@ class RenderOptions:
     start_s: float | None = None  # on the log's clock (default: its first tick)
     end_s: float | None = None  # (default: its last tick)
     backend: str | None = None  # "osmesa" (default) or "egl"; PYOPENGL_PLATFORM wins
-    shadows: bool = False
+    shadows: bool = False  # directional shadow maps (costly on a CPU rasteriser)
+    contact_shadows: bool = True  # a soft dark disc under every avatar (cheap)
     background: tuple = (1.0, 1.0, 1.0)  # RGB in 0..1
     color: str = "id"  # agent shirts: "id", "action" or "speed"
     skinning: str = "linear"  # or "dual_quaternion"
@@ -196,7 +221,9 @@ class Scene:
     thresholds: SpeedThresholds = field(default_factory=SpeedThresholds)
     animation: AnimationOptions = field(default_factory=AnimationOptions)
     actions: dict = field(default_factory=dict)
-    building: BuildingOptions = BuildingOptions()
+    # A factory: BuildingOptions' check imports replay.simlog.exits (shapely), which the
+    # CLI's start-up must not (tests/test_cli_render.py).
+    building: BuildingOptions = field(default_factory=BuildingOptions)
     render: RenderOptions = RenderOptions()
     camera: CameraOptions = CameraOptions()
     limits: dict = field(default_factory=dict)  # [limits]: name -> value (replay.limits)
@@ -307,12 +334,6 @@ def _overlay(values: dict, name: str) -> OverlayOptions:
                 f"{name}: [overlay] {key}: expected a list of {what}, got {echo(value)}"
             )
         values[key] = tuple(value)
-    exits = values.get("plane_exits_m", [])
-    if not isinstance(exits, list):
-        raise SceneError(
-            f"{name}: [overlay] plane_exits_m: expected a list of polygons, got {echo(exits)}"
-        )
-    values["plane_exits_m"] = tuple(_points(e) for e in exits)
     areas = values.get("plane_areas_m", {})
     if not isinstance(areas, dict):
         raise SceneError(
@@ -320,7 +341,12 @@ def _overlay(values: dict, name: str) -> OverlayOptions:
             f"got {echo(areas)}"
         )
     values["plane_areas_m"] = tuple((k, _points(v)) for k, v in areas.items())
-    shaped = {k: values.pop(k) for k in ("show", "agents", "plane_exits_m", "plane_areas_m")}
+    if "plane_exits_m" in values:  # the one place a scene declares exits is [building]
+        raise SceneError(
+            f"{name}: [overlay] plane_exits_m: exits are the scene's openings; declare each "
+            "as [[building.openings]] with polygon = [[x, y], ...] (docs/scenes.md)"
+        )
+    shaped = {k: values.pop(k) for k in ("show", "agents", "plane_areas_m")}
     options = _options(OverlayOptions, values, name, "overlay")  # the numbers and words
     try:
         return replace(options, **shaped)
@@ -341,8 +367,56 @@ def _building(values: dict, base: Path, name: str) -> BuildingOptions:
     mesh = values.pop("mesh", None)
     if mesh is not None and not isinstance(mesh, str):
         raise SceneError(f"{name}: [building] mesh: expected a file path, got {echo(mesh)}")
+    declared = values.pop("openings", [])
+    if not isinstance(declared, list) or not all(isinstance(d, dict) for d in declared):
+        raise SceneError(
+            f"{name}: [[building.openings]]: expected tables (line, polygon or wkt), "
+            f"got {echo(declared)}"
+        )
+    shapes = tuple(
+        _opening(d, f"{name}: [[building.openings]] {i + 1}") for i, d in enumerate(declared)
+    )
     options = _options(BuildingOptions, values, name, "building")
+    options = replace(options, openings=shapes)
     return options if mesh is None else replace(options, mesh=base / mesh)
+
+
+def _opening(spec: dict, where: str):
+    """A scene's opening: ``line = [[x, y], ...]`` (a door along a wall), ``polygon =
+    [[x, y], ...]`` (an exit area) or ``wkt = "..."``; plane metres."""
+    import shapely
+
+    keys = set(spec)
+    if len(keys) != 1 or not keys <= {"line", "polygon", "wkt"}:
+        raise SceneError(
+            f"{where}: expected exactly one of line, polygon or wkt, got "
+            f"{', '.join(sorted(keys)) or 'nothing'}"
+        )
+    ((key, value),) = spec.items()
+    if key == "wkt":
+        if not isinstance(value, str):
+            raise SceneError(f"{where}: wkt: expected a string, got {echo(value)}")
+        try:
+            # 1e309 overflows to inf (a RuntimeWarning): refused below, naming the key.
+            with np.errstate(over="ignore", invalid="ignore"):
+                shape = shapely.from_wkt(value)
+        except Exception as err:  # shapely raises its own GEOSException type
+            raise SceneError(
+                f"{where}: expected WKT such as 'LINESTRING (0 0, 1 0)', got {echo(value)}"
+            ) from err
+        if not np.all(np.isfinite(shapely.get_coordinates(shape))):
+            raise SceneError(f"{where}: wkt: expected finite coordinates, got {echo(value)}")
+        return shape
+    least = 2 if key == "line" else 3
+    if not (
+        isinstance(value, list)
+        and len(value) >= least
+        and all(isinstance(p, list) and len(p) == 2 and all(_number(v) for v in p) for p in value)
+    ):
+        raise SceneError(
+            f"{where}: {key}: expected {least} or more [x, y] points in metres, got {echo(value)}"
+        )
+    return shapely.LineString(value) if key == "line" else shapely.Polygon(value)
 
 
 def _table(spec: dict, key: str, name: str) -> dict:
@@ -448,9 +522,29 @@ def load_scene_catalog(scene: Scene) -> Catalog:
     return replace(catalog, aliases={**catalog.aliases, **scene.actions}, _warned=set())
 
 
-def scene_animation(scene: Scene) -> tuple[Tracks, Catalog, Animation]:
-    """Read the log and the catalog and schedule every agent."""
+def scene_openings(scene: Scene, tracks: Tracks) -> Openings:
+    """Where agents leave and enter in ``scene`` (its [building] openings settings)."""
+    from replay.simlog.exits import openings
+
+    b = scene.building
+    return openings(tracks, source=b.openings_from, extra=b.openings)
+
+
+def scene_animation(
+    scene: Scene, *, tracks: Tracks | None = None, opened: Openings | None = None
+) -> tuple[Tracks, Catalog, Animation]:
+    """Read the log (unless ``tracks`` are given) and the catalog and schedule every
+    agent, walking out by the scene's openings (``opened``, if already resolved) on the
+    default avatar's body, as :class:`replay.pipeline.SceneRenderer` animates it."""
     with scene_limits(scene):
-        tracks = load_tracks(scene)
+        tracks = load_tracks(scene) if tracks is None else tracks
         catalog = load_scene_catalog(scene)
-        return tracks, catalog, animate(tracks, catalog, scene.animation)
+        opened = scene_openings(scene, tracks) if opened is None else opened
+        from replay.render.ground_contact import default_body
+
+        body = default_body(catalog.skeleton)
+        return (
+            tracks,
+            catalog,
+            animate(tracks, catalog, scene.animation, openings=opened, body=body),
+        )

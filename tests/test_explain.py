@@ -5,6 +5,7 @@ import json
 import imageio.v3 as iio
 import numpy as np
 import pytest
+import shapely
 
 from replay.animation.catalog import load_catalog
 from replay.animation.schedule import animate
@@ -13,6 +14,7 @@ from replay.errors import SceneError
 from replay.explain import agent_timeline, as_text, explain, plot_timeline
 from replay.scene import ASSETS
 from replay.simlog import read_log, write_native
+from replay.simlog.exits import openings
 from replay.simlog.tracks import Tracks
 
 DT = 0.1
@@ -45,8 +47,17 @@ def anim(log):
     return animate(read_log(log), load_catalog(ASSETS / "catalog.toml"))
 
 
-def test_a_stopped_agent_is_idle_for_the_reason_the_rule_gives(anim):
-    report = explain(anim, 7, 6.0, exits=[EXIT])
+@pytest.fixture(scope="module")
+def anim_with_exit(log):
+    """The same log with one opening, the exit area: the exits the walls open at are
+    the animation's own (``Animation.openings``), and explain measures to them."""
+    tracks = read_log(log)
+    door = openings(tracks, source="none", extra=[shapely.Polygon(EXIT)])
+    return animate(tracks, load_catalog(ASSETS / "catalog.toml"), openings=door)
+
+
+def test_a_stopped_agent_is_idle_for_the_reason_the_rule_gives(anim_with_exit):
+    report = explain(anim_with_exit, 7, 6.0)
     log, an = report["log"], report["animator"]
     assert log["action"] == "idle" and log["action_derived"]
     assert log["speed_m_s"] < 0.05
@@ -55,13 +66,14 @@ def test_a_stopped_agent_is_idle_for_the_reason_the_rule_gives(anim):
     assert 2.3 <= log["action_held_s"] <= 3.1
     assert log["neighbours"] == [{"agent": 8, "distance_m": 0.5}]
     assert log["nearest_exit_m"] == pytest.approx(10.0 - 3.6)
+    assert log["nearest_exit_origin"] == "scene"
     assert an["state"] == "locomotion" and "100% idle" in an["why"]
     assert an["clips"][0]["clip"] == "idle" and an["clips"][0]["weight"] == pytest.approx(1.0)
     assert an["path_error_m"] < 0.1 and an["ground_penetration_m"] < 0.02
     assert {f["joint"] for f in an["feet"]} == {"LeftToeBase", "RightToeBase"}
     text = as_text(report)
     assert "agent 7 at t = 6 s" in text and "1 within 1 m: 8 (0.50 m)" in text
-    assert "6.40 m to the nearest" in text
+    assert "6.40 m to the nearest (scene)" in text
     assert len(text.splitlines()) <= 24  # one screen
 
 
@@ -106,3 +118,16 @@ def test_cli_json_and_plot(log, tmp_path, capsys):
     assert out.is_file()
     assert main(["explain", str(log), "--agent", "7", "--time", "6", "-o", str(out)]) == 1
     assert "exists; pass --force" in capsys.readouterr().err
+
+
+def test_cli_measures_to_the_scenes_openings(log, tmp_path, capsys):
+    """The nearest exit of ``replay explain`` is one of the openings the scene's walls
+    are opened at: its [[building.openings]] here (the log records none)."""
+    scene = tmp_path / "stop.toml"
+    polygon = ", ".join(f"[{x}, {y}]" for x, y in EXIT)
+    scene.write_text(
+        f'log = "{log}"\n[[building.openings]]\npolygon = [{polygon}]\n', encoding="utf-8"
+    )
+    assert main(["explain", str(scene), "--agent", "7", "--time", "6", "--json"]) == 0
+    facts = json.loads(capsys.readouterr().out)["log"]
+    assert facts["nearest_exit_m"] == pytest.approx(6.4) and facts["nearest_exit_origin"] == "scene"

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import shapely
 from conftest import ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -13,7 +14,8 @@ from test_renderer import need_gl
 
 from replay.errors import OptionError
 from replay.pipeline import HIDDEN, SceneRenderer, with_overrides
-from replay.render.overlay import OVERLAYS, OverlayOptions, compose, label_boxes
+from replay.render.legend import action_palette, speed_colors
+from replay.render.overlay import OVERLAYS, OverlayOptions, compose, font_size, label_boxes
 from replay.render.snapshot import check
 from replay.scene import load_scene
 
@@ -22,15 +24,15 @@ pytestmark = pytest.mark.gl  # the overlays are drawn on real frames (headless G
 EXAMPLES = ROOT / "scenes" / "examples"
 GOLDEN = ROOT / "tests" / "golden"
 W, H = 640, 360
-# The grid example's exit cells are in the log; an area and one more exit by hand.
-EXTRA = {
-    "plane_exits_m": (((0.4, 0.4), (1.2, 0.4), (1.2, 1.2), (0.4, 1.2)),),
-    "plane_areas_m": (("queue", ((3.0, 1.0), (5.0, 1.0), (5.0, 3.0), (3.0, 3.0))),),
-}
+# The grid example's exit cells are in the log; a measurement area by hand.
+AREAS = {"plane_areas_m": (("queue", ((3.0, 1.0), (5.0, 1.0), (5.0, 3.0), (3.0, 3.0))),)}
+# A door of a scene's own in the continuous example's south wall.
+DOOR = shapely.LineString([(4.0, 0.0), (5.0, 0.0)])
 
 
-def scene_for(log: str, **camera):
+def scene_for(log: str, *, openings: tuple = (), **camera):
     scene = load_scene(EXAMPLES / log)
+    scene = replace(scene, building=replace(scene.building, openings=openings))
     return with_overrides(scene, width_px=W, height_px=H, antialias=1, backend="osmesa", **camera)
 
 
@@ -68,7 +70,7 @@ CASES = {  # overlay -> (renderer fixture, time, extra options)
     "heading": ("overview", 6.0, {}),
     "legend": ("overview", 6.0, {}),
     "density": ("plan", 6.0, {}),
-    "exits": ("plan", 6.0, EXTRA),
+    "exits": ("plan", 6.0, AREAS),
     "grid": ("plan", 6.0, {}),
 }
 
@@ -99,11 +101,22 @@ def test_labels_never_cover_the_agent_they_name(overview):
     vertices, normals, _ = overview.skinned(index)
     marks = overview.marks(index, vertices)
     assert marks.ids.size >= 3 and np.isfinite(marks.boxes).all()
-    # The boxes hold the bodies: every pixel the avatars change lies in some box.
-    with_people = overview.frame(index)
-    empty = np.broadcast_to(HIDDEN, vertices.shape)
+    # The boxes hold the bodies: every pixel the avatars change lies in some box (drawn
+    # without their contact shadows, which lie on the floor around them).
     r = overview.renderer
-    nobody = r.render(empty.swapaxes(0, 1).reshape(-1, 3), normals.swapaxes(0, 1).reshape(-1, 3))
+    flat_normals = normals.swapaxes(0, 1).reshape(-1, 3)
+    n_discs = r.n_vertices - flat_normals.shape[0]
+    no_discs = np.broadcast_to(HIDDEN, (n_discs, 3))
+    disc_normals = np.tile([0.0, 1.0, 0.0], (n_discs, 1))
+    normals_all = np.concatenate([flat_normals, disc_normals])
+
+    def drawn(bodies):
+        return r.render(
+            np.concatenate([bodies.swapaxes(0, 1).reshape(-1, 3), no_discs]), normals_all
+        )
+
+    with_people = drawn(vertices)
+    nobody = drawn(np.broadcast_to(HIDDEN, vertices.shape))
     ys, xs = np.nonzero(np.abs(with_people.astype(int) - nobody.astype(int)).max(axis=-1) > 10)
     b = marks.boxes
     inside = (
@@ -219,10 +232,6 @@ def test_trails_are_the_logged_points_of_the_last_seconds(overview):
         ({"grid_m": -1}, r"^OverlayOptions\.grid_m: expected metres >= 0"),
         ({"density": "gauss"}, r"^OverlayOptions\.density: expected one of classic, voronoi"),
         (
-            {"plane_exits_m": (((0, 0), (1, 0)),)},
-            r"^OverlayOptions\.plane_exits_m: exit 0: expected a polygon of at least 3",
-        ),
-        (
             {"plane_areas_m": (("a", "nope"),)},
             r"^OverlayOptions\.plane_areas_m: area 'a': expected a polygon",
         ),
@@ -238,3 +247,124 @@ def test_options_are_checked(values, message):
 def test_overlay_options_change_only_the_overlay(overview):
     base = replace(OverlayOptions(), show=("time",))
     assert base.trail_s == 5.0 and base.density == "classic"
+
+
+@pytest.fixture(scope="module")
+def opened():
+    """The continuous example from above with a door of the scene's own in its south
+    wall; the log records no exits, so the door its agents leave by is inferred."""
+    need_gl()
+    with SceneRenderer(scene_for("continuous.rlog", openings=(DOOR,), kind="top_down")) as r:
+        yield r
+
+
+def test_exits_are_the_openings_the_walls_are_opened_at(opened):
+    """The exits overlay draws the renderer's openings (the log's or inferred, and the
+    scene's): the same the walls are opened at, each where its wall has a gap."""
+    r = opened
+    assert r.openings.origin == ("inferred", "scene")
+    index = r.frame_index(6.0)
+    marks = r.marks(index)
+    areas = r.openings.areas()
+    assert len(marks.exits) == len(areas) == 2
+    assert all(np.array_equal(a, b) for a, b in zip(marks.exits, areas, strict=True))
+    first, end = r.building.metadata["parts"]["walls"]
+    walls = shapely.union_all(
+        [shapely.Polygon(t[:, [0, 2]] * [1, -1]) for t in r.building.triangles[first:end]]
+    )
+    plain, image = overlaid(r, 6.0, show=("exits",))
+    changed = np.abs(image.astype(int) - plain.astype(int)).max(axis=-1) > 30
+    for door, area, out in zip(r.openings.doors, areas, r.openings.outward, strict=True):
+        middle = np.asarray(door.interpolate(0.5, normalized=True).coords[0])
+        beyond = shapely.Point(middle + 0.05 * out)  # where the wall band would be
+        assert not walls.contains(beyond), "the wall is open at the door"
+        px = camera_pixels(r, shapely.Polygon(area).centroid)
+        assert changed[px[1] - 2 : px[1] + 3, px[0] - 2 : px[0] + 3].any()
+    # ... and closed beside it.
+    assert walls.contains(shapely.Point(2.0, -0.05))
+
+
+def camera_pixels(r: SceneRenderer, point) -> np.ndarray:
+    """The pixel (x, y) of a plane point on the floor, as the frame's camera sees it."""
+    from replay.render.camera import project
+
+    x, y = point.coords[0]
+    px, _ = project(r.renderer.camera, [x, 0.02, -y], width_px=W, height_px=H)
+    return np.round(px).astype(int)
+
+
+def test_agents_are_marked_while_they_are_drawn(overview):
+    """An agent walking on through an opening after its last row keeps its label until
+    it is gone, then has none; the log has no position for it meanwhile (no log dot,
+    its trail ends at its last row). Agent 1 leaves the continuous example at 7.7 s and
+    walks on, fading, until about 8.5 s."""
+    r = overview
+    a = r.animation.agent_index(1)
+    last = r.tracks.by_agent[r.tracks.agent_starts[a + 1] - 1]
+    assert r.tracks.times[r.tracks.rows.tick[last]] == pytest.approx(7.7)
+    before = r.marks(r.frame_index(7.5))
+    assert before.logged[before.ids == 1].all()
+    on = r.marks(r.frame_index(8.0))
+    (i,) = np.flatnonzero(on.ids == 1)
+    assert not on.logged[i] and on.logged[on.ids != 1].all()
+    assert on.plane[i, 0] > r.tracks.rows.xy[last, 0] + 0.2  # walked on, through the door
+    trail = on.trail_xy[on.trail_start[i] : on.trail_start[i + 1]]
+    np.testing.assert_allclose(trail[-1], r.tracks.rows.xy[last])
+    assert np.isfinite(on.boxes[i]).all()
+    plain, dots = overlaid(r, 8.0, show=("positions",))
+    x0, y0, x1, y1 = np.round(on.boxes[i]).astype(int)
+    assert (dots[y0:y1, x0:x1] == plain[y0:y1, x0:x1]).all(), "no log dot for agent 1"
+    plain, image = overlaid(r, 8.0, show=("ids",))
+    size = (24.0, 18.0)
+    where = label_boxes(on.boxes[i : i + 1], [size], W, H)[0]
+    x0, y0, x1, y1 = np.round(where).astype(int)
+    assert (image[y0:y1, x0:x1] != plain[y0:y1, x0:x1]).any(), "agent 1 is labelled"
+    fading = r.frame_index(8.4)  # the last half second of the walk: fading out
+    alpha = r.opacity(fading)[: r._pose(fading)[0].agents.size]
+    slot = np.flatnonzero(r._pose(fading)[0].agents == a)[0]
+    assert 0 < alpha[slot] < 1 and 1 in r.marks(fading).ids
+    gone = r.marks(r.frame_index(8.7))
+    assert 1 not in gone.ids and r.opacity(r.frame_index(8.7)).max() > 0
+
+
+def rgb8(colors) -> np.ndarray:
+    return np.round(np.asarray(colors, dtype=np.float64) * 255).astype(int).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("mode", ["action", "speed"])
+def test_the_legend_shows_the_colours_the_shirts_are_painted_with(overview, mode):
+    """The legend overlay is replay.render.legend's key of the colour mode: each shirt
+    colour of the frame is in it (a swatch of the action palette, or a shade of the
+    speed bar), and the key is what the frame shows in its corner."""
+    r = overview
+    r.options = replace(r.options, color=mode)
+    try:
+        index = r.frame_index(6.0)
+        marks = r.marks(index)
+        key = r.color_key()
+        opaque = key[..., 3] == 255
+        inks = rgb8(key[..., :3][opaque] / 255.0)
+        shirts = rgb8(marks.colors)
+        assert len(shirts) >= 3
+        gap = np.abs(shirts[:, None, :] - inks[None, :, :]).sum(axis=-1).min(axis=1)
+        if mode == "action":
+            palette = action_palette(r.tracks.vocabulary, r.catalog)
+            assert (gap == 0).all()  # a swatch of exactly each shirt's colour
+            shown = {tuple(c) for c in inks}
+            assert all(tuple(c) in shown for c in rgb8(palette[:-1]))
+        else:
+            win, _, _, k = r._pose(index)
+            drawn = np.flatnonzero(r.opacity(index)[: win.agents.size] > 0)
+            np.testing.assert_allclose(marks.colors, speed_colors(win.speed[k, drawn]))
+            assert gap.max() <= 6  # a shade of the bar (its pixels quantise the ramp)
+        # The key is drawn as it is in the top-right corner.
+        plain, image = overlaid(r, 6.0, show=("legend",))
+        h, w = key.shape[:2]
+        m = font_size(OverlayOptions(), H) // 2
+        box = (slice(m, m + h), slice(W - m - w, W - m))
+        panel = key[..., 3] == 255
+        expect = key[..., :3][panel].astype(int)
+        assert np.abs(image[box][panel].astype(int) - expect).max() <= 1
+        assert not np.array_equal(image[box], plain[box])
+    finally:
+        r.options = replace(r.options, color="action")

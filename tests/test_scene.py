@@ -80,6 +80,37 @@ hurry = "run"
             "^s.toml: \\[render\\] quality: expected a number in 1..10, got 11$",
         ),
         ("log = 'a'\n[building]\nup = 'x'", '\\[building\\] up: expected "y" or "z", got \'x\''),
+        (
+            "log = 'a'\n[building]\nopenings_from = 'all'",
+            "\\[building\\] openings_from: expected one of auto",
+        ),
+        (
+            "log = 'a'\n[building]\ncutaway_height_m = -1",
+            "\\[building\\] cutaway_height_m: expected a number of metres >= 0, got -1",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nline = [[0, 0]]",
+            "openings\\]\\] 1: line: expected 2 or more \\[x, y\\] points in metres, "
+            "got \\[\\[0, 0\\]\\]",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\npolygon = [[0, 0], [1, 0], [inf, 1]]",
+            "openings\\]\\] 1: polygon: expected 3 or more \\[x, y\\] points in metres, got",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nwkt = 'LINESTRING (0 0, 1e309 1)'",
+            "openings\\]\\] 1: wkt: expected finite coordinates, got 'LINESTRING",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nline = [[0, 0], [1, 0]]\n"
+            "[[building.openings]]\nline = [[0, 0], [1, 0]]\nwkt = 'POINT (0 0)'",
+            "openings\\]\\] 2: expected exactly one of line, polygon or wkt, got line, wkt",
+        ),
+        (
+            "log = 'a'\n[[building.openings]]\nwkt = 'LINE (0 0'",
+            "openings\\]\\] 1: expected WKT such as",
+        ),
+        ("log = 'a'\n[building]\nopenings = 3", "building.openings\\]\\]: expected tables"),
         ("log = 5", 'expected log = "path/to/log", found 5'),
         # Numbers are refused where they are read, naming the key.
         (
@@ -164,6 +195,27 @@ def test_building_mesh_path(tmp_path):
     path = write(tmp_path, f'log = "{EXAMPLE}"\n[building]\nmesh = "office.glb"\nunit_m = 0.01\n')
     scene = load_scene(path)
     assert scene.building.mesh == tmp_path / "office.glb" and scene.building.unit_m == 0.01
+
+
+def test_scene_openings_add_to_or_replace_the_logs(tmp_path):
+    import shapely
+
+    text = f'''log = "{EXAMPLE}"
+[building]
+openings_from = "OPENINGS_FROM"
+[[building.openings]]
+line = [[0, 2], [0, 3]]
+[[building.openings]]
+polygon = [[4, 0], [5, 0], [5, 1]]
+'''
+    scene = load_scene(write(tmp_path, text.replace("OPENINGS_FROM", "none")))
+    assert [g.geom_type for g in scene.building.openings] == ["LineString", "Polygon"]
+    _tracks, _catalog, anim = scene_animation(scene)
+    assert anim.openings.origin == ("scene", "scene")
+    assert anim.openings.shapes[0].equals(shapely.LineString([(0, 2), (0, 3)]))
+    scene = load_scene(write(tmp_path, text.replace("OPENINGS_FROM", "auto")))
+    # The example records no exits: the door its agents leave by is inferred.
+    assert scene_animation(scene)[2].openings.origin == ("inferred", "scene", "scene")
 
 
 def test_unknown_motion_in_actions(tmp_path):
@@ -307,13 +359,11 @@ def test_overlay_table(tmp_path):
     text = (
         f'log = "{EXAMPLE}"\n[overlay]\nshow = ["time", "ids", "exits"]\nagents = [3, 5]\n'
         "trail_s = 2.5\ndensity = 'voronoi'\nfont_px = 14.0\n"
-        "plane_exits_m = [[[10.2, 2.4], [10.6, 2.4], [10.6, 3.6]]]\n"
         "[overlay.plane_areas_m]\nqueue = [[0, 0], [1, 0], [1, 1], [0, 1]]\n"
     )
     overlay = load_scene(write(tmp_path, text)).overlay
     assert overlay.show == ("time", "ids", "exits") and overlay.agents == (3, 5)
     assert overlay.trail_s == 2.5 and overlay.density == "voronoi" and overlay.font_px == 14
-    assert overlay.plane_exits_m == (((10.2, 2.4), (10.6, 2.4), (10.6, 3.6)),)
     assert overlay.plane_areas_m == (("queue", ((0, 0), (1, 0), (1, 1), (0, 1))),)
     assert load_scene(EXAMPLE).overlay.show == ()
 
@@ -329,10 +379,10 @@ def test_overlay_table(tmp_path):
         ("density_max_per_m2 = 0", r"\[overlay\] density_max_per_m2: expected a number > 0"),
         ("density = 'kde'", r"\[overlay\] density: expected one of classic, voronoi, got 'kde'"),
         (
-            "plane_exits_m = [[[0, 0], [1, 0]]]",
-            r"\[overlay\] plane_exits_m: exit 0: expected a polygon of at least 3",
+            "plane_exits_m = [[[0, 0], [1, 0], [1, 1]]]",
+            r"\[overlay\] plane_exits_m: exits are the scene's openings; declare each as "
+            r"\[\[building.openings\]\] with polygon",
         ),
-        ("plane_exits_m = 3", r"\[overlay\] plane_exits_m: expected a list of polygons, got 3$"),
         (
             "plane_areas_m = [1]",
             r"\[overlay\] plane_areas_m: expected a table of name = \[\[x, y\], ...\]",

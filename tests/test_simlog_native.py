@@ -661,6 +661,10 @@ def test_a_large_network_is_read_with_memory_for_its_edges(tmp_path):
         ("# node: a 1e300 0\n", r":4: 1e\+300 m from the origin; the limit is 10,000,000 m"),
         ("# origin: inf 0\n# cell: 1\n# grid: 2 2\n", r":4: origin: expected 2 finite numbers"),
         ("# cell: 1e300\n# grid: 2 2\n", r":5: 2e\+300 m from the origin \(grid corner\)"),
+        (
+            "# node: a 0 0 99999999999999999999\n",
+            r":4: node level: expected integers within \+-2\^63, got '99999999999999999999'",
+        ),
     ],
 )
 def test_header_numbers_out_of_range_are_refused_where_read(tmp_path, header, message):
@@ -737,3 +741,40 @@ def test_characters_that_crash_numpys_integer_parser_are_refused_first(tmp_path)
     assert refused(
         result, r"LogError: odd\.rlog:6: column 'tick': expected an integer, got '\\U000daed1'"
     )
+
+
+def test_exit_areas_in_any_space_and_exit_cells_in_a_grid(tmp_path):
+    head = "# replay-log 1\n# space: continuous\n# tick: 1\n"
+    path = _write(
+        tmp_path,
+        head + "# exit: LINESTRING (8 2, 8 3)\n# exit: POLYGON ((0 0, 1 0, 1 1, 0 1, 0 0))\n"
+        "tick,agent,x,y\n0,7,1,1\n",
+    )
+    tracks = _read_quiet(path)
+    assert [g.geom_type for g in tracks.geometry.exits] == ["LineString", "Polygon"]
+    again = _read_quiet(write_native(tmp_path / "copy.rlog", tracks))
+    assert all(
+        a.equals(b) for a, b in zip(again.geometry.exits, tracks.geometry.exits, strict=True)
+    )
+    # Cells still need a grid; areas do not.
+    bad = _write(tmp_path, head + "# exit: 3 1\ntick,agent,x,y\n0,7,1,1\n", "c.rlog")
+    with pytest.raises(LogError, match=r"c\.rlog: header key 'exit' needs a grid"):
+        read_log(bad)
+    bad = _write(tmp_path, head + "# exit: LINESTRING (8 2\ntick,agent,x,y\n0,7,1,1\n", "w.rlog")
+    with pytest.raises(LogError, match=r"w\.rlog:4: expected WKT geometry"):
+        read_log(bad)
+    # WKT reads 1e309 as inf: refused at its line, as no shape computed with it means anything.
+    for key in ("exit", "walkable", "obstacle"):
+        text = head + f"# {key}: LINESTRING (8 2, 1e309 3)\ntick,agent,x,y\n0,7,1,1\n"
+        bad = _write(tmp_path, text, "inf.rlog")
+        with pytest.raises(LogError, match=r"inf\.rlog:4: expected WKT geometry with finite"):
+            read_log(bad)
+    grid = "# replay-log 1\n# space: grid\n# tick: 1\n# cell: 1\n# grid: 4 3\n"
+    path = _write(
+        tmp_path,
+        grid
+        + "# exit: 3 1\n# exit: POLYGON ((3 1, 4 1, 4 2, 3 2, 3 1))\ntick,agent,col,row\n0,7,1,1\n",
+        "g.rlog",
+    )
+    geometry = _read_quiet(path).geometry
+    assert geometry.grid.exits == ((3, 1),) and len(geometry.exits) == 1

@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import shapely
 from conftest import ROOT
 
 from replay.render.snapshot import check, read_png
@@ -33,10 +34,11 @@ FLAGS = [
 @pytest.fixture(scope="module")
 def server():
     scene = load_scene(EXAMPLE)
-    exits = (((10.0, 2.0), (11.0, 2.0), (11.0, 4.0), (10.0, 4.0)),)
+    # The scene's one exit (the walls open there, and the plan draws it).
+    exit_ = shapely.Polygon([(10.0, 2.0), (11.0, 2.0), (11.0, 4.0), (10.0, 4.0)])
     scene = replace(
         scene,
-        overlay=replace(scene.overlay, plane_exits_m=exits),
+        building=replace(scene.building, openings_from="none", openings=(exit_,)),
         render=replace(scene.render, width_px=480, height_px=270, antialias=1),
     )
     session = Session(scene)

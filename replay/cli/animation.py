@@ -58,12 +58,20 @@ def register(subparsers) -> None:
         description="Animate a scene and report, over all agents: root path-tracking "
         "error, heading error while moving, foot skating against the source motions, "
         "angular-velocity steps at action switches against inside the motions, root "
-        "jumps (docs/animation.md defines each).",
+        "jumps, spins and turning rate, colour flips, disappearances away from an opening, "
+        "and ground penetration of the avatar's surface (docs/animation.md defines each).",
     )
     metrics.add_argument("scene", type=Path, metavar="SCENE", help=SCENE_HELP)
     metrics.add_argument("--json", action="store_true", help="print a JSON object instead")
     metrics.add_argument("--catalog", metavar="CATALOG", help=CATALOG_HELP)
     add_reader_options(metrics)
+    metrics.add_argument(
+        "--agent",
+        type=int,
+        metavar="ID",
+        help="also report how the follow and first-person cameras riding with this agent "
+        "move: their largest yaw rate, and the frames a wall hides the agent",
+    )
     metrics.set_defaults(func=_metrics)
 
 
@@ -97,6 +105,34 @@ def _animation(args):
         return scene_animation(load_scene_args(args))
 
 
+def _rider_figures(scene, tracks, anim, agent_id) -> dict:
+    """The follow and first-person camera figures of one agent (replay.pipeline)."""
+    import numpy as np
+
+    from replay.pipeline import scene_building
+    from replay.render.occlusion import Occluders
+    from replay.render.rider import Rider, rider_figures
+
+    agent = anim.agent_index(agent_id)
+    occluders = Occluders.of_building(scene_building(scene, tracks, anim.openings))
+    out = {}
+    for kind in ("follow", "first_person"):
+        rider = Rider(
+            anim,
+            agent,
+            kind=kind,
+            yfov=np.radians(scene.camera.yfov_deg),
+            distance_m=scene.camera.distance_m,
+            height_m=scene.camera.height_m,
+            occluders=occluders,
+        )
+        figures = rider_figures(rider)
+        out[f"{kind}_yaw_rate_max_deg_s"] = figures["yaw_rate_max_deg_s"]
+        if kind == "follow":
+            out["follow_hidden_frames"] = figures["hidden_frames"]
+    return out
+
+
 def _export(args) -> int:
     out = args.output
     if args.all and out.exists() and not out.is_dir():
@@ -127,9 +163,22 @@ def _export(args) -> int:
 
 def _metrics(args) -> int:
     from replay.animation.metrics import measure_motion  # scipy: only when measuring
+    from replay.render.ground_contact import ground_penetration
 
-    _, _, anim = _animation(args)
+    with one_line_warnings():
+        scene = load_scene_args(args)
+        tracks, _, anim = scene_animation(scene)
+    riders = _rider_figures(scene, tracks, anim, args.agent) if args.agent is not None else {}
     report = measure_motion(anim).as_dict()
+    ground = ground_penetration(anim)
+    report.update(
+        ground_penetration_cm=100.0 * ground.depth_m,
+        ground_part=ground.part,
+        ground_agent=ground.agent,
+        ground_time_s=ground.time_s,
+        ground_frames_below=ground.frames_below,
+        **riders,
+    )
     if args.json:
         print(json.dumps(report, indent=2))
         return 0

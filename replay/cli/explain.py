@@ -39,7 +39,6 @@ def register(subparsers) -> None:
 def _explain(args) -> int:
     from replay.explain import agent_timeline, as_text, explain, plot_timeline
     from replay.scene import scene_animation
-    from replay.simlog.places import exit_polygons
 
     if args.output is not None:
         if args.output.suffix.lower() != ".png":
@@ -50,11 +49,10 @@ def _explain(args) -> int:
             raise RenderError(f"{args.output}: output folder {args.output.parent} does not exist")
     scene = load_scene_args(args)
     with one_line_warnings():
-        tracks, _, anim = scene_animation(scene)
+        _, _, anim = scene_animation(scene)
     anim.frame_index(args.time)  # the time and the agent first: one-line errors
     anim.agent_index(args.agent)
-    exits = [*scene.overlay.plane_exits_m, *exit_polygons(tracks.geometry)]
-    report = explain(anim, args.agent, args.time, exits=exits, thresholds=scene.thresholds)
+    report = explain(anim, args.agent, args.time, thresholds=scene.thresholds)
     if args.output is not None:
         timeline = agent_timeline(anim, args.agent, thresholds=scene.thresholds)
         plot_timeline(timeline, report["time_s"], args.output)

@@ -14,9 +14,16 @@ Two layers are composited on the frame, in this order:
   renderer's depth image is no nearer than the floor, so an avatar or a wall in front
   hides it as it would hide paint on the floor;
 * the **marks layer** (log positions, heading arrows, id labels, the time stamp, the
-  legend, the scale bar) is drawn on top. An id label sits outside its agent's box on
-  screen (above it, else below, else beside it, else it is left out), so it never
-  covers the agent it names.
+  scale bar) is drawn on top. An id label sits outside its agent's box on screen (above
+  it, else below, else beside it, else it is left out), so it never covers the agent it
+  names;
+* last, the **keys** in the top-right corner: the shirts' colour key (``legend``, drawn
+  by :mod:`replay.render.legend` from the palettes the shirts are painted with) and the
+  density colour bar (the same module's colour bar of ``DENSITY_STOPS``).
+
+The exits drawn are the openings the walls are opened at (:mod:`replay.simlog.exits`,
+as :class:`~replay.pipeline.SceneRenderer` resolves them for its scene), as plane
+polygons.
 
 Plain arrays in (a :class:`~replay.render.camera.Camera`, the depth image, a
 :class:`FrameMarks`); no animation object and no GL here. Text uses Pillow's built-in
@@ -34,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from replay.errors import OptionError, echo
+from replay.render import legend as keys
 from replay.render.camera import Camera, floor_under_pixels, project
 from replay.render.density import DENSITY_METHODS
 
@@ -60,8 +68,9 @@ class OverlayOptions:
     density_cell_m: float = 1.0
     density_max_per_m2: float = 4.0  # persons / m² at the top of the colour scale
     grid_m: float = 0.0  # spacing of the grid lines; 0: chosen from the view
-    plane_exits_m: tuple = ()  # polygons ((x, y), ...) on the simulation plane
-    plane_areas_m: tuple = ()  # measurement areas: (name, polygon) pairs, likewise
+    # Measurement areas: (name, polygon) pairs, each polygon ((x, y), ...) on the
+    # simulation plane. (Exits are the scene's openings: [building] in docs/scenes.md.)
+    plane_areas_m: tuple = ()
     font_px: int = 0  # text height; 0: from the image height
 
     def __post_init__(self) -> None:
@@ -88,9 +97,6 @@ class OverlayOptions:
             )
         if not (_whole(self.font_px) and self.font_px >= 0):
             fail("font_px", f"expected a whole number of pixels >= 0, got {echo(self.font_px)}")
-        for k, polygon in enumerate(self.plane_exits_m):
-            if not _polygon(polygon):
-                fail("plane_exits_m", f"exit {k}: {_POLYGON}, got {echo(polygon)}")
         for area in self.plane_areas_m:
             if not (isinstance(area, tuple | list) and len(area) == 2):
                 fail("plane_areas_m", f"expected (name, polygon) pairs, got {echo(area)}")
@@ -118,16 +124,6 @@ def _polygon(polygon: object) -> bool:
     return p.ndim == 2 and p.shape[0] >= 3 and p.shape[1] == 2 and bool(np.isfinite(p).all())
 
 
-@dataclass(frozen=True)
-class Legend:
-    """What the shirt colours mean: ``entries`` ((label, rgb 0..1), ...) as swatches, or
-    a colour bar from ``bar`` = (low, high, unit, colours (k, 3) 0..1)."""
-
-    title: str
-    entries: tuple = ()
-    bar: tuple | None = None
-
-
 @dataclass(frozen=True, eq=False)
 class FrameMarks:
     """What one frame shows, for the ``a`` agents drawn in it.
@@ -135,11 +131,16 @@ class FrameMarks:
     ``ids`` (a,) agent ids; ``plane`` (a, 2) the avatar's root on the plane; ``sim``
     (a, 2) the log's position at this time; ``floor`` (a,) floor heights (m);
     ``heading`` (a,) radians (0 faces world +Z); ``colors`` (a, 3) shirts, 0..1;
+    ``logged`` (a,) whether the log has the agent now (False while it walks on through
+    an opening or fades beyond its rows: its ``sim`` is then the path the animation
+    extends it along, drawn as no log dot and counted in no density; None: all);
     ``boxes`` (a, 4) each body's box on screen (x0, y0, x1, y1 pixels; NaN if off
     screen). Trails: ``trail_xy`` (K, 2) and ``trail_floor`` (K,) the logged points of
     every agent in turn, agent ``i`` owning ``trail_start[i]:trail_start[i + 1]``.
-    ``walkable`` (a shapely polygon or None) bounds the density; ``exits`` are plane
-    polygons (n, 2); ``extent`` (4,) x0, y0, x1, y1 of the plane the grid covers.
+    ``legend`` is the shirts' colour key, (h, w, 4) RGBA uint8
+    (:func:`replay.render.legend.color_key`); ``walkable`` (a shapely polygon or None)
+    bounds the density; ``exits`` are plane polygons (n, 2); ``extent`` (4,) x0, y0, x1,
+    y1 of the plane the grid covers.
     """
 
     time_s: float
@@ -151,10 +152,11 @@ class FrameMarks:
     heading: np.ndarray
     colors: np.ndarray
     boxes: np.ndarray
+    logged: np.ndarray | None = None
     trail_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     trail_floor: np.ndarray = field(default_factory=lambda: np.zeros(0))
     trail_start: np.ndarray | None = None
-    legend: Legend | None = None
+    legend: np.ndarray | None = None
     walkable: object = None
     exits: tuple = ()
     extent: np.ndarray | None = None
@@ -192,7 +194,7 @@ def compose(
     if "density" in show and marks.walkable is not None and marks.ids.size:
         from replay.render.density import density_grid
 
-        on_ground = np.abs(marks.floor - ground) < 0.5
+        on_ground = (np.abs(marks.floor - ground) < 0.5) & _logged(marks)
         density = density_grid(
             marks.sim[on_ground],
             marks.walkable,
@@ -236,18 +238,27 @@ def compose(
     if "time" in show:
         text = f"t = {marks.time_s:.2f} s   frame {marks.frame}"
         _text_box(draw, (size // 2, size // 2), text, size)
-    corner: float = size // 2
-    if "legend" in show and marks.legend is not None:
-        corner = _legend(draw, marks.legend, size, width, corner)
-    if "density" in show and density is not None:
-        bar = Legend(
-            "density", bar=(0.0, options.density_max_per_m2, "persons/m2", DENSITY_STOPS / 255)
-        )
-        corner = _legend(draw, bar, size, width, corner)
     if "grid" in show and camera.orthographic:
         _scale_bar(draw, camera, width, height, size)
     top.alpha_composite(marks_layer)
-    return np.asarray(top.convert("RGB"))
+    out = np.asarray(top.convert("RGB"))
+    stack = []
+    if "legend" in show and marks.legend is not None:
+        stack.append(marks.legend)
+    if "density" in show and density is not None:
+        stack.append(
+            keys.colorbar_image(
+                colors=DENSITY_STOPS / 255,
+                high=options.density_max_per_m2,
+                label="density (persons/m2)",
+                scale=size / keys.KEY_FONT_PX,
+            )
+        )
+    offset, margin = 0, size // 2
+    for key in stack:  # one under the other in the top-right corner
+        out = keys.draw(out, key, corner="top-right", margin=margin, offset=offset)
+        offset += key.shape[0] + margin // 2
+    return out
 
 
 def _blend(rgb: np.ndarray, rgba: np.ndarray) -> np.ndarray:
@@ -265,8 +276,7 @@ def _under(top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
 
 def _density_rgba(values: np.ndarray, top: float) -> np.ndarray:
     u = np.clip(values / top, 0.0, 1.0)
-    x = np.linspace(0.0, 1.0, DENSITY_STOPS.shape[0])
-    rgb = np.stack([np.interp(u, x, DENSITY_STOPS[:, c]) for c in range(3)], axis=-1)
+    rgb = 255.0 * keys.ramp(values, DENSITY_STOPS / 255.0, top)  # the colour bar's map
     alpha = np.where(values > 0, 90.0 + 110.0 * u, 0.0)
     return np.concatenate([rgb, alpha[..., None]], axis=-1)
 
@@ -365,10 +375,16 @@ def _positions(draw, view: _View, marks: FrameMarks, size: int) -> None:
     r = max(2.0, size / 4)
     sim, d_sim = view.plane_points(marks.sim, marks.floor)
     own, d_own = view.plane_points(marks.plane, marks.floor)
-    for (x, y), (ox, oy), ok in zip(sim, own, (d_sim > 0) & (d_own > 0), strict=True):
+    shown = (d_sim > 0) & (d_own > 0) & _logged(marks)
+    for (x, y), (ox, oy), ok in zip(sim, own, shown, strict=True):
         if ok:
             draw.line([(ox, oy), (x, y)], fill=(0, 0, 0, 200), width=1)
             draw.ellipse([x - r, y - r, x + r, y + r], fill=(0, 0, 0, 230), outline=(255,) * 4)
+
+
+def _logged(marks: FrameMarks) -> np.ndarray:
+    """(a,) whether the log has each agent now."""
+    return np.ones(marks.ids.shape, bool) if marks.logged is None else np.asarray(marks.logged)
 
 
 def _headings(draw, view: _View, marks: FrameMarks, size: int) -> None:
@@ -457,45 +473,6 @@ def _id_labels(draw, marks: FrameMarks, highlight, size: int, width: int, height
         draw.rectangle(tuple(where[i]), fill=fill)
         ink = (x + pad - extents[i, 0], y + pad - extents[i, 1])
         draw.text(ink, texts[i], font=f, fill="black")
-
-
-def _legend(draw, legend: Legend, size: int, width: int, top: float) -> float:
-    """Draw ``legend`` at the top-right corner from ``top``; returns the next free y."""
-    f = font(size)
-    pad = max(3, size // 3)
-    lines = [legend.title]
-    if legend.bar is not None:
-        low, high, unit, _ = legend.bar
-        lines.append(f"{low:g} .. {high:g} {unit}")
-    lines += [label for label, _ in legend.entries]
-    text_w = max(draw.textbbox((0, 0), t, font=f)[2] for t in lines)
-    swatch = size
-    box_w = text_w + swatch + 3 * pad
-    rows = 1 + len(legend.entries) + (2 if legend.bar is not None else 0)
-    box_h = rows * (size + pad) + pad
-    x0 = width - box_w - size // 2
-    draw.rectangle((x0, top, x0 + box_w, top + box_h), fill=(255, 255, 255, 215))
-    y = top + pad
-    draw.text((x0 + pad, y), legend.title, font=f, fill="black")
-    y += size + pad
-    if legend.bar is not None:
-        low, high, unit, colors = legend.bar
-        colors = np.asarray(colors, dtype=np.float64)
-        bar_w = box_w - 2 * pad
-        u = np.linspace(0, 1, colors.shape[0])
-        ramp = np.linspace(0, 1, max(int(bar_w), 1))
-        rgb = np.round(255 * np.stack([np.interp(ramp, u, colors[:, c]) for c in range(3)], -1))
-        for k, color in enumerate(rgb.astype(int).tolist()):  # a bar of a few hundred px
-            draw.line([(x0 + pad + k, y), (x0 + pad + k, y + size)], fill=tuple(color) + (255,))
-        y += size + pad
-        draw.text((x0 + pad, y), f"{low:g} .. {high:g} {unit}", font=f, fill="black")
-        y += size + pad
-    for label, rgb in legend.entries:
-        color = tuple(round(255 * float(c)) for c in rgb) + (255,)
-        draw.rectangle((x0 + pad, y, x0 + pad + swatch, y + size), fill=color, outline="black")
-        draw.text((x0 + 2 * pad + swatch, y), label, font=f, fill="black")
-        y += size + pad
-    return top + box_h + size // 2
 
 
 def _scale_bar(draw, camera: Camera, width: int, height: int, size: int) -> None:

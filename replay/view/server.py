@@ -4,7 +4,9 @@ Standard library only (``http.server``), bound to 127.0.0.1 by default. Routes:
 
 * ``/`` and ``/static/NAME``: the page and its assets, from a fixed table of names
   (never a path joined from the request: nothing else on disk can be reached);
-* ``/api/scene``: JSON of the run (times, agent ids, geometry, exits, areas, bounds);
+* ``/api/scene``: JSON of the run (times, agent ids, geometry, exits, areas, bounds),
+  its walkable area and exits those of :mod:`replay.simlog.exits` (the exits are the
+  openings the 3D frame's walls are opened at);
 * ``/api/rows``: the log's rows as one binary buffer (layout in :func:`rows_buffer`), so
   the browser draws the plan for any time without asking again;
 * ``/api/explain?agent=ID&t=T``: :func:`replay.explain.explain` as JSON;
@@ -38,6 +40,7 @@ if TYPE_CHECKING:  # imported where used: the viewer starts without the heavy st
     from replay.animation.schedule import Animation
     from replay.scene import Scene
     from replay.simlog import Tracks
+    from replay.simlog.exits import Openings
 
 STATIC = {  # URL path -> (file in replay/view/static, content type)
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -74,29 +77,39 @@ class Session:
         self.scene = scene
         self.tracks = load_tracks(scene)
         self._anim: Animation | None = None
+        self._openings: Openings | None = None
         self._lock = threading.Lock()
         self._jobs: queue.Queue = queue.Queue()
         self._worker: threading.Thread | None = None
 
     @property
+    def openings(self) -> Openings:
+        """The scene's openings, as the renderer resolves them (replay.scene)."""
+        with self._lock:
+            if self._openings is None:
+                from replay.scene import scene_openings
+
+                self._openings = scene_openings(self.scene, self.tracks)
+            return self._openings
+
+    @property
     def animation(self) -> Animation:
+        """The scene's animation, the same as the renderer's (replay.scene)."""
+        opened = self.openings
         with self._lock:
             if self._anim is None:
-                from replay.animation.schedule import animate
-                from replay.scene import load_scene_catalog
+                from replay.scene import scene_animation
 
-                self._anim = animate(
-                    self.tracks, load_scene_catalog(self.scene), self.scene.animation
-                )
+                _, _, self._anim = scene_animation(self.scene, tracks=self.tracks, opened=opened)
             return self._anim
 
     def summary(self) -> dict:
-        from replay.simlog.places import exit_polygons, walkable_polygon
+        from replay.simlog.exits import walkable as walkable_area
 
         tracks, scene = self.tracks, self.scene
         geo = tracks.geometry
         xy = tracks.rows.xy
-        walkable = walkable_polygon(geo, xy)
+        walkable = walkable_area(geo, xy)
         return {
             "name": str(scene.source),
             "times": [round(float(t), 6) for t in tracks.times],
@@ -106,8 +119,7 @@ class Session:
             "vocabulary": list(tracks.vocabulary),
             "walkable": _rings(walkable),
             "obstacles": [_rings(o) for o in (geo.obstacles if geo is not None else ())],
-            "exits": [np.asarray(e, float).round(3).tolist() for e in scene.overlay.plane_exits_m]
-            + [e.round(3).tolist() for e in exit_polygons(geo)],
+            "exits": [e.round(3).tolist() for e in self.openings.areas()],
             "areas": [
                 {"name": n, "polygon": np.asarray(p, float).round(3).tolist()}
                 for n, p in scene.overlay.plane_areas_m
@@ -118,10 +130,8 @@ class Session:
 
     def explain(self, agent: int, t: float) -> dict:
         from replay.explain import as_text, explain
-        from replay.simlog.places import exit_polygons
 
-        exits = [*self.scene.overlay.plane_exits_m, *exit_polygons(self.tracks.geometry)]
-        report = explain(self.animation, agent, t, exits=exits, thresholds=self.scene.thresholds)
+        report = explain(self.animation, agent, t, thresholds=self.scene.thresholds)
         return {**report, "text": as_text(report)}
 
     def timeline_png(self, agent: int, t: float) -> bytes:

@@ -32,9 +32,14 @@ log = "stuck.sqlite"
 width_px = 640
 height_px = 360
 
+[building]
+openings_from = "none"  # the run's one exit stage, declared here: make_stuck.py's EXIT
+
+[[building.openings]]
+polygon = [[10.2, 2.4], [10.6, 2.4], [10.6, 3.6], [10.2, 3.6]]
+
 [overlay]
 show = ["time", "ids"]
-plane_exits_m = [[[10.2, 2.4], [10.6, 2.4], [10.6, 3.6], [10.2, 3.6]]]
 
 [overlay.plane_areas_m]
 slot = [[-0.6, 4.1], [0.2, 4.1], [0.2, 4.9], [-0.6, 4.9]]

@@ -16,10 +16,12 @@ log once (the schedule is not windowed yet), which costs time but not correctnes
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import queue
 import signal
+import sys
 import tempfile
 import threading
 import uuid
@@ -287,7 +289,23 @@ def worker_threads(jobs: int, cores: int | None = None) -> int:
 THREAD_VARIABLES = ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+def _die_with_the_client() -> None:
+    """A worker ends when its client does, even by SIGKILL (then nothing else can end
+    it: it would render its range on, holding the client's stderr open). Linux only
+    (prctl PR_SET_PDEATHSIG); elsewhere a worker ends at its next task."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    parent = multiprocessing.parent_process()
+    if parent is not None and os.getppid() != parent.pid:  # the client died before that
+        os._exit(1)
+
+
 def _start_worker(threads: int, progress) -> None:
+    _die_with_the_client()
     # Ctrl-C goes to the whole process group: the client alone handles it (and ends us).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in THREAD_VARIABLES:  # before the GL context and BLAS start their threads
